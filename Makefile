@@ -1,0 +1,45 @@
+# The two commands of the README: `make demo` and `make test`. Each sets up .venv when it is
+# missing or older than the pinned requirements or a package's setup files.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+PKGS := src/sphere_common src/sphere_control src/sphere_sim src/sphere_log
+SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
+export AMENT_PREFIX_PATH := $(abspath $(VENV))
+export PYTHONDONTWRITEBYTECODE := 1
+
+.PHONY: venv demo test lint test-pure test-ros bench clean
+
+venv: $(STAMP)
+
+$(STAMP): $(SETUP_FILES)
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
+	@# setup.cfg puts the executables in lib/<pkg>/ (the ament layout that `ros2 run` uses);
+	@# link them into bin/ as well so they are ordinary console scripts of the venv.
+	@for exe in $(VENV)/lib/sphere_*/sphere_*; do ln -sf "$$(realpath $$exe)" $(BIN)/; done
+	@touch $@
+
+lint: $(STAMP)
+	$(BIN)/flake8 src tests bench
+
+test-pure: $(STAMP)
+	$(BIN)/python -m pytest -p no:cacheprovider tests/pure
+
+test-ros: $(STAMP)
+	$(BIN)/python -m pytest -p no:cacheprovider tests/ros
+
+test: lint $(STAMP)
+	$(BIN)/python -m pytest -p no:cacheprovider tests
+
+demo: $(STAMP)
+	$(BIN)/python -m sphere_control.demo
+
+bench: $(STAMP)
+	$(BIN)/python bench/run_all.py
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache

@@ -1,0 +1,25 @@
+"""Package setup for sphere_common (ament_python; also installable with pip)."""
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'sphere_common'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Sphere stack maintainers',
+    maintainer_email='maintainers@sphere-stack.invalid',
+    description='Shared robot parameters, parameter tables and ROS helpers of the sphere stack.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Shared pieces of the sphere stack: robot parameters, parameter tables and ROS helpers."""

@@ -1,0 +1,74 @@
+"""The Jazzy ``main()`` every node shares: help text, init, spin, safe shutdown.
+
+SIGINT and SIGTERM become KeyboardInterrupt here (rclpy's own signal handler is turned off), so a
+node's ``on_shutdown()`` still runs with a live context and can publish its last, safe command
+(zero rotor speeds) before the node is destroyed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from sphere_common.errors import SphereError
+from sphere_common.param_table import ParamSpec
+
+
+def help_parser(prog: str, description: str,
+                table: Sequence[ParamSpec] = ()) -> argparse.ArgumentParser:
+    """Argument parser whose ``--help`` lists the node's ROS parameters."""
+    lines = ['ROS parameters (set with --ros-args -p name:=value or --params-file FILE):']
+    for spec in table:
+        default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+        extra = f' {spec.range_text}' if spec.range_text else ''
+        lines.append(f'  {spec.name} = {default!r}{extra}\n      {spec.description}')
+    return argparse.ArgumentParser(prog=prog, description=description,
+                                   epilog='\n'.join(lines),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def run_node(factory: Callable[[], Node], prog: str, description: str,
+             table: Sequence[ParamSpec] = (), argv: Sequence[str] | None = None) -> int:
+    """Parse ``--help``, start rclpy, spin the node, shut down safely.
+
+    :param factory: builds the node (after ``rclpy.init``).
+    :param prog: executable name for the help text.
+    :param description: one paragraph saying what the node does.
+    :param table: the node's parameter table, listed by ``--help``.
+    :param argv: command line, ``sys.argv`` by default.
+    :returns: process exit code (0 on a clean shutdown, 2 on invalid start-up parameters).
+    """
+    args = list(sys.argv if argv is None else argv)
+    help_parser(prog, description, table).parse_args(remove_ros_args(args)[1:])
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SphereError as exc:
+        print(f'{prog}: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            on_shutdown = getattr(node, 'on_shutdown', None)
+            if on_shutdown is not None and rclpy.ok():
+                on_shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,146 @@
+"""Rotations as unit quaternions and matrices (pure numpy, vectorised over leading axes).
+
+Convention (``shared/MODEL.md``): ``Q = [alpha | beta | gamma]`` maps fixed components to body
+components. The quaternion ``q = (w, x, y, z)`` used in files and in ``nav_msgs/Odometry`` is the
+rotation taking body components to fixed components, so its matrix is ``Q^T``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sphere_common.errors import SphereError
+
+Vec = NDArray[np.float64]
+
+#: A quaternion read from a file or a message may be off unit length by this much.
+QUAT_NORM_TOL = 1e-6
+
+
+def skew(v: ArrayLike) -> Vec:
+    """Cross-product matrix [v]x with [v]x w = v x w, for v of shape (..., 3)."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def quat_to_matrix(q: ArrayLike) -> Vec:
+    """Rotation matrix of unit quaternion(s) ``(w, x, y, z)``, shape (..., 3, 3)."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - w * z)
+    out[..., 0, 2] = 2 * (x * z + w * y)
+    out[..., 1, 0] = 2 * (x * y + w * z)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - w * x)
+    out[..., 2, 0] = 2 * (x * z - w * y)
+    out[..., 2, 1] = 2 * (y * z + w * x)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def matrix_to_quat(m: ArrayLike) -> Vec:
+    """Unit quaternion(s) ``(w, x, y, z)`` with ``w >= 0`` of rotation matrices (..., 3, 3).
+
+    Uses the numerically stable branch on the largest of the four candidates.
+    """
+    m = np.asarray(m, dtype=float)
+    shape = m.shape[:-2]
+    m = m.reshape(-1, 3, 3)
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    cand = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
+    pick = np.argmax(cand, axis=1)
+    q = np.empty((m.shape[0], 4))
+    for k in range(4):
+        sel = pick == k
+        if not np.any(sel):
+            continue
+        a = m[sel]
+        if k == 0:
+            t = np.sqrt(1.0 + tr[sel]) * 2
+            q[sel] = np.stack([0.25 * t, (a[:, 2, 1] - a[:, 1, 2]) / t,
+                               (a[:, 0, 2] - a[:, 2, 0]) / t, (a[:, 1, 0] - a[:, 0, 1]) / t], 1)
+        elif k == 1:
+            t = np.sqrt(1.0 + a[:, 0, 0] - a[:, 1, 1] - a[:, 2, 2]) * 2
+            q[sel] = np.stack([(a[:, 2, 1] - a[:, 1, 2]) / t, 0.25 * t,
+                               (a[:, 0, 1] + a[:, 1, 0]) / t, (a[:, 0, 2] + a[:, 2, 0]) / t], 1)
+        elif k == 2:
+            t = np.sqrt(1.0 + a[:, 1, 1] - a[:, 0, 0] - a[:, 2, 2]) * 2
+            q[sel] = np.stack([(a[:, 0, 2] - a[:, 2, 0]) / t, (a[:, 0, 1] + a[:, 1, 0]) / t,
+                               0.25 * t, (a[:, 1, 2] + a[:, 2, 1]) / t], 1)
+        else:
+            t = np.sqrt(1.0 + a[:, 2, 2] - a[:, 0, 0] - a[:, 1, 1]) * 2
+            q[sel] = np.stack([(a[:, 1, 0] - a[:, 0, 1]) / t, (a[:, 0, 2] + a[:, 2, 0]) / t,
+                               (a[:, 1, 2] + a[:, 2, 1]) / t, 0.25 * t], 1)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[q[:, 0] < 0] *= -1.0
+    return q.reshape(shape + (4,))
+
+
+def quat_multiply(p: ArrayLike, q: ArrayLike) -> Vec:
+    """Hamilton product p q of quaternions (..., 4)."""
+    p = np.asarray(p, dtype=float)
+    q = np.asarray(q, dtype=float)
+    pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([pw * qw - px * qx - py * qy - pz * qz,
+                     pw * qx + px * qw + py * qz - pz * qy,
+                     pw * qy - px * qz + py * qw + pz * qx,
+                     pw * qz + px * qy - py * qx + pz * qw], axis=-1)
+
+
+def rotvec_to_quat(theta: ArrayLike) -> Vec:
+    """Quaternion of the rotation by |theta| about theta/|theta|, for theta (..., 3)."""
+    theta = np.asarray(theta, dtype=float)
+    angle = np.linalg.norm(theta, axis=-1)
+    half = 0.5 * angle
+    # sin(half)/angle, written so that it stays exact for tiny angles.
+    small = angle < 1e-4
+    safe = np.where(small, 1.0, angle)
+    k = np.where(small, 0.5 - angle ** 2 / 48.0 + angle ** 4 / 3840.0, np.sin(half) / safe)
+    return np.concatenate([np.cos(half)[..., None], k[..., None] * theta], axis=-1)
+
+
+def rotvec_to_matrix(theta: ArrayLike) -> Vec:
+    """Rotation matrix exp([theta]x) (Rodrigues), for theta (..., 3)."""
+    return quat_to_matrix(rotvec_to_quat(theta))
+
+
+def rot_z(angle: ArrayLike) -> Vec:
+    """Rotation matrix about the fixed vertical z by ``angle`` [rad], shape (..., 3, 3)."""
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    out = np.zeros(angle.shape + (3, 3))
+    out[..., 0, 0], out[..., 0, 1] = c, -s
+    out[..., 1, 0], out[..., 1, 1] = s, c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+def parse_quaternion(q: ArrayLike, what: str = 'quaternion') -> Vec:
+    """Validate a quaternion ``(w, x, y, z)`` given by a user and return it normalised.
+
+    :raises SphereError: when it has the wrong size, is not finite or is not unit within
+        :data:`QUAT_NORM_TOL`.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape != (4,):
+        raise SphereError(f'{what} must have 4 components w,x,y,z, got {q.size}')
+    if not np.all(np.isfinite(q)):
+        raise SphereError(f'{what} has a NaN or infinite component: {tuple(q)}')
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > QUAT_NORM_TOL:
+        raise SphereError(f'{what} {tuple(q)} is not a unit quaternion (norm {norm:.9g})')
+    return q / norm
+
+
+def wrap_angle(angle: ArrayLike) -> Vec:
+    """Wrap angles to (-pi, pi]."""
+    a = np.asarray(angle, dtype=float)
+    return np.pi - np.mod(np.pi - a, 2 * np.pi)

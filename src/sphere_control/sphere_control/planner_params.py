@@ -1,0 +1,70 @@
+"""Parameter table of the planner (node ``sphere_planner`` and tool ``sphere_plan``).
+
+Pure module: the same table drives the ROS descriptors, the validation callback, ``--help``,
+the README and the test that every ``config/*.yaml`` matches it.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from sphere_common.errors import ParameterError
+from sphere_common.param_table import ParamSpec
+from sphere_common.robot import ROBOT_TABLE, robot_from_flat
+from sphere_control.curves.waypoints import PATH_MODES
+from sphere_control.motor import MOTOR_LAWS
+from sphere_control.planning import BALL_CURVES, PlanOptions
+from sphere_control.timing import PROFILES
+
+NODE_NAME = 'sphere_planner'
+
+PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
+    ParamSpec('final_orientation', 'free',
+              'free: any final orientation; path: the last pose orientation is required [-]',
+              kind='string', choices=('free', 'path')),
+    ParamSpec('duration', 0.0, 'plan duration, 0 for the shortest feasible [s]', low=0.0),
+    ParamSpec('ball_curve', 'no_spin',
+              'ball curve for a free final orientation: no_spin (k_b = k_p) or great_circle '
+              '[-]', kind='string', choices=BALL_CURVES),
+    ParamSpec('path_mode', 'auto', 'auto: corners by angle; smooth: one spline; corners: '
+              'polyline [-]', kind='string', choices=PATH_MODES),
+    ParamSpec('corner_angle_deg', 30.0, 'turning angle that makes a corner in auto mode [deg]',
+              low=1e-6, high=180.0),
+    ParamSpec('profile', 'cycloidal', 'law of motion of each phase [-]', kind='string',
+              choices=PROFILES),
+    ParamSpec('motor_law', 'exact', 'voltage law: exact (with i N Omega\') or paper [-]',
+              kind='string', choices=MOTOR_LAWS),
+    ParamSpec('command_rate_hz', 100.0, 'rate of streamed rotor commands [Hz]', low=1.0,
+              high=10000.0),
+    ParamSpec('joints', ('rotor_1', 'rotor_2', 'rotor_3'),
+              'rotor joint names, in the order of the command arrays [-]',
+              kind='string_array', length=3, read_only=True),
+    ParamSpec('frame_id', 'odom', 'fixed frame of goal paths and odometry [-]', kind='string',
+              read_only=True),
+    ParamSpec('odom_timeout', 0.5, 'odometry older than this while executing aborts [s]',
+              low=0.0),
+    ParamSpec('max_waypoints', 100000, 'longest goal path accepted [-]', kind='integer',
+              low=2, high=10000000),
+)
+
+
+def options_from(values: Mapping[str, Any]) -> PlanOptions:
+    """PlanOptions from planner parameter values (defaults for missing ones)."""
+    duration = float(values.get('duration', 0.0))
+    return PlanOptions(ball_curve=values.get('ball_curve', 'no_spin'),
+                       path_mode=values.get('path_mode', 'auto'),
+                       corner_angle=float(np.radians(values.get('corner_angle_deg', 30.0))),
+                       profile=values.get('profile', 'cycloidal'),
+                       motor_law=values.get('motor_law', 'exact'),
+                       duration=duration if duration > 0 else None)
+
+
+def check_planner(values: Mapping[str, Any]) -> None:
+    """Cross-parameter check: the robot must be valid and the options consistent."""
+    robot_from_flat(values)
+    try:
+        options_from(values)
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from exc

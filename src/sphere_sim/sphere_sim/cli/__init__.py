@@ -1,0 +1,1 @@
+"""Offline command-line tools of the simulator."""

@@ -1,0 +1,99 @@
+"""What the rotors receive: prescribed speeds, speed setpoints through a servo, or voltages.
+
+Every input is a function of time only; the simulator integrates the dynamics forward from it.
+
+- :class:`HermiteSpeeds`: a timed plan's rotor speeds and their derivatives, joined by cubic
+  Hermite interpolation (C1, exact at the samples), so open-loop tracking is limited by the
+  integrator rather than by the sampling.
+- :class:`CallableSpeeds`: any function t -> (omega, omega').
+- :class:`HeldSetpoints`: streamed setpoints held constant between updates (zero-order hold);
+  followed ideally (a step in speed at each update, momentum conserved across it) or through a
+  first-order servo of time constant tau.
+- :class:`SplineVoltages`: motor voltages from samples by a cubic spline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import CubicHermiteSpline, CubicSpline
+
+from sphere_common.errors import SimulationError
+
+Vec = NDArray[np.float64]
+
+
+def _check_samples(t: Vec, values: Vec, what: str) -> None:
+    if t.ndim != 1 or t.size < 2 or values.shape != (t.size, 3):
+        raise SimulationError(f'{what}: need at least two samples of three values')
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
+        raise SimulationError(f'{what}: samples contain NaN or infinite values')
+    if np.any(np.diff(t) <= 0):
+        raise SimulationError(f'{what}: sample times must increase strictly')
+
+
+class HermiteSpeeds:
+    """Rotor speeds omega(t) from samples of omega and omega' (cubic Hermite)."""
+
+    def __init__(self, t: ArrayLike, omega: ArrayLike, domega: ArrayLike) -> None:
+        t, omega, domega = (np.asarray(a, dtype=float) for a in (t, omega, domega))
+        _check_samples(t, omega, 'rotor speeds')
+        _check_samples(t, domega, 'rotor accelerations')
+        self.t_end = float(t[-1])
+        self.t_start = float(t[0])
+        self._spline = CubicHermiteSpline(t, omega, domega, extrapolate=False)
+        self._deriv = self._spline.derivative()
+        self._last = omega[-1].copy()
+        self._first = omega[0].copy()
+
+    def __call__(self, t: float) -> tuple[Vec, Vec]:
+        if t >= self.t_end:
+            return self._last, np.zeros(3)
+        if t <= self.t_start:
+            return self._first, np.zeros(3)
+        return self._spline(t), self._deriv(t)
+
+
+@dataclass(frozen=True)
+class CallableSpeeds:
+    """Rotor speeds from any function t -> (omega, omega')."""
+
+    fn: Callable[[float], tuple[Vec, Vec]]
+
+    def __call__(self, t: float) -> tuple[Vec, Vec]:
+        return self.fn(t)
+
+
+class SplineVoltages:
+    """Motor voltages u(t) from samples (cubic spline; held at the last value after the end)."""
+
+    def __init__(self, t: ArrayLike, u: ArrayLike) -> None:
+        t, u = np.asarray(t, dtype=float), np.asarray(u, dtype=float)
+        _check_samples(t, u, 'voltages')
+        self.t_end = float(t[-1])
+        self._spline = CubicSpline(t, u)
+        self._last = u[-1].copy()
+
+    def __call__(self, t: float) -> Vec:
+        return self._last if t >= self.t_end else self._spline(t)
+
+
+class HeldSetpoints:
+    """Streamed rotor-speed setpoints, each held until the next (zero-order hold).
+
+    :param t: times at which setpoints arrive [s], increasing.
+    :param omega: (n, 3) setpoints [rad/s].
+    """
+
+    def __init__(self, t: ArrayLike, omega: ArrayLike) -> None:
+        self.t = np.asarray(t, dtype=float)
+        self.omega = np.asarray(omega, dtype=float)
+        if self.t.ndim != 1 or self.omega.shape != (self.t.size, 3) or self.t.size == 0:
+            raise SimulationError('setpoints: need times and (n, 3) speeds')
+
+    def __call__(self, t: float) -> Vec:
+        k = int(np.searchsorted(self.t, t, side='right')) - 1
+        return np.zeros(3) if k < 0 else self.omega[k]

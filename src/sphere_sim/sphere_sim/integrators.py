@@ -1,0 +1,195 @@
+"""Integrators of the ball-and-rotor dynamics: adaptive (accuracy) and fixed step (real time).
+
+- :func:`integrate_adaptive`: scipy ``solve_ivp`` (DOP853 by default, tolerances as arguments),
+  ``sol.success`` checked; discontinuities (pushes, steps of streamed setpoints) split the run.
+- :class:`FixedStep`: classic fourth-order Runge-Kutta with a constant step, for stepping in
+  real time inside the node.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+
+from sphere_common.errors import SimulationError
+from sphere_common.robot import RobotParams
+from sphere_sim.dynamics import contact_matrix, Floor, push_jump, rhs_speed, rhs_voltage
+from sphere_sim.dynamics import rotation
+
+Vec = NDArray[np.float64]
+SpeedFn = Callable[[float], tuple[Vec, Vec]]
+SetpointFn = Callable[[float], Vec]
+VoltageFn = Callable[[float], Vec]
+
+
+@dataclass(frozen=True)
+class Model:
+    """The robot, its floor and what drives its rotors.
+
+    :param robot: the true robot (may differ from the planner's).
+    :param floor: dissipation.
+    :param mode: ``speed`` (speeds prescribed by ``speeds``), ``servo`` (``setpoints``
+        followed by a first-order servo of time constant ``servo_tau``) or ``voltage``
+        (``voltages``).
+    """
+
+    robot: RobotParams
+    floor: Floor = field(default_factory=Floor)
+    mode: str = 'speed'
+    speeds: SpeedFn | None = None
+    setpoints: SetpointFn | None = None
+    servo_tau: float = 0.01
+    voltages: VoltageFn | None = None
+
+    def __post_init__(self) -> None:
+        needed = {'speed': self.speeds, 'servo': self.setpoints, 'voltage': self.voltages}
+        if self.mode not in needed:
+            raise SimulationError(f'input mode {self.mode!r} is not speed, servo or voltage')
+        if needed[self.mode] is None:
+            raise SimulationError(f'input mode {self.mode} needs its input function')
+        if not self.servo_tau > 0:
+            raise SimulationError('servo_tau must be positive')
+
+    def rhs(self, t: float, y: Vec) -> Vec:
+        """dy/dt at time t."""
+        if self.mode == 'speed':
+            w, dw = self.speeds(t)  # type: ignore[misc]
+            return rhs_speed(self.robot, self.floor, y, np.asarray(w), np.asarray(dw))
+        if self.mode == 'servo':
+            w = y[12:15]
+            dw = (np.asarray(self.setpoints(t)) - w) / self.servo_tau  # type: ignore[misc]
+            return rhs_speed(self.robot, self.floor, y, w, dw)
+        return rhs_voltage(self.robot, self.floor, y, np.asarray(self.voltages(t)))  # type: ignore[misc]
+
+
+@dataclass(frozen=True)
+class Jump:
+    """A discontinuity at time ``t``: the state is replaced by ``apply(y)``."""
+
+    t: float
+    apply: Callable[[Vec], Vec]
+
+
+def push(robot: RobotParams, t: float, impulse: ArrayLike) -> Jump:
+    """An impulsive horizontal push J [N s] (fixed frame) at the centre at time t."""
+    j = np.asarray(impulse, dtype=float)
+    return Jump(t, lambda y: push_jump(robot, y, j))
+
+
+def rotor_step(robot: RobotParams, t: float, new_speeds: ArrayLike) -> Jump:
+    """Rotor speeds step to ``new_speeds`` at time t with M conserved (ideal streaming)."""
+    w_new = np.asarray(new_speeds, dtype=float)
+
+    def apply(y: Vec) -> Vec:
+        out = y.copy()
+        dk = robot.rotor_inertia * robot.N.T @ (w_new - y[12:15])
+        gamma = rotation(y[2:6])[2]
+        out[6:9] = y[6:9] - np.linalg.solve(contact_matrix(robot, gamma), dk)
+        out[12:15] = w_new
+        return out
+
+    return Jump(t, apply)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """States y (n, 15) at times t (n,), quaternions normalised."""
+
+    t: Vec
+    y: Vec
+    evaluations: int = 0
+
+
+def _normalised(y: Vec) -> Vec:
+    y = np.array(y, dtype=float)
+    y[..., 2:6] /= np.linalg.norm(y[..., 2:6], axis=-1, keepdims=True)
+    return y
+
+
+def integrate_adaptive(model: Model, y0: ArrayLike, t_eval: ArrayLike, rtol: float = 1e-10,
+                       atol: float = 1e-12, method: str = 'DOP853',
+                       jumps: Sequence[Jump] = ()) -> Trajectory:
+    """Integrate from y0 at t_eval[0], reporting the state at every t_eval.
+
+    :raises SimulationError: with the integrator's message if it fails.
+    """
+    t_eval = np.asarray(t_eval, dtype=float)
+    if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
+        raise SimulationError('t_eval must be a non-empty increasing array')
+    if not (rtol > 0 and atol > 0):
+        raise SimulationError('tolerances must be positive')
+    y = np.asarray(y0, dtype=float).copy()
+    t0, t1 = float(t_eval[0]), float(t_eval[-1])
+    cuts = sorted((j for j in jumps if t0 < j.t < t1), key=lambda j: j.t)
+    bounds = [t0] + [j.t for j in cuts] + [t1]
+    out = np.empty((t_eval.size, y.size))
+    nfev = 0
+    for k in range(len(bounds) - 1):
+        start, stop = bounds[k], bounds[k + 1]
+        last = k == len(bounds) - 2
+        sel = (t_eval >= start) & ((t_eval <= stop) if last else (t_eval < stop))
+        times = np.unique(np.concatenate([t_eval[sel], [stop]]))
+        if stop > start:
+            sol = solve_ivp(model.rhs, (start, stop), y, method=method, rtol=rtol, atol=atol,
+                            t_eval=times)
+            if not sol.success:
+                raise SimulationError(f'integration failed at t = {sol.t[-1]:.6g} s: '
+                                      f'{sol.message}')
+            nfev += sol.nfev
+            states = sol.y.T
+        else:
+            states = np.repeat(y[None], times.size, axis=0)
+        out[sel] = states[np.searchsorted(times, t_eval[sel])]
+        y = _normalised(states[-1])
+        if not last:
+            y = cuts[k].apply(y)
+    return Trajectory(t_eval, _normalised(out), nfev)
+
+
+class FixedStep:
+    """Classic RK4 with step h, carrying its own state (for real-time stepping).
+
+    :param model: the model to integrate.
+    :param y0: initial state; :param t0: initial time [s]; :param h: step [s].
+    """
+
+    def __init__(self, model: Model, y0: ArrayLike, t0: float, h: float) -> None:
+        if not h > 0:
+            raise SimulationError('the fixed step must be positive')
+        self.model = model
+        self.y = np.asarray(y0, dtype=float).copy()
+        self.t = float(t0)
+        self.h = float(h)
+
+    def step(self) -> Vec:
+        """Advance one step and return the new state."""
+        f, t, y, h = self.model.rhs, self.t, self.y, self.h
+        k1 = f(t, y)
+        k2 = f(t + h / 2, y + h / 2 * k1)
+        k3 = f(t + h / 2, y + h / 2 * k2)
+        k4 = f(t + h, y + h * k3)
+        self.y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.y[2:6] /= np.linalg.norm(self.y[2:6])
+        self.t = t + h
+        return self.y
+
+    def run(self, t_end: float, jumps: Sequence[Jump] = ()) -> Trajectory:
+        """Step to t_end (the last step shortened to land on it), applying jumps on the way."""
+        pending = sorted((j for j in jumps if j.t >= self.t), key=lambda j: j.t)
+        ts, ys = [self.t], [self.y.copy()]
+        while self.t < t_end - 1e-12 * max(1.0, abs(t_end)):
+            h_full = self.h
+            target = min(t_end, pending[0].t if pending else np.inf)
+            if self.t + self.h > target:
+                self.h = target - self.t
+            self.step()
+            self.h = h_full
+            while pending and pending[0].t <= self.t + 1e-12:
+                self.y = pending.pop(0).apply(self.y)
+            ts.append(self.t)
+            ys.append(self.y.copy())
+        return Trajectory(np.array(ts), np.array(ys))

@@ -1,0 +1,84 @@
+"""Parameter table of the simulator (node ``sphere_sim`` and tool ``sphere_simulate``).
+
+Pure module. The robot parameters are those of :data:`sphere_common.robot.ROBOT_TABLE`: give the
+simulator a second parameter file to make its "true" robot differ from the planner's.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from sphere_common.errors import ParameterError
+from sphere_common.param_table import ParamSpec
+from sphere_common.robot import ROBOT_TABLE, robot_from_flat
+from sphere_common.rotations import parse_quaternion
+from sphere_common.errors import SphereError
+
+NODE_NAME = 'sphere_sim'
+
+SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
+    ParamSpec('input', 'speed', 'what the rotors receive: speed (setpoints or timed plans) '
+              'or voltage [-]', kind='string', choices=('speed', 'voltage')),
+    ParamSpec('stream_follow', 'ideal', 'streamed speed setpoints: ideal (step, momentum '
+              'conserved) or servo (first order) [-]', kind='string',
+              choices=('ideal', 'servo')),
+    ParamSpec('servo_time_constant', 0.02, 'time constant of the rotor speed servo [s]',
+              low=1e-5, high=10.0),
+    ParamSpec('physics_rate_hz', 1000.0, 'fixed integration rate [Hz]', low=10.0,
+              high=100000.0),
+    ParamSpec('publish_rate_hz', 50.0, 'rate of odom and joint_states [Hz]', low=0.1,
+              high=10000.0),
+    ParamSpec('marker_rate_hz', 5.0, 'rate of visualisation markers, 0 for none [Hz]',
+              low=0.0, high=100.0),
+    ParamSpec('real_time_factor', 1.0, 'simulated seconds per wall second [-]', low=0.01,
+              high=1000.0),
+    ParamSpec('publish_clock', True, 'own sim time and publish /clock [-]', kind='bool',
+              read_only=True),
+    ParamSpec('command_timeout', 0.5, 'streamed commands older than this are stale; the '
+              'rotors are then ramped to zero [s]', low=0.0),
+    ParamSpec('stop_ramp_time', 1.0, 'time to ramp the rotors to zero on stale commands [s]',
+              low=1e-3),
+    ParamSpec('initial_x', 0.0, 'initial contact point x [m]'),
+    ParamSpec('initial_y', 0.0, 'initial contact point y [m]'),
+    ParamSpec('initial_orientation', (1.0, 0.0, 0.0, 0.0),
+              'initial orientation quaternion w, x, y, z (body -> odom) [-]',
+              kind='double_array', length=4, low=-1.0, high=1.0),
+    ParamSpec('rolling_resistance', 0.0, 'viscous rolling resistance torque coefficient '
+              '[N m s]', low=0.0),
+    ParamSpec('spin_resistance', 0.0, 'viscous spin resistance torque coefficient [N m s]',
+              low=0.0),
+    ParamSpec('bearing_friction', 0.0, 'rotor bearing viscous friction (voltage input) '
+              '[N m s]', low=0.0),
+    ParamSpec('odom_noise_position', 0.0, 'std of Gaussian noise on the odometry position [m]',
+              low=0.0),
+    ParamSpec('odom_noise_angle', 0.0, 'std of Gaussian noise on the odometry orientation, '
+              'as a rotation angle [rad]', low=0.0),
+    ParamSpec('odom_noise_twist', 0.0, 'std of Gaussian noise on the odometry twist '
+              '[m/s and rad/s]', low=0.0),
+    ParamSpec('noise_seed', 0, 'seed of the odometry noise generator [-]', kind='integer',
+              low=0),
+    ParamSpec('pushes', (), 'impulsive pushes as triples t, J_x, J_y (sim time [s], impulse '
+              'in odom [N s]) [-]', kind='double_array'),
+    ParamSpec('joints', ('rotor_1', 'rotor_2', 'rotor_3'),
+              'rotor joint names, in the order of command arrays [-]', kind='string_array',
+              length=3, read_only=True),
+    ParamSpec('odom_frame', 'odom', 'fixed frame of the odometry [-]', kind='string',
+              read_only=True),
+    ParamSpec('base_frame', 'base_link', 'body frame of the shell [-]', kind='string',
+              read_only=True),
+)
+
+
+def check_sim(values: Mapping[str, Any]) -> None:
+    """Cross-parameter check of the simulator's values."""
+    robot_from_flat(values)
+    try:
+        parse_quaternion(np.asarray(values.get('initial_orientation', (1, 0, 0, 0))),
+                         'initial_orientation')
+    except SphereError as exc:
+        raise ParameterError(str(exc)) from exc
+    pushes = values.get('pushes', ())
+    if len(pushes) % 3:
+        raise ParameterError('pushes must hold triples t, J_x, J_y')
