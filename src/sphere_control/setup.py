@@ -16,7 +16,9 @@ setup(
     zip_safe=True,
     maintainer='Sphere stack maintainers',
     maintainer_email='maintainers@sphere-stack.invalid',
-    description='Planner for the Chaplygin sphere with three rotors: control law (4.7), spin in place (4.6), rest-to-rest maneuvers and the motor model.',
+    description=(
+        'Planner for the Chaplygin sphere with three rotors: '
+        'control law (4.7), spin in place (4.6), rest-to-rest maneuvers and the motor model.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

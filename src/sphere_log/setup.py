@@ -16,7 +16,8 @@ setup(
     zip_safe=True,
     maintainer='Sphere stack maintainers',
     maintainer_email='maintainers@sphere-stack.invalid',
-    description='Recorder and replay of rosbag2-compatible MCAP bags, and plots of plans, runs and bags.',
+    description=(
+        'Recorder and replay of rosbag2-compatible MCAP bags, and plots of plans, runs and bags.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -16,7 +16,9 @@ setup(
     zip_safe=True,
     maintainer='Sphere stack maintainers',
     maintainer_email='maintainers@sphere-stack.invalid',
-    description='Simulator of the Chaplygin sphere with three rotors: full ball-and-rotor dynamics, offline tool and ROS node.',
+    description=(
+        'Simulator of the Chaplygin sphere with three rotors: '
+        'full ball-and-rotor dynamics, offline tool and ROS node.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

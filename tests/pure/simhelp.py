@@ -2,8 +2,7 @@
 
 The simulator gets only what the rotors would receive: rotor speeds sampled from the plan at
 Chebyshev points of short intervals (aligned with the phases, refined where the plan is less
-smooth) and joined by the interpolating polynomials, so the input is smooth inside each
-interval and the adaptive integrator's own error, not the sampling, limits the comparison. The derivative fed with it is the derivative
+smooth) and joined by the interpolating polynomials. The derivative fed with it is the derivative
 of the same polynomial, so rotor momentum and its rate are consistent.
 """
 
@@ -70,6 +69,7 @@ class ChebyshevSpeeds:
         a, b = self.edges[k], self.edges[k + 1]
         x = (2 * t - a - b) / (b - a)
         return cheb.chebval(x, self.coef[k]), cheb.chebval(x, self.dcoef[k]) * 2 / (b - a)
+
 
 def simulate_plan(plan, true_robot=None, samples=2001, rtol=1e-13, floor=None):
     """Integrate the full dynamics driven by the plan; return (plan table, trajectory, M)."""

@@ -34,7 +34,7 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               low=1e-6, high=180.0),
     ParamSpec('profile', 'cycloidal', 'law of motion of each phase [-]', kind='string',
               choices=PROFILES),
-    ParamSpec('motor_law', 'exact', 'voltage law: exact (with i N Omega\') or paper [-]',
+    ParamSpec('motor_law', 'exact', "voltage law: exact (with i N Omega') or paper [-]",
               kind='string', choices=MOTOR_LAWS),
     ParamSpec('command_rate_hz', 100.0, 'rate of streamed rotor commands [Hz]', low=1.0,
               high=10000.0),

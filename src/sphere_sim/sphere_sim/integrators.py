@@ -63,7 +63,8 @@ class Model:
             w = y[12:15]
             dw = (np.asarray(self.setpoints(t)) - w) / self.servo_tau  # type: ignore[misc]
             return rhs_speed(self.robot, self.floor, y, w, dw)
-        return rhs_voltage(self.robot, self.floor, y, np.asarray(self.voltages(t)))  # type: ignore[misc]
+        u = np.asarray(self.voltages(t))  # type: ignore[misc]
+        return rhs_voltage(self.robot, self.floor, y, u)
 
 
 @dataclass(frozen=True)

@@ -10,17 +10,19 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from sphere_common.errors import ParameterError
+from sphere_common.errors import ParameterError, SphereError
 from sphere_common.param_table import ParamSpec
 from sphere_common.robot import ROBOT_TABLE, robot_from_flat
 from sphere_common.rotations import parse_quaternion
-from sphere_common.errors import SphereError
 
 NODE_NAME = 'sphere_sim'
 
 SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('input', 'speed', 'what the rotors receive: speed (setpoints or timed plans) '
               'or voltage [-]', kind='string', choices=('speed', 'voltage')),
+    ParamSpec('speed_source', 'stream', 'which speed commands drive the rotors: stream '
+              '(Float64MultiArray setpoints) or trajectory (JointTrajectory plans); the other '
+              'is ignored [-]', kind='string', choices=('stream', 'trajectory')),
     ParamSpec('stream_follow', 'ideal', 'streamed speed setpoints: ideal (step, momentum '
               'conserved) or servo (first order) [-]', kind='string',
               choices=('ideal', 'servo')),

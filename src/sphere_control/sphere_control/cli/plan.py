@@ -109,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.example and (args.initial_orientation or args.final_orientation
                              or args.duration is not None):
-            raise SphereError('--example fixes the orientation and duration (the paper\'s); '
+            raise SphereError('--example fixes the orientation and duration (as in the paper); '
                               'drop --initial-orientation, --final-orientation, --duration')
         plan = make_plan(args)
         table = plan.sample(plan.times(args.dt))

@@ -1,0 +1,94 @@
+"""The planner's message conversions: the only place its message fields are read or written."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from sphere_common.errors import PlanningError
+from sphere_control.maneuver import PlanTable
+
+Vec = NDArray[np.float64]
+
+
+def path_points(msg: Path, frame: str, max_points: int) -> tuple[Vec, Vec | None]:
+    """Waypoints (n, 2) and the last pose's quaternion (w, x, y, z) of a nav_msgs/Path.
+
+    :raises PlanningError: on a wrong frame or too many poses (validity of the points is checked
+        by the planner).
+    """
+    if msg.header.frame_id and msg.header.frame_id != frame:
+        raise PlanningError(f'goal path is in frame {msg.header.frame_id!r}, but the odometry '
+                            f'frame is {frame!r} (no tf here): publish it in {frame!r}')
+    n = len(msg.poses)
+    if n > max_points:
+        raise PlanningError(f'goal path has {n} poses, more than max_waypoints = {max_points}')
+    pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses],
+                   dtype=float).reshape(-1, 2)
+    if n == 0:
+        return pts, None
+    o = msg.poses[-1].pose.orientation
+    return pts, np.array([o.w, o.x, o.y, o.z], dtype=float)
+
+
+def odom_state(msg: Odometry) -> tuple[Vec, Vec, float]:
+    """(x, y), quaternion (w, x, y, z) and speed |v| + R-free |omega| of an odometry message."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    motion = float(np.linalg.norm([v.x, v.y, v.z])) + float(np.linalg.norm([w.x, w.y, w.z]))
+    return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z]), motion
+
+
+def float_array(values: Sequence[float]) -> Float64MultiArray:
+    """A forward command; the caller guarantees finite values within limits."""
+    return Float64MultiArray(data=[float(v) for v in values])
+
+
+def _duration(t: float) -> Duration:
+    sec = int(np.floor(t))
+    return Duration(sec=sec, nanosec=min(999999999, int(round((t - sec) * 1e9))))
+
+
+def joint_trajectory(table: PlanTable, joints: Sequence[str], rotor_inertia: float,
+                     axes: Vec, angles0: Vec | None = None) -> JointTrajectory:
+    """The whole timed plan: rotor angle, speed and acceleration per point.
+
+    Angles are integrated from the speeds by the trapezoidal rule (starting at ``angles0``);
+    accelerations are N^-T K' / i.
+    """
+    msg = JointTrajectory()
+    msg.joint_names = list(joints)
+    acc = np.linalg.solve(axes.T, table.dmomentum.T).T / rotor_inertia
+    w = table.rotor_speed
+    angles = np.zeros_like(w) if angles0 is None else np.array(angles0, float)[None] + 0 * w
+    if table.t.size > 1:
+        steps = 0.5 * (w[1:] + w[:-1]) * np.diff(table.t)[:, None]
+        angles = angles + np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+    for k, t in enumerate(table.t):
+        msg.points.append(JointTrajectoryPoint(
+            positions=[float(v) for v in angles[k]], velocities=[float(v) for v in w[k]],
+            accelerations=[float(v) for v in acc[k]], time_from_start=_duration(float(t))))
+    return msg
+
+
+def planned_path(table: PlanTable, frame: str, stamp: object) -> Path:
+    """The planned contact path as nav_msgs/Path (positions and orientations of the ball)."""
+    msg = Path()
+    msg.header.frame_id = frame
+    msg.header.stamp = stamp
+    for (x, y), q in zip(table.position, table.quat):
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        pose.pose.orientation.w, pose.pose.orientation.x = float(q[0]), float(q[1])
+        pose.pose.orientation.y, pose.pose.orientation.z = float(q[2]), float(q[3])
+        msg.poses.append(pose)
+    return msg

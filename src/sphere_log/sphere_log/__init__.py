@@ -1,0 +1,1 @@
+"""Logs of the sphere stack: recorder and replay of MCAP bags (issue 6) and plots (``cli/``)."""

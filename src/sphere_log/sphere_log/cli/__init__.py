@@ -1,0 +1,1 @@
+"""Offline command-line tools for logs and plots."""

@@ -1,0 +1,181 @@
+"""Real-time stepping of the simulator: inputs, watchdog, pushes, noise (pure, no ROS).
+
+The node calls :meth:`RealTimeSim.advance` with the sim time elapsed since the last call and
+feeds it commands; everything that is not message handling lives here.
+
+Inputs (parameter ``input``):
+
+- ``speed``: streamed setpoints, followed ideally (the rotors jump to each setpoint, the momentum
+  about the contact point is conserved across the jump) or by a first-order servo; or a whole
+  timed plan (rotor speeds with their derivatives) joined by Hermite interpolation.
+- ``voltage``: streamed motor voltages, held between updates.
+
+Watchdog: when streamed commands are older than ``command_timeout``, the rotor speed setpoint
+ramps linearly to zero over ``stop_ramp_time`` (voltages drop to zero), so the ball comes to
+rest; a finished timed plan holds its last point (at rest).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sphere_common.errors import SimulationError
+from sphere_common.robot import RobotParams
+from sphere_sim.dynamics import energy, Floor, kinematics, momentum_fixed, push_jump
+from sphere_sim.dynamics import rest_state, rotation, slip
+from sphere_sim.inputs import HermiteSpeeds
+from sphere_sim.integrators import FixedStep, Model, rotor_step
+
+Vec = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Settings of a real-time run (see the simulator's parameter table for units)."""
+
+    input: str = 'speed'
+    stream_follow: str = 'ideal'
+    servo_time_constant: float = 0.02
+    physics_rate_hz: float = 1000.0
+    command_timeout: float = 0.5
+    stop_ramp_time: float = 1.0
+    initial_x: float = 0.0
+    initial_y: float = 0.0
+    initial_orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    pushes: tuple[float, ...] = ()
+
+
+class RealTimeSim:
+    """A fixed-step simulation that accepts commands as it goes."""
+
+    def __init__(self, robot: RobotParams, floor: Floor, settings: SimSettings) -> None:
+        self.robot, self.floor, self.settings = robot, floor, settings
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial state, at rest, with no command."""
+        s = self.settings
+        self.t = 0.0
+        self.y = rest_state(s.initial_x, s.initial_y, s.initial_orientation)
+        self.held = np.zeros(3)
+        self.last_command = -np.inf
+        self.stale = False
+        self.stale_since = 0.0
+        self.stale_from = np.zeros(3)
+        self.trajectory: tuple[float, HermiteSpeeds] | None = None
+        triples = np.asarray(s.pushes, dtype=float).reshape(-1, 3)
+        self.pending_pushes = sorted(map(tuple, triples))
+        mode = 'voltage' if s.input == 'voltage' else (
+            'servo' if s.stream_follow == 'servo' else 'speed')
+        self.model = Model(self.robot, self.floor, mode, speeds=self._speeds,
+                           setpoints=self._setpoint, servo_tau=s.servo_time_constant,
+                           voltages=self._voltage)
+        self.stepper = FixedStep(self.model, self.y, 0.0, 1.0 / s.physics_rate_hz)
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _ramp(self, t: float) -> tuple[Vec, Vec]:
+        frac = (t - self.stale_since) / self.settings.stop_ramp_time
+        if frac >= 1.0:
+            return np.zeros(3), np.zeros(3)
+        return self.stale_from * (1.0 - frac), -self.stale_from / self.settings.stop_ramp_time
+
+    def _speeds(self, t: float) -> tuple[Vec, Vec]:
+        if self.trajectory is not None:
+            t0, spline = self.trajectory
+            return spline(t - t0)
+        if self.stale:
+            return self._ramp(t)
+        return self.held, np.zeros(3)
+
+    def _setpoint(self, t: float) -> Vec:
+        return self._speeds(t)[0]
+
+    def _voltage(self, t: float) -> Vec:
+        return np.zeros(3) if self.stale else self.held
+
+    def command_speeds(self, w: Vec) -> None:
+        """A streamed rotor-speed setpoint [rad/s], effective now."""
+        self._check_stream('speed')
+        self.trajectory = None
+        self.stale = False
+        self.last_command = self.t
+        if self.model.mode == 'speed':
+            self.y = rotor_step(self.robot, self.t, w).apply(self.y)
+            self.stepper.y = self.y
+        self.held = np.asarray(w, dtype=float).copy()
+
+    def command_voltages(self, u: Vec) -> None:
+        """A streamed motor-voltage command [V], held until the next."""
+        self._check_stream('voltage')
+        self.stale = False
+        self.last_command = self.t
+        self.held = np.asarray(u, dtype=float).copy()
+
+    def command_trajectory(self, t: Vec, w: Vec, dw: Vec) -> None:
+        """A whole timed plan starting now: rotor speeds and their derivatives at times t."""
+        self._check_stream('speed')
+        if np.linalg.norm(w[0] - self.y[12:15]) > 1e-6 * max(1.0, np.abs(w).max()):
+            raise SimulationError('a trajectory must start at the current rotor speeds '
+                                  f'{self.y[12:15].tolist()}, not {w[0].tolist()}')
+        self.trajectory = (self.t - float(t[0]), HermiteSpeeds(t, w, dw))
+        self.stale = False
+        self.held = w[-1].copy()
+        self.last_command = self.t + float(t[-1] - t[0])
+
+    def _check_stream(self, kind: str) -> None:
+        wanted = 'voltage' if self.settings.input == 'voltage' else 'speed'
+        if kind != wanted:
+            raise SimulationError(f'{kind} commands are ignored: the simulator input is '
+                                  f'{self.settings.input}')
+
+    # -- stepping -----------------------------------------------------------------------------
+    def advance(self, duration: float) -> int:
+        """Step the physics by ``duration`` seconds of sim time; returns the step count."""
+        steps = int(round(duration / self.stepper.h))
+        for _ in range(steps):
+            self._watchdog()
+            self.stepper.y = self.y
+            self.stepper.t = self.t
+            self.y = self.stepper.step()
+            self.t = self.stepper.t
+            while self.pending_pushes and self.pending_pushes[0][0] <= self.t:
+                _, jx, jy = self.pending_pushes.pop(0)
+                self.y = push_jump(self.robot, self.y, np.array([jx, jy]))
+            if not np.all(np.isfinite(self.y)):
+                raise SimulationError(f'the state became non-finite at t = {self.t:.6g} s')
+        return steps
+
+    def _watchdog(self) -> None:
+        timeout = self.settings.command_timeout
+        if self.trajectory is not None:
+            t0, spline = self.trajectory
+            if self.t - t0 >= spline.t_end:
+                self.trajectory = None
+            return
+        if timeout > 0 and not self.stale and self.t - self.last_command > timeout \
+                and np.isfinite(self.last_command):
+            self.stale = True
+            self.stale_since = self.t
+            self.stale_from = self.y[12:15].copy()
+
+    # -- health -------------------------------------------------------------------------------
+    def health(self) -> dict[str, float]:
+        """Momentum in fixed axes, energy, no-slip residual and orthonormality drift."""
+        dxy, _ = kinematics(self.robot, self.y)
+        rq = rotation(self.y[2:6])
+        m = momentum_fixed(self.robot, self.y)
+        return {'M_x': m[0], 'M_y': m[1], 'M_z': m[2], 'energy': energy(self.robot, self.y),
+                'slip': slip(self.robot, self.y, dxy),
+                'orthonormality': float(np.abs(rq @ rq.T - np.eye(3)).max()),
+                'quaternion_norm_drift': float(abs(np.linalg.norm(self.y[2:6]) - 1.0))}
+
+    def motor_torque(self) -> Vec:
+        """Torque each motor applies to its rotor [N m] (rotor axial momentum rate)."""
+        if self.model.mode == 'voltage':
+            return self.robot.c_u * self.held - self.robot.c_v * self.y[12:15]
+        _, dw = self._speeds(self.t)
+        dy = self.model.rhs(self.t, self.y)
+        return self.robot.rotor_inertia * (np.asarray(dw) + self.robot.N @ dy[6:9])

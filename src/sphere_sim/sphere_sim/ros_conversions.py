@@ -1,0 +1,161 @@
+"""The simulator's message conversions: the only place its message fields are read or written.
+
+Frames (REP 103/105): ``odom`` is the fixed frame (x, y on the floor, z up); ``base_link`` is
+the shell, its axes the principal body axes e1, e2, e3 (a rolling ball has no "forward"). The
+odometry pose is the ball centre (x, y, R) with the shell's full orientation; its twist is in
+``base_link``: the centre's velocity and the body angular velocity Omega, both in body axes.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from sphere_common.errors import SimulationError
+from sphere_common.robot import RobotParams
+from sphere_sim.dynamics import kinematics, rotation
+
+Vec = NDArray[np.float64]
+
+#: Variances published when no noise is simulated (small, non-zero, as consumers expect).
+BASE_VARIANCE = 1e-9
+
+
+def stamp_from_seconds(t: float) -> Time:
+    """builtin_interfaces/Time from seconds (t >= 0)."""
+    sec = int(np.floor(t))
+    return Time(sec=sec, nanosec=min(999999999, int(round((t - sec) * 1e9))))
+
+
+def covariance(position_std: float, angle_std: float) -> list[float]:
+    """6x6 row-major covariance of (x, y, z, roll, pitch, yaw) with the given std."""
+    pos = max(position_std ** 2, BASE_VARIANCE)
+    ang = max(angle_std ** 2, BASE_VARIANCE)
+    return list(np.diag([pos, pos, pos, ang, ang, ang]).ravel())
+
+
+def odometry(robot: RobotParams, y: Vec, t: float, odom_frame: str, base_frame: str,
+             noise: tuple[Vec, Vec, Vec] | None = None,
+             std: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Odometry:
+    """nav_msgs/Odometry of state y at time t.
+
+    :param noise: optional (position offset [m], small rotation vector [rad], twist offset)
+        added to what is published (never to the state).
+    """
+    msg = Odometry()
+    msg.header.stamp = stamp_from_seconds(t)
+    msg.header.frame_id = odom_frame
+    msg.child_frame_id = base_frame
+    q = y[2:6] / np.linalg.norm(y[2:6])
+    pos = np.array([y[0], y[1], robot.radius])
+    om = y[6:9].copy()
+    dxy, _ = kinematics(robot, y)
+    v_body = rotation(q).T @ np.array([dxy[0], dxy[1], 0.0])
+    if noise is not None:
+        from sphere_common.rotations import quat_multiply, rotvec_to_quat
+        pos = pos + noise[0]
+        q = quat_multiply(rotvec_to_quat(noise[1]), q)
+        v_body = v_body + noise[2][:3]
+        om = om + noise[2][3:]
+    msg.pose.pose = Pose(position=Point(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])),
+                         orientation=Quaternion(w=float(q[0]), x=float(q[1]), y=float(q[2]),
+                                                z=float(q[3])))
+    msg.pose.covariance = covariance(std[0], std[1])
+    msg.twist.twist.linear = Vector3(x=float(v_body[0]), y=float(v_body[1]),
+                                     z=float(v_body[2]))
+    msg.twist.twist.angular = Vector3(x=float(om[0]), y=float(om[1]), z=float(om[2]))
+    msg.twist.covariance = covariance(std[2], std[2])
+    return msg
+
+
+def joint_state(joints: Sequence[str], y: Vec, torque: Vec, t: float) -> JointState:
+    """sensor_msgs/JointState: rotor angles [rad], speeds [rad/s], motor torques [N m]."""
+    msg = JointState()
+    msg.header.stamp = stamp_from_seconds(t)
+    msg.name = list(joints)
+    msg.position = [float(v) for v in y[9:12]]
+    msg.velocity = [float(v) for v in y[12:15]]
+    msg.effort = [float(v) for v in torque]
+    return msg
+
+
+def command_vector(data: Sequence[float], size: int, limit: float, what: str) -> Vec:
+    """Validate a Float64MultiArray command: length, finiteness, limit.
+
+    :raises SimulationError: with the reason; the command is then ignored.
+    """
+    values = np.asarray(list(data), dtype=float)
+    if values.size != size:
+        raise SimulationError(f'{what} command has {values.size} values, expected {size}')
+    if not np.all(np.isfinite(values)):
+        raise SimulationError(f'{what} command has NaN or infinite values: {values.tolist()}')
+    if np.any(np.abs(values) > limit):
+        raise SimulationError(f'{what} command {values.tolist()} exceeds the limit {limit:g}')
+    return values
+
+
+def trajectory_samples(joint_names: Sequence[str], joints: Sequence[str],
+                       points: Sequence, limit: float) -> tuple[Vec, Vec, Vec]:
+    """(t, omega, omega') from a trajectory_msgs/JointTrajectory, reordered to ``joints``.
+
+    Velocities are the rotor speeds; accelerations their derivatives (required).
+    :raises SimulationError: on wrong joints, missing fields, NaN, limits or bad timing.
+    """
+    names = list(joint_names)
+    if sorted(names) != sorted(joints):
+        raise SimulationError(f'trajectory joints {names} do not match {list(joints)}')
+    order = [names.index(j) for j in joints]
+    if len(points) < 2:
+        raise SimulationError('a trajectory needs at least two points')
+    t, w, dw = [], [], []
+    for p in points:
+        if len(p.velocities) != len(names) or len(p.accelerations) != len(names):
+            raise SimulationError('every trajectory point needs velocities and accelerations')
+        t.append(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec)
+        w.append([p.velocities[k] for k in order])
+        dw.append([p.accelerations[k] for k in order])
+    t_a, w_a, dw_a = np.array(t), np.array(w), np.array(dw)
+    if not (np.all(np.isfinite(w_a)) and np.all(np.isfinite(dw_a))):
+        raise SimulationError('trajectory has NaN or infinite values')
+    if np.any(np.diff(t_a) <= 0):
+        raise SimulationError('trajectory times must increase strictly')
+    if np.any(np.abs(w_a) > limit):
+        raise SimulationError(f'trajectory exceeds the rotor speed limit {limit:g} rad/s')
+    return t_a, w_a, dw_a
+
+
+def markers(robot: RobotParams, y: Vec, trail: Vec, contact_trace: Vec, t: float,
+            frame: str) -> MarkerArray:
+    """The ball (a sphere), its trail on the floor and the contact trace on the shell."""
+    stamp = stamp_from_seconds(t)
+    out = MarkerArray()
+    ball = Marker(type=Marker.SPHERE, action=Marker.ADD, id=0, ns='ball')
+    ball.header.frame_id, ball.header.stamp = frame, stamp
+    ball.pose.position = Point(x=float(y[0]), y=float(y[1]), z=float(robot.radius))
+    q = y[2:6] / np.linalg.norm(y[2:6])
+    ball.pose.orientation = Quaternion(w=float(q[0]), x=float(q[1]), y=float(q[2]),
+                                       z=float(q[3]))
+    d = 2 * robot.radius
+    ball.scale = Vector3(x=d, y=d, z=d)
+    ball.color = ColorRGBA(r=0.8, g=0.8, b=0.9, a=0.5)
+    out.markers.append(ball)
+    for k, (points, color) in enumerate(((trail, (0.1, 0.4, 1.0)),
+                                         (contact_trace, (1.0, 0.3, 0.1))), start=1):
+        line = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=k,
+                      ns='trail' if k == 1 else 'contact_trace')
+        line.header.frame_id, line.header.stamp = frame, stamp
+        line.pose.orientation.w = 1.0
+        line.scale.x = 0.005 * max(robot.radius / 0.15, 0.1)
+        line.color = ColorRGBA(r=color[0], g=color[1], b=color[2], a=1.0)
+        line.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points]
+        out.markers.append(line)
+    return out

@@ -1,0 +1,197 @@
+"""ROS node ``sphere_sim``: the simulated ball on sim time.
+
+Subscribes (relative names): ``rotor_speed_controller/commands`` and
+``rotor_voltage_controller/commands`` (std_msgs/Float64MultiArray, ros2_control forward-command
+convention, values in the order of ``joints``), ``rotor_trajectory_controller/joint_trajectory``
+(trajectory_msgs/JointTrajectory). Publishes ``odom``, ``joint_states``, ``markers``,
+``/clock`` (when ``publish_clock``) and ``/diagnostics``. Services ``~/reset``, ``~/pause``,
+``~/resume`` (std_srvs/Trigger).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from sphere_common import ros_diagnostics
+from sphere_common.errors import SphereError
+from sphere_common.node_main import run_node
+from sphere_common.robot import robot_from_flat
+from sphere_common.ros_params import declare_table
+from sphere_sim import ros_conversions as conv
+from sphere_sim.dynamics import Floor
+from sphere_sim.realtime import RealTimeSim, SimSettings
+from sphere_sim.sim_params import check_sim, NODE_NAME, SIM_TABLE
+
+DESCRIPTION = """\
+Simulate the Chaplygin sphere with three rotors in real time (fixed-step RK4 of the full
+dynamics (2.6)+(2.7)), on sim time it owns. Takes rotor-speed or voltage commands and timed
+rotor trajectories; publishes odometry, joint states, markers, /clock and its health on
+/diagnostics."""
+
+WALL_TICK = 0.01
+
+
+class SimNode(Node):
+    """Thin node around :class:`sphere_sim.realtime.RealTimeSim`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.values = declare_table(self, SIM_TABLE, check_sim)
+        v = self.values
+        self.robot = robot_from_flat(v)
+        floor = Floor(v['rolling_resistance'], v['spin_resistance'], v['bearing_friction'])
+        settings = SimSettings(v['input'], v['stream_follow'], v['servo_time_constant'],
+                               v['physics_rate_hz'], v['command_timeout'], v['stop_ramp_time'],
+                               v['initial_x'], v['initial_y'], tuple(v['initial_orientation']),
+                               tuple(v['pushes']))
+        self.sim = RealTimeSim(self.robot, floor, settings)
+        self.joints: Sequence[str] = list(v['joints'])
+        self.rng = np.random.default_rng(v['noise_seed'])
+        self.paused = False
+        self.problem = ''
+        self.trail: list[tuple[float, float, float]] = []
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.odom_pub = self.create_publisher(Odometry, 'odom', reliable)
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self.marker_pub = self.create_publisher(MarkerArray, 'markers', 1)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10) if v['publish_clock'] \
+            else None
+        self.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
+                                 self.on_speeds, 10)
+        self.create_subscription(Float64MultiArray, 'rotor_voltage_controller/commands',
+                                 self.on_voltages, 10)
+        self.create_subscription(JointTrajectory, 'rotor_trajectory_controller/joint_trajectory',
+                                 self.on_trajectory, 10)
+        self.create_service(Trigger, '~/reset', self.on_reset)
+        self.create_service(Trigger, '~/pause', self.on_pause)
+        self.create_service(Trigger, '~/resume', self.on_resume)
+        self.next_publish = 0.0
+        self.next_marker = 0.0
+        self.next_diag = 0.0
+        self.wall = time.monotonic()
+        self.create_timer(WALL_TICK, self.on_tick)
+
+    # -- commands -----------------------------------------------------------------------------
+    def _reject(self, exc: SphereError) -> None:
+        self.problem = str(exc)
+        self.get_logger().warn(f'command rejected: {exc}', throttle_duration_sec=1.0)
+
+    def on_speeds(self, msg: Float64MultiArray) -> None:
+        if self.values['speed_source'] != 'stream':
+            return
+        try:
+            w = conv.command_vector(msg.data, 3, self.robot.rotor_speed_limit, 'rotor speed')
+            self.sim.command_speeds(w)
+        except SphereError as exc:
+            self._reject(exc)
+
+    def on_voltages(self, msg: Float64MultiArray) -> None:
+        try:
+            u = conv.command_vector(msg.data, 3, self.robot.voltage_limit, 'voltage')
+            self.sim.command_voltages(u)
+        except SphereError as exc:
+            self._reject(exc)
+
+    def on_trajectory(self, msg: JointTrajectory) -> None:
+        if self.values['speed_source'] != 'trajectory':
+            return
+        try:
+            t, w, dw = conv.trajectory_samples(msg.joint_names, self.joints, msg.points,
+                                               self.robot.rotor_speed_limit)
+            self.sim.command_trajectory(t, w, dw)
+        except SphereError as exc:
+            self._reject(exc)
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        self.sim.reset()
+        self.trail.clear()
+        self.next_publish = self.next_marker = self.next_diag = 0.0
+        response.success, response.message = True, 'reset to the initial state'
+        return response
+
+    def on_pause(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        self.paused = True
+        response.success, response.message = True, 'paused'
+        return response
+
+    def on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        self.paused = False
+        self.wall = time.monotonic()
+        response.success, response.message = True, 'resumed'
+        return response
+
+    # -- time ---------------------------------------------------------------------------------
+    def on_tick(self) -> None:
+        now = time.monotonic()
+        elapsed, self.wall = now - self.wall, now
+        if not self.paused:
+            rtf = self.get_parameter('real_time_factor').value
+            try:
+                self.sim.advance(min(elapsed, 0.2) * rtf)
+            except SphereError as exc:
+                self.problem = f'{exc}; simulation reset'
+                self.get_logger().error(self.problem)
+                self.sim.reset()
+        self.publish()
+
+    def publish(self) -> None:
+        t = self.sim.t
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=conv.stamp_from_seconds(t)))
+        v = self.values
+        if t >= self.next_publish:
+            self.next_publish = t + 1.0 / self.get_parameter('publish_rate_hz').value
+            std = (self.get_parameter('odom_noise_position').value,
+                   self.get_parameter('odom_noise_angle').value,
+                   self.get_parameter('odom_noise_twist').value)
+            noise = None
+            if any(s > 0 for s in std):
+                noise = (np.append(self.rng.normal(0, std[0], 2), 0.0),
+                         self.rng.normal(0, std[1], 3), self.rng.normal(0, std[2], 6))
+            self.odom_pub.publish(conv.odometry(self.robot, self.sim.y, t, v['odom_frame'],
+                                                v['base_frame'], noise, std))
+            self.joint_pub.publish(conv.joint_state(self.joints, self.sim.y,
+                                                    self.sim.motor_torque(), t))
+            self.trail.append((self.sim.y[0], self.sim.y[1], 0.0))
+            del self.trail[:-2000]
+        rate = self.get_parameter('marker_rate_hz').value
+        if rate > 0 and t >= self.next_marker:
+            self.next_marker = t + 1.0 / rate
+            self.marker_pub.publish(conv.markers(self.robot, self.sim.y, np.array(self.trail),
+                                                 np.zeros((0, 3)), t, v['odom_frame']))
+        if t >= self.next_diag or self.problem:
+            self.next_diag = t + 1.0
+            self.publish_diagnostics(t)
+
+    def publish_diagnostics(self, t: float) -> None:
+        health = self.sim.health()
+        level, message = 'ok', 'simulating'
+        if self.sim.stale and np.any(self.sim.y[12:15] != 0):
+            level, message = 'warn', 'rotor commands stale: rotors ramped to zero'
+        if self.problem:
+            level, message = 'warn', self.problem
+            self.problem = ''
+        if self.paused:
+            message = 'paused'
+        values = dict(health, sim_time=t, input=self.values['input'])
+        status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message, values)
+        self.diag_pub.publish(ros_diagnostics.array(conv.stamp_from_seconds(t), [status]))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node(SimNode, 'sphere_sim', DESCRIPTION, SIM_TABLE, args)

@@ -1,0 +1,97 @@
+"""ROS test isolation: a free ROS_DOMAIN_ID for this run, discovery on localhost only.
+
+The variables are set at import, before any rclpy context exists, and are inherited by every
+node process the tests start. Each test gets its own rclpy Context.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import domain_coordinator
+import pytest
+
+_DOMAIN = domain_coordinator.domain_id()
+os.environ['ROS_DOMAIN_ID'] = str(_DOMAIN.__enter__())
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.pop('ROS_LOCALHOST_ONLY', None)
+
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+
+
+@pytest.fixture
+def context():
+    """A fresh rclpy context, shut down after the test even when it fails."""
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def executor(context):
+    """A single-threaded executor on the test's context."""
+    ex = SingleThreadedExecutor(context=context)
+    yield ex
+    ex.shutdown()
+
+
+def spin_until(executor, predicate, timeout=20.0):
+    """Spin until predicate() is true or the steady-clock deadline passes; returns the result."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=0.02)
+    return bool(predicate())
+
+
+class NodeProcess:
+    """A node executable run as a separate process with the repository's config."""
+
+    def __init__(self, exe, *ros_args, params=('config/sphere.yaml',), extra=()):
+        cmd = [str(BIN / exe), *extra, '--ros-args']
+        for p in params:
+            cmd += ['--params-file', str(ROOT / p)]
+        cmd += list(ros_args)
+        self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)
+
+    def interrupt(self, timeout=20.0):
+        """SIGINT, wait; returns (exit code, output)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, _ = self.proc.communicate()
+        return self.proc.returncode, out
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.communicate()
+
+
+@pytest.fixture
+def processes():
+    """Start node processes; all are killed at teardown if still running."""
+    started = []
+
+    def start(*args, **kwargs):
+        p = NodeProcess(*args, **kwargs)
+        started.append(p)
+        return p
+
+    yield start
+    for p in started:
+        p.kill()

@@ -1,0 +1,39 @@
+"""The colcon workspace builds with colcon from PyPI and its installed executables run."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+
+
+def test_colcon_build_and_run_installed_executable(tmp_path):
+    """colcon build --symlink-install of ../src, then lib/<pkg>/<exe> as ros2 run would."""
+    build = subprocess.run(
+        [str(BIN / 'colcon'), '--log-base', str(tmp_path / 'log'), 'build', '--symlink-install',
+         '--base-paths', '../src', '--build-base', str(tmp_path / 'build'),
+         '--install-base', str(tmp_path / 'install')],
+        cwd=ROOT / 'ros2_ws', capture_output=True, text=True, timeout=600)
+    assert build.returncode == 0, build.stdout + build.stderr
+    install = tmp_path / 'install'
+    for pkg, exes in (('sphere_control', ('sphere_planner', 'sphere_plan', 'sphere_goal')),
+                      ('sphere_sim', ('sphere_sim', 'sphere_simulate')),
+                      ('sphere_log', ('sphere_recorder', 'sphere_replay', 'sphere_plot'))):
+        assert (install / pkg / 'share/ament_index/resource_index/packages' / pkg).exists()
+        for exe in exes:
+            assert (install / pkg / 'lib' / pkg / exe).exists(), exe
+    env = dict(os.environ, AMENT_PREFIX_PATH=os.pathsep.join(
+        [str(install / p) for p in ('sphere_common', 'sphere_control', 'sphere_sim')]))
+    out = tmp_path / 'circle.csv'
+    run = subprocess.run([str(install / 'sphere_control/lib/sphere_control/sphere_plan'),
+                          '--params', str(ROOT / 'config/paper.yaml'), '--example', 'circle',
+                          '--dt', '0.01', '--out', str(out)],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith('t,phase,x,y,qw') and len(lines) == 102
+    helped = subprocess.run([str(install / 'sphere_sim/lib/sphere_sim/sphere_sim'), '--help'],
+                            env=env, capture_output=True, text=True, timeout=120)
+    assert helped.returncode == 0 and 'real time' in helped.stdout

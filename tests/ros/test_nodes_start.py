@@ -1,0 +1,48 @@
+"""Every node executable comes up as a process with config/sphere.yaml and exits on SIGINT."""
+
+import pytest
+import rclpy
+
+from tests.ros.conftest import spin_until
+
+NODES = ['sphere_planner', 'sphere_sim', 'sphere_recorder', 'sphere_replay']
+
+
+@pytest.mark.parametrize('exe', NODES)
+def test_node_process_starts_and_stops(exe, context, executor, processes):
+    """The node appears in the ROS graph and exits with code 0 on SIGINT."""
+    proc = processes(exe)
+    probe = rclpy.create_node('probe', context=context)
+    executor.add_node(probe)
+    try:
+        seen = spin_until(executor, lambda: exe in probe.get_node_names(), timeout=30.0)
+        assert seen, f'{exe} did not appear in the graph; output: {proc.interrupt()[1]}'
+        code, out = proc.interrupt()
+        assert code == 0, out
+    finally:
+        probe.destroy_node()
+
+
+def test_namespaced_node_uses_wildcard_config(context, executor, processes):
+    """Under -r __ns:=/ball1 the /** and /**/sphere_sim keys still apply."""
+    proc = processes('sphere_sim', '-r', '__ns:=/ball1', '-p', 'publish_clock:=false')
+    probe = rclpy.create_node('probe', context=context)
+    executor.add_node(probe)
+    try:
+        found = spin_until(executor, lambda: ('sphere_sim', '/ball1') in
+                           probe.get_node_names_and_namespaces(), timeout=30.0)
+        assert found, proc.interrupt()[1]
+        topics = dict(probe.get_topic_names_and_types())
+        assert spin_until(executor, lambda: '/ball1/odom' in dict(
+            probe.get_topic_names_and_types()), timeout=10.0), topics
+        assert proc.interrupt()[0] == 0
+    finally:
+        probe.destroy_node()
+
+
+def test_bad_start_up_parameter_exits_with_a_clear_error(processes):
+    """An invalid robot (triangle inequality) stops the node at start-up with its reason."""
+    proc = processes('sphere_planner', '-p', 'robot.inertia:=[1.0,1.0,3.0]')
+    out, _ = proc.proc.communicate(timeout=30)
+    assert proc.proc.returncode != 0
+    assert 'triangle inequality' in out
