@@ -24,7 +24,7 @@ $(STAMP): $(SETUP_FILES)
 	@touch $@
 
 lint: $(STAMP)
-	$(BIN)/flake8 src tests bench
+	$(BIN)/flake8 src tests bench scripts
 
 test-pure: $(STAMP)
 	$(BIN)/python -m pytest -p no:cacheprovider tests/pure
@@ -36,7 +36,7 @@ test: lint $(STAMP)
 	$(BIN)/python -m pytest -p no:cacheprovider tests
 
 demo: $(STAMP)
-	$(BIN)/python -m sphere_control.demo
+	$(BIN)/python scripts/demo.py
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py

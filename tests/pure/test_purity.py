@@ -20,7 +20,7 @@ BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'sensor_msgs', 'tra
            'visualization_msgs', 'diagnostic_msgs', 'rosgraph_msgs', 'builtin_interfaces',
            'rcl_interfaces', 'std_srvs']
 
-SCRIPT = '''
+SCRIPT = """
 import importlib, sys
 class Block:
     def find_spec(self, name, path=None, target=None):
@@ -30,7 +30,7 @@ sys.meta_path.insert(0, Block())
 for mod in {modules!r}:
     importlib.import_module(mod)
 print('ok')
-'''
+"""
 
 
 def test_pure_modules_import_without_ros():

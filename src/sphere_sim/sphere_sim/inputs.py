@@ -44,15 +44,17 @@ class HermiteSpeeds:
         _check_samples(t, domega, 'rotor accelerations')
         self.t_end = float(t[-1])
         self.t_start = float(t[0])
-        self._spline = CubicHermiteSpline(t, omega, domega, extrapolate=False)
+        self._spline = CubicHermiteSpline(t, omega, domega)
         self._deriv = self._spline.derivative()
         self._last = omega[-1].copy()
         self._first = omega[0].copy()
 
     def __call__(self, t: float) -> tuple[Vec, Vec]:
-        if t >= self.t_end:
+        # Hold outside the samples, but evaluate the end points themselves on the spline:
+        # integrators evaluate the right-hand side exactly at the end of the interval.
+        if t > self.t_end:
             return self._last, np.zeros(3)
-        if t <= self.t_start:
+        if t < self.t_start:
             return self._first, np.zeros(3)
         return self._spline(t), self._deriv(t)
 
@@ -78,7 +80,7 @@ class SplineVoltages:
         self._last = u[-1].copy()
 
     def __call__(self, t: float) -> Vec:
-        return self._last if t >= self.t_end else self._spline(t)
+        return self._last if t > self.t_end else self._spline(t)
 
 
 class HeldSetpoints:

@@ -59,6 +59,7 @@ class RealTimeSim:
         """Back to the initial state, at rest, with no command."""
         s = self.settings
         self.t = 0.0
+        self.carry = 0.0
         self.y = rest_state(s.initial_x, s.initial_y, s.initial_orientation)
         self.held = np.zeros(3)
         self.last_command = -np.inf
@@ -134,7 +135,9 @@ class RealTimeSim:
     # -- stepping -----------------------------------------------------------------------------
     def advance(self, duration: float) -> int:
         """Step the physics by ``duration`` seconds of sim time; returns the step count."""
-        steps = int(round(duration / self.stepper.h))
+        self.carry += duration
+        steps = int(np.floor(self.carry / self.stepper.h + 1e-9))
+        self.carry -= steps * self.stepper.h
         for _ in range(steps):
             self._watchdog()
             self.stepper.y = self.y

@@ -42,7 +42,7 @@ dynamics (2.6)+(2.7)), on sim time it owns. Takes rotor-speed or voltage command
 rotor trajectories; publishes odometry, joint states, markers, /clock and its health on
 /diagnostics."""
 
-WALL_TICK = 0.01
+WALL_TICK = 0.005
 
 
 class SimNode(Node):
@@ -84,6 +84,8 @@ class SimNode(Node):
         self.next_marker = 0.0
         self.next_diag = 0.0
         self.wall = time.monotonic()
+        self.tick_sim = 0.0
+        self.achieved = 0.0
         self.create_timer(WALL_TICK, self.on_tick)
 
     # -- commands -----------------------------------------------------------------------------
@@ -137,12 +139,18 @@ class SimNode(Node):
 
     # -- time ---------------------------------------------------------------------------------
     def on_tick(self) -> None:
+        # Every tick advances the same sim time, so /clock moves in even steps and nodes on sim
+        # time see regular ticks; when the machine cannot keep up, sim time runs slower than
+        # real_time_factor asks (the achieved factor is on /diagnostics).
         now = time.monotonic()
-        elapsed, self.wall = now - self.wall, now
+        self.achieved = 0.9 * self.achieved + 0.1 * (self.tick_sim / max(now - self.wall, 1e-6))
+        self.wall = now
+        self.tick_sim = 0.0
         if not self.paused:
             rtf = self.get_parameter('real_time_factor').value
             try:
-                self.sim.advance(min(elapsed, 0.2) * rtf)
+                self.tick_sim = WALL_TICK * rtf
+                self.sim.advance(self.tick_sim)
             except SphereError as exc:
                 self.problem = f'{exc}; simulation reset'
                 self.get_logger().error(self.problem)
@@ -188,7 +196,8 @@ class SimNode(Node):
             self.problem = ''
         if self.paused:
             message = 'paused'
-        values = dict(health, sim_time=t, input=self.values['input'])
+        values = dict(health, sim_time=t, input=self.values['input'],
+                      achieved_real_time_factor=self.achieved)
         status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message, values)
         self.diag_pub.publish(ros_diagnostics.array(conv.stamp_from_seconds(t), [status]))
 

@@ -1,0 +1,173 @@
+"""``make demo``: the stack's main job, end to end, in about a minute.
+
+1. Offline: plan the paper's two examples (Sec. 5.1, 5.2), draw Figures 3 and 4, simulate the
+   slalom with the full dynamics and draw the tracking and health plot.
+2. Over ROS: start ``sphere_sim`` and ``sphere_planner`` as processes with config/sphere.yaml
+   (isolated DDS domain, sim time), publish a preset goal, wait for ``succeeded``, print a
+   summary and shut everything down (also on Ctrl-C).
+
+The recorder does not record yet (issue 6); the demo says so instead of writing a log.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import domain_coordinator
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+
+
+def run(cmd: list[str]) -> None:
+    """Run a tool; stop the demo with its message if it fails."""
+    print('$', ' '.join(Path(c).name if k == 0 else c for k, c in enumerate(cmd)), flush=True)
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f'demo: {Path(cmd[0]).name} failed: {done.stderr.strip()}')
+
+
+def offline(out: Path) -> None:
+    for name, fig in (('circle', 3), ('slalom', 4)):
+        plan = out / f'{name}_plan.csv'
+        run([str(BIN / 'sphere_plan'), '--params', 'config/paper.yaml', '--example', name,
+             '--dt', '0.001', '--out', str(plan)])
+        run([str(BIN / 'sphere_plot'), '--plan', str(plan), '--kind', 'momentum',
+             '--title', f'Sec. 5 {name}: K(t) (cf. Fig. {fig} of the paper) and the path',
+             '--out', str(out / f'figure{fig}_{name}.png')])
+    plan = out / 'slalom_plan.csv'
+    run([str(BIN / 'sphere_simulate'), '--params', 'config/paper.yaml', '--plan', str(plan),
+         '--out', str(out / 'slalom_run.csv'), '--rtol', '1e-10'])
+    run([str(BIN / 'sphere_plot'), '--plan', str(plan), '--run', str(out / 'slalom_run.csv'),
+         '--kind', 'tracking', '--title', 'slalom: plan against the full dynamics',
+         '--out', str(out / 'slalom_tracking.png')])
+    p = np.genfromtxt(plan, delimiter=',', names=True, dtype=None, encoding=None)
+    r = np.genfromtxt(out / 'slalom_run.csv', delimiter=',', names=True)
+    err = np.hypot(p['x'] - r['x'], p['y'] - r['y']).max()
+    print(f'offline: slalom simulated with the full dynamics stays within {err:.2e} R of the '
+          f'plan; |M| <= {np.sqrt(r["M_x"]**2 + r["M_y"]**2 + r["M_z"]**2).max():.1e}')
+
+
+def online(out: Path, preset: str, timeout: float, source: str) -> None:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Odometry
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64MultiArray
+
+    from sphere_common.params_file import load_node_params
+    from sphere_control.goals import preset_path
+    from sphere_control.goal_node import make_path
+
+    params = ['--params-file', str(ROOT / 'config/sphere.yaml')]
+    procs = [subprocess.Popen([str(BIN / 'sphere_sim'), '--ros-args', *params,
+                               '-p', f'speed_source:={source}'], cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT),
+             subprocess.Popen([str(BIN / 'sphere_planner'), '--ros-args', *params,
+                               '-p', 'use_sim_time:=true'], cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)]
+    print(f'started sphere_sim (following the {source} commands) and sphere_planner '
+          '(config/sphere.yaml, sim time)')
+    print('sphere_recorder does not record yet (issue 6): no MCAP log is written')
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('sphere_demo', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    seen: dict = {'state': None, 'odom': None, 'w': 0.0, 'u': 0.0, 'message': ''}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name.endswith('sphere_planner'):
+                kv = {k.key: k.value for k in st.values}
+                seen['state'], seen['message'] = kv.get('state'), st.message
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+    node.create_subscription(Odometry, 'odom', lambda m: seen.__setitem__('odom', m), 10)
+    node.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
+                             lambda m: seen.__setitem__('w', max(seen['w'], *np.abs(m.data))),
+                             10)
+    node.create_subscription(Float64MultiArray, 'rotor_voltage_controller/commands',
+                             lambda m: seen.__setitem__('u', max(seen['u'], *np.abs(m.data))),
+                             10)
+    from nav_msgs.msg import Path as PathMsg
+    pub = node.create_publisher(PathMsg, 'goal_path', 1)
+    try:
+        deadline = time.monotonic() + 60
+        while (pub.get_subscription_count() == 0 or seen['odom'] is None) \
+                and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        if pub.get_subscription_count() == 0 or seen['odom'] is None:
+            raise SystemExit('demo: the planner or the simulator did not come up')
+        radius = load_node_params(ROOT / 'config/sphere.yaml', 'sphere_planner')['robot.radius']
+        goal = preset_path(preset, radius)
+        pub.publish(make_path(goal, 'odom'))
+        print(f'published the {preset} preset ({len(goal)} poses) on goal_path')
+        start = time.monotonic()
+        while seen['state'] not in ('succeeded', 'rejected', 'aborted'):
+            ex.spin_once(timeout_sec=0.05)
+            if time.monotonic() - start > timeout:
+                raise SystemExit(f'demo: no result after {timeout:.0f} s (planner state '
+                                 f'{seen["state"]}: {seen["message"]})')
+        elapsed = time.monotonic() - start
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        o = seen['odom'].pose.pose
+        final = np.array([o.position.x, o.position.y])
+        length = float(np.sum(np.hypot(*np.diff(goal, axis=0).T)))
+        print(f'planner: {seen["state"]} ({seen["message"]}) after {elapsed:.1f} s wall')
+        print(f'summary: path length {length:.3f} m, final position error '
+              f'{np.linalg.norm(final - goal[-1]) * 1000:.3f} mm (open loop, {source} '
+              'commands), final orientation free; peak rotor speed '
+              f'{seen["w"]:.1f} rad/s, peak voltage {seen["u"]:.2f} V')
+    finally:
+        node.destroy_node()
+        ex.shutdown()
+        rclpy.try_shutdown(context=ctx)
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        print('stopped sphere_sim and sphere_planner')
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--out', default='demo_output', help='output folder')
+    parser.add_argument('--preset', default='figure8', help='goal preset for the ROS part')
+    parser.add_argument('--timeout', type=float, default=120.0, help='ROS part timeout [s]')
+    parser.add_argument('--source', choices=('trajectory', 'stream'), default='trajectory',
+                        help='which planner output drives the simulated rotors')
+    args = parser.parse_args()
+    out = (ROOT / args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    print(f'demo output folder: {out}')
+    offline(out)
+    with domain_coordinator.domain_id() as domain:
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        os.environ.pop('ROS_LOCALHOST_ONLY', None)
+        try:
+            online(out, args.preset, args.timeout, args.source)
+        except KeyboardInterrupt:
+            print('demo: interrupted; nodes stopped')
+            return 130
+    print(f'figures and CSVs are in {out}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
