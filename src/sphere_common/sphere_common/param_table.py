@@ -54,7 +54,7 @@ class ParamSpec:
     def range_text(self) -> str:
         """Human-readable allowed range for the README and error messages."""
         if self.choices:
-            return ' | '.join(self.choices)
+            return ' / '.join(self.choices)
         if self.low is None and self.high is None:
             return ''
         low = '-inf' if self.low is None else f'{self.low:g}'

@@ -59,10 +59,14 @@ class ArcLength:
         and nonzero between them.
     :param scale: the arc length is multiplied by this (use R to measure a unit-sphere curve
         by the length of the contact trace).
+    :param tangent_u: optional u -> c_u (n, d), cheaper than the whole jet; it serves the
+        quadrature and Newton's method.
     """
 
-    def __init__(self, jet_u: JetFn, breaks: ArrayLike, scale: float = 1.0) -> None:
+    def __init__(self, jet_u: JetFn, breaks: ArrayLike, scale: float = 1.0,
+                 tangent_u: Callable[[Vec], Vec] | None = None) -> None:
         self.jet_u = jet_u
+        self.tangent_u = tangent_u if tangent_u is not None else (lambda u: jet_u(u)[1])
         self.breaks = np.asarray(breaks, dtype=float)
         self.scale = float(scale)
         a, b = self.breaks[:-1], self.breaks[1:]
@@ -70,7 +74,7 @@ class ArcLength:
         self.length = float(self.cumulative[-1])
 
     def _speed(self, u: Vec) -> Vec:
-        return self.scale * np.linalg.norm(self.jet_u(u)[1], axis=1)
+        return self.scale * np.linalg.norm(self.tangent_u(u), axis=1)
 
     def _integral(self, a: Vec, b: Vec) -> Vec:
         """Gauss-Legendre integral of the speed over [a, b] element-wise."""

@@ -150,7 +150,7 @@ class SplinePath(PlanePath):
         self.degree = degree
         self._spline = make_interp_spline(u, pts, k=degree)
         self._derivs = [self._spline.derivative(k) for k in (1, 2, 3)]
-        self._arc = ArcLength(self._jet_u, u)
+        self._arc = ArcLength(self._jet_u, u, tangent_u=self._derivs[0])
         self.end = self._arc.length
         self.points = pts
 
