@@ -13,6 +13,7 @@ import sys
 from typing import Callable, Sequence
 
 import rclpy
+import rclpy.executors
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -58,7 +59,12 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     code = 0
     try:
         node = factory()
-        rclpy.spin(node)
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        # Wake up regularly: on sim time with no /clock nothing else would, and a signal is
+        # only handled between waits.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SphereError as exc:

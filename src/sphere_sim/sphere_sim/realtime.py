@@ -59,6 +59,7 @@ class RealTimeSim:
         """Back to the initial state, at rest, with no command."""
         s = self.settings
         self.t = 0.0
+        self.step_start = 0.0
         self.carry = 0.0
         self.y = rest_state(s.initial_x, s.initial_y, s.initial_orientation)
         self.held = np.zeros(3)
@@ -78,9 +79,12 @@ class RealTimeSim:
 
     # -- inputs -------------------------------------------------------------------------------
     def _ramp(self, t: float) -> tuple[Vec, Vec]:
-        frac = (t - self.stale_since) / self.settings.stop_ramp_time
-        if frac >= 1.0:
+        end = self.stale_since + self.settings.stop_ramp_time
+        # A step that ends at the ramp's end evaluates the ramp at its last stage, a step that
+        # starts there must not: the input has a kink, and each step sees one side of it.
+        if self.step_start >= end - 1e-12 or t > end + 1e-12:
             return np.zeros(3), np.zeros(3)
+        frac = min((t - self.stale_since) / self.settings.stop_ramp_time, 1.0)
         return self.stale_from * (1.0 - frac), -self.stale_from / self.settings.stop_ramp_time
 
     def _speeds(self, t: float) -> tuple[Vec, Vec]:
@@ -140,10 +144,15 @@ class RealTimeSim:
         self.carry -= steps * self.stepper.h
         for _ in range(steps):
             self._watchdog()
+            self.step_start = self.t
             self.stepper.y = self.y
             self.stepper.t = self.t
             self.y = self.stepper.step()
             self.t = self.stepper.t
+            if self.model.mode == 'speed':
+                # prescribed speeds: the rotors are where the input says (the integrated copy
+                # would miss a kink of the input inside a step, such as the end of a ramp)
+                self.y[12:15] = self._speeds(self.t)[0]
             while self.pending_pushes and self.pending_pushes[0][0] <= self.t:
                 _, jx, jy = self.pending_pushes.pop(0)
                 self.y = push_jump(self.robot, self.y, np.array([jx, jy]))

@@ -189,14 +189,14 @@ class SimNode(Node):
     def publish_diagnostics(self, t: float) -> None:
         health = self.sim.health()
         level, message = 'ok', 'simulating'
-        if self.sim.stale and np.any(self.sim.y[12:15] != 0):
+        if self.sim.stale:
             level, message = 'warn', 'rotor commands stale: rotors ramped to zero'
         if self.problem:
             level, message = 'warn', self.problem
             self.problem = ''
         if self.paused:
             message = 'paused'
-        values = dict(health, sim_time=t, input=self.values['input'],
+        values = dict(health, sim_time=t, input=self.values['input'], stale=self.sim.stale,
                       achieved_real_time_factor=self.achieved)
         status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message, values)
         self.diag_pub.publish(ros_diagnostics.array(conv.stamp_from_seconds(t), [status]))

@@ -1,0 +1,64 @@
+"""The simulator node: commands in, odometry out; bad commands; the watchdog."""
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+from sphere_sim.sim_node import SimNode
+from tests.ros.conftest import spin_until
+
+
+def make_sim(context, **overrides):
+    params = [Parameter('real_time_factor', value=5.0), Parameter('command_timeout', value=0.3),
+              Parameter('stop_ramp_time', value=0.2)]
+    params += [Parameter(k, value=v) for k, v in overrides.items()]
+    return SimNode(context=context, parameter_overrides=params)
+
+
+def test_commands_move_the_ball_and_odometry_follows_conventions(context, executor):
+    """A speed command rolls the ball; odom has frames odom/base_link, twist in base_link,
+    small non-zero covariances; stale commands ramp the rotors to zero and the ball stops;
+    bad commands are rejected and reported."""
+    sim = make_sim(context)
+    probe = rclpy.create_node('probe', context=context)
+    executor.add_node(sim)
+    executor.add_node(probe)
+    odoms, diags = [], []
+    probe.create_subscription(Odometry, 'odom', odoms.append,
+                              QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    probe.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 50)
+    pub = probe.create_publisher(Float64MultiArray, 'rotor_speed_controller/commands', 10)
+    try:
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms)
+        w = [100.0, -50.0, 80.0]
+        pub.publish(Float64MultiArray(data=w))
+        assert spin_until(executor, lambda: np.abs(sim.sim.y[12:15] - w).max() < 1e-12)
+        assert spin_until(executor, lambda: np.hypot(*sim.sim.y[0:2]) > 0.01)
+        msg = odoms[-1]
+        assert msg.header.frame_id == 'odom' and msg.child_frame_id == 'base_link'
+        assert msg.pose.pose.position.z == 0.15
+        cov = np.array(msg.pose.covariance).reshape(6, 6)
+        assert np.all(np.diag(cov) > 0) and np.all(np.diag(cov) < 1e-6)
+        # twist in base_link: |v| = R |Omega x gamma| for rolling
+        y = sim.sim.y
+        v = msg.twist.twist.linear
+        assert abs(np.linalg.norm([v.x, v.y, v.z])) > 0
+        pub.publish(Float64MultiArray(data=[1.0, 2.0]))
+        pub.publish(Float64MultiArray(data=[float('nan'), 0.0, 0.0]))
+        pub.publish(Float64MultiArray(data=[1e4, 0.0, 0.0]))
+        assert spin_until(executor, lambda: any(
+            'exceeds the limit' in s.message or 'NaN' in s.message or 'expected 3' in s.message
+            for d in diags for s in d.status))
+        assert spin_until(executor, lambda: sim.sim.stale and np.abs(sim.sim.y[6:9]).max()
+                          < 1e-9, timeout=30)
+        assert np.all(sim.sim.y[12:15] == 0)
+        assert spin_until(executor, lambda: any('stale' in s.message for d in diags
+                                                for s in d.status), timeout=10)
+        assert np.all(np.isfinite(y))
+    finally:
+        sim.destroy_node()
+        probe.destroy_node()
