@@ -14,7 +14,5 @@
       c_u: 1.0
       c_v: 0.1
       speed_limit: 0.0
-/**/sphere_planner:
-  ros__parameters:
     profile: sin2
     ball_curve: great_circle

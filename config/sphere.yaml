@@ -2,7 +2,9 @@
 # 3 kg ball with I / (m R^2) = 0.2, 0.3, 0.4 as in the paper and three reaction wheels on
 # mutually orthogonal axes tilted away from the principal axes.
 # `/**` applies to every node in any namespace, so the planner and the simulator read the same
-# robot; node sections below hold their own settings.
+# robot. Node settings are under `/**` too (their names differ per node; a node ignores the
+# others'): rcl ranks a `/**/node_name` section above command-line `-p`, so keys kept here can
+# still be overridden with `-p name:=value`.
 /**:
   ros__parameters:
     robot:
@@ -19,8 +21,7 @@
       c_u: 0.025
       c_v: 0.0007
       speed_limit: 0.0
-/**/sphere_planner:
-  ros__parameters:
+    # planner (sphere_planner, sphere_plan)
     final_orientation: free
     duration: 0.0
     ball_curve: no_spin
@@ -30,8 +31,7 @@
     motor_law: exact
     command_rate_hz: 100.0
     odom_timeout: 0.5
-/**/sphere_sim:
-  ros__parameters:
+    # simulator (sphere_sim, sphere_simulate)
     input: speed
     stream_follow: ideal
     physics_rate_hz: 1000.0

@@ -112,3 +112,12 @@ def test_duplicates_collinear_corners_and_u_turns():
     with pytest.raises(PlanningError, match='U-turn'):
         split_pieces(pts, 'smooth')
     assert len(split_pieces(pts, 'corners')) == 3
+
+
+@pytest.mark.parametrize('n', [2, 3, 4, 5])
+def test_short_splines_have_all_jets(n):
+    """Splines through 2 to 5 points give jets to third order (zero above their degree)."""
+    pts = np.stack([np.linspace(0, 1, n), 0.1 * np.linspace(0, 1, n) ** 2], 1)
+    spline = SplinePath(pts)
+    j = spline.jet(np.linspace(0, spline.length, 7))
+    assert j.shape == (4, 7, 2) and np.all(np.isfinite(j))

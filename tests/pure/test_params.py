@@ -21,17 +21,23 @@ GOOD = dict(radius=0.15, mass=3.0, inertia=(0.0135, 0.02025, 0.027), rotor_inert
 
 @pytest.mark.parametrize('path', sorted(CONFIG.glob('*.yaml')), ids=lambda p: p.name)
 def test_config_files_match_tables(path):
-    """Every key of every config file is in the table of each node it applies to, and valid."""
+    """Every key of every config file belongs to a node's table; each node's keys validate."""
     sections = read_sections(path)
-    for pattern in sections:
+    known = {spec.name for table, _ in TABLES.values() for spec in table}
+    for pattern, params in sections.items():
         assert any(section_applies(pattern, node) for node in TABLES), pattern
+        assert not set(params) - known, set(params) - known
     for node, (table, check) in TABLES.items():
-        values = load_node_params(path, node)
-        if node in ('sphere_recorder', 'sphere_replay'):
-            values = {k: v for k, v in values.items() if not k.startswith('robot.')}
+        names = {spec.name for spec in table}
+        values = {k: v for k, v in load_node_params(path, node).items() if k in names}
         merged = validate_values(table, values)
         if check is not None:
             check(merged)
+    for pattern, params in sections.items():
+        if pattern != '/**':
+            node = pattern.rsplit('/', 1)[-1]
+            names = {spec.name for spec in TABLES[node][0]}
+            assert not set(params) - names, f'{pattern}: {set(params) - names}'
 
 
 def test_specific_section_overrides_wildcard():

@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -62,24 +63,31 @@ class NodeProcess:
         for p in params:
             cmd += ['--params-file', str(ROOT / p)]
         cmd += list(ros_args)
-        self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True)
+        # Output goes to a file, not a pipe: a pipe nobody reads fills up and blocks the node.
+        self.log = tempfile.TemporaryFile(mode='w+')
+        self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=self.log, stderr=subprocess.STDOUT,
+                                     text=True)
+
+    def output(self):
+        self.log.seek(0)
+        return self.log.read()
 
     def interrupt(self, timeout=20.0):
         """SIGINT, wait; returns (exit code, output)."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
         try:
-            out, _ = self.proc.communicate(timeout=timeout)
+            self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-            out, _ = self.proc.communicate()
-        return self.proc.returncode, out
+            self.proc.wait()
+        return self.proc.returncode, self.output()
 
     def kill(self):
         if self.proc.poll() is None:
             self.proc.kill()
-            self.proc.communicate()
+            self.proc.wait()
+        self.log.close()
 
 
 @pytest.fixture

@@ -43,6 +43,6 @@ def test_namespaced_node_uses_wildcard_config(context, executor, processes):
 def test_bad_start_up_parameter_exits_with_a_clear_error(processes):
     """An invalid robot (triangle inequality) stops the node at start-up with its reason."""
     proc = processes('sphere_planner', '-p', 'robot.inertia:=[1.0,1.0,3.0]')
-    out, _ = proc.proc.communicate(timeout=30)
+    proc.proc.wait(timeout=30)
     assert proc.proc.returncode != 0
-    assert 'triangle inequality' in out
+    assert 'triangle inequality' in proc.output()

@@ -47,8 +47,126 @@ def test_goal_reached_in_trajectory_mode_and_bad_goal_rejected(context, executor
         p = odoms[-1].pose.pose.position
         err = np.hypot(p.x - goal[-1, 0], p.y - goal[-1, 1])
         length = 0.2 + np.hypot(0.1, 0.1)
-        assert err < 1e-5 * length, err
+        print('trajectory mode polyline: final error', err, 'of', length)
+        assert err < 1e-6 * length, err
         assert sim.interrupt()[0] == 0
         assert planner.interrupt()[0] == 0
     finally:
         node.destroy_node()
+
+
+def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
+             planner_args=(), rtf=4.0):
+    """Start a simulator and a planner (namespace ns), send goal, wait for a final state."""
+    remap = ['-r', f'__ns:={ns}'] if ns else []
+    sim = processes('sphere_sim', *remap, '-p', f'real_time_factor:={rtf}', *sim_args)
+    planner = processes('sphere_planner', *remap, '-p', 'use_sim_time:=true', *planner_args)
+    node = rclpy.create_node('tester', namespace=ns or '/', context=context)
+    executor.add_node(node)
+    diags, odoms = [], []
+    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
+    node.create_subscription(Odometry, 'odom', odoms.append,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(Path, 'goal_path',
+                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms,
+                      timeout=60), (sim.interrupt()[1], planner.interrupt()[1])
+    spin_until(executor, lambda: False, timeout=0.5)
+    msg = make_path(goal, 'odom')
+    if quat is not None:
+        o = msg.poses[-1].pose.orientation
+        o.w, o.x, o.y, o.z = quat
+    pub.publish(msg)
+    return node, pub, diags, odoms, (sim, planner)
+
+
+def final_pose(executor, odoms):
+    spin_until(executor, lambda: False, timeout=1.0)
+    p, o = odoms[-1].pose.pose.position, odoms[-1].pose.pose.orientation
+    return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z])
+
+
+def test_required_orientation_over_ros(context, executor, processes):
+    """final_orientation: path, trajectory mode: position and orientation of the last pose."""
+    s = np.linspace(0, np.pi, 30)
+    goal = np.stack([0.4 * np.sin(s), 0.3 * (1 - np.cos(s))], 1)
+    quat = np.array([np.cos(0.6), 0.0, np.sin(0.6) * 0.6, np.sin(0.6) * 0.8])
+    node, pub, diags, odoms, procs = run_goal(
+        context, executor, processes, goal, quat,
+        sim_args=('-p', 'speed_source:=trajectory'),
+        planner_args=('-p', 'final_orientation:=path'))
+    try:
+        assert spin_until(executor, lambda: planner_state(diags)[0] == 'succeeded',
+                          timeout=180), planner_state(diags)
+        xy, q = final_pose(executor, odoms)
+        length = float(np.sum(np.hypot(*np.diff(goal, axis=0).T)))
+        ang = 2 * np.arctan2(np.linalg.norm(q[1:] * quat[0] - quat[1:] * q[0]
+                                            - np.cross(q[1:], quat[1:])), abs(q @ quat))
+        print('trajectory mode, required orientation: errors', np.linalg.norm(xy - goal[-1]),
+              ang)
+        assert np.linalg.norm(xy - goal[-1]) < 1e-6 * length
+        assert ang < 1e-5
+    finally:
+        node.destroy_node()
+
+
+def test_streamed_polyline_and_preemption(context, executor, processes):
+    """Streamed 100 Hz speeds on a square with corners; a second goal preempts the first:
+    the ball stops smoothly and the second goal is reached."""
+    square = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.3], [0.0, 0.3]])
+    node, pub, diags, odoms, procs = run_goal(context, executor, processes, square, rtf=1.0)
+    try:
+        assert spin_until(executor, lambda: planner_state(diags)[0] == 'succeeded',
+                          timeout=180), planner_state(diags)
+        xy, _ = final_pose(executor, odoms)
+        print('streamed square: final error', np.linalg.norm(xy - square[-1]))
+        assert np.linalg.norm(xy - square[-1]) < 0.3, xy
+        long_goal = np.array([xy, xy + [1.0, 0.0]])
+        pub.publish(make_path(long_goal, 'odom'))
+        assert spin_until(executor, lambda: planner_state(diags)[0] == 'executing', timeout=30)
+        spin_until(executor, lambda: False, timeout=1.5)
+        target = xy + np.array([0.0, -0.2])
+        pub.publish(make_path(np.array([odoms[-1].pose.pose.position.x,
+                                        odoms[-1].pose.pose.position.y])[None].repeat(1, 0)
+                              .tolist() + [target.tolist()], 'odom'))
+        assert spin_until(executor, lambda: 'preempted' in planner_state(diags)[1],
+                          timeout=30), planner_state(diags)
+        assert spin_until(executor, lambda: planner_state(diags)[0] == 'succeeded',
+                          timeout=60), (planner_state(diags), procs[1].output()[-3000:])
+        xy2, _ = final_pose(executor, odoms)
+        print('streamed preemption: final error', np.linalg.norm(xy2 - target))
+        assert np.linalg.norm(xy2 - target) < 0.3, xy2
+        # an empty path while executing cancels: the ball is brought to rest
+        pub.publish(make_path(np.array([xy2, xy2 + [0.8, 0.0]]), 'odom'))
+        assert spin_until(executor, lambda: planner_state(diags)[0] == 'executing', timeout=30)
+        spin_until(executor, lambda: False, timeout=1.0)
+        pub.publish(make_path([], 'odom'))
+        assert spin_until(executor, lambda: 'cancelled' in planner_state(diags)[1], timeout=30)
+        assert spin_until(executor, lambda: np.hypot(odoms[-1].twist.twist.angular.x,
+                                                     odoms[-1].twist.twist.angular.y) < 1e-9,
+                          timeout=30)
+    finally:
+        node.destroy_node()
+
+
+def test_two_namespaced_robots(context, executor, processes):
+    """/ball1 and /ball2 with the same config file run side by side in one domain."""
+    goals = {'/ball1': np.array([[0.0, 0.0], [0.3, 0.0]]),
+             '/ball2': np.array([[0.0, 0.0], [0.0, -0.2]])}
+    runs = {ns: run_goal(context, executor, processes, g, ns=ns,
+                         sim_args=('-p', 'speed_source:=trajectory', '-p',
+                                   'publish_clock:=false'),
+                         planner_args=('-p', 'use_sim_time:=false'))
+            for ns, g in goals.items()}
+    try:
+        for ns, (node, pub, diags, odoms, procs) in runs.items():
+            assert spin_until(executor, lambda: any(
+                s.name == f'{ns}/sphere_planner' and any(
+                    k.key == 'state' and k.value == 'succeeded' for k in s.values)
+                for d in diags for s in d.status), timeout=120), ns
+            xy, _ = final_pose(executor, odoms)
+            print(ns, 'final error', np.linalg.norm(xy - goals[ns][-1]))
+            assert np.linalg.norm(xy - goals[ns][-1]) < 1e-2, (ns, xy)
+    finally:
+        for node, *_ in runs.values():
+            node.destroy_node()

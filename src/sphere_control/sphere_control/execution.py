@@ -1,19 +1,30 @@
-"""Execution of a plan on a clock: the planner node's state machine (pure, no ROS).
+"""Execution of plans on a clock: the planner node's state machine (pure, no ROS).
 
-States: ``idle``, ``executing``, ``succeeded``, ``rejected``, ``aborted``. While executing,
-:meth:`Execution.command` gives the rotor speeds and voltages at the current time; after the
-plan's end it gives zeros once and the state becomes ``succeeded``. A command that is not
-finite or exceeds a limit is never returned: the execution aborts and commands zero.
+States reported: ``idle``, ``executing``, ``succeeded``, ``rejected``, ``aborted``.
+
+- While executing, :meth:`Execution.command` gives the rotor speeds and voltages at the current
+  time; after the plan's end it gives zeros once and the state becomes ``succeeded``.
+- :meth:`Execution.stop` brings the ball to rest smoothly from wherever it is: the rotor speeds
+  ramp from their last command to zero by the cycloidal profile (speed and acceleration
+  continuous), slowly enough for the voltage limit; with M = 0 the ball stops with its rotors.
+  Used for preemption by a new goal, cancellation by an empty path and aborts (odometry lost).
+- A command that is not finite or exceeds a limit is never returned: the execution aborts and
+  ramps to zero.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.robot import RobotParams
+from sphere_control.curves.waypoints import clean_points
 from sphere_control.maneuver import Plan
+from sphere_control.motor import voltages
 from sphere_control.planning import plan_waypoints, PlanOptions
+from sphere_control.timing import Profile
 
 Vec = NDArray[np.float64]
 
@@ -22,6 +33,39 @@ Vec = NDArray[np.float64]
 START_SNAP = 1e-3
 #: Relative slack on limits for round-off in the sampled commands.
 LIMIT_SLACK = 1e-9
+#: Shortest stop ramp [s].
+MIN_STOP = 0.2
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """Rotor speeds w0 at t0 ramped to zero over ``duration`` (cycloidal profile)."""
+
+    t0: float
+    w0: Vec
+    duration: float
+
+    def at(self, t: float) -> tuple[Vec, Vec, bool]:
+        """(speeds, accelerations, finished) at time t."""
+        u = (t - self.t0) / self.duration
+        if u >= 1.0:
+            return np.zeros(3), np.zeros(3), True
+        sig, dsig, _ = Profile('cycloidal')(np.array([max(u, 0.0)]))
+        return self.w0 * (1 - sig[0]), -self.w0 * dsig[0] / self.duration, False
+
+
+def stop_duration(robot: RobotParams, w0: Vec) -> float:
+    """A ramp time for which the voltage of the stop stays within the limit.
+
+    Per rotor the voltage is about (i w' + c_v w) / c_u plus the coupling; with the cycloidal
+    profile |w'| <= 2 |w0| / T, so T = 2 i |w0| / (c_u U - c_v |w0|), with a factor 1.5 for the
+    coupling term i N Omega' neglected here.
+    """
+    peak = float(np.abs(w0).max(initial=0.0))
+    spare = robot.c_u * robot.voltage_limit - robot.c_v * peak
+    if spare <= 0:
+        return 10.0
+    return max(MIN_STOP, 1.5 * 2 * robot.rotor_inertia * peak / spare)
 
 
 class Execution:
@@ -31,45 +75,68 @@ class Execution:
         self.state = 'idle'
         self.message = 'waiting for a goal on goal_path'
         self.plan: Plan | None = None
+        self.robot: RobotParams | None = None
+        self.ramp: Ramp | None = None
         self.t0 = 0.0
         self.goal = np.zeros(2)
+        self.last = np.zeros(3)
         self._finished = False
+        self._after_ramp = ('idle', '')
 
     @property
     def duration(self) -> float:
         """Duration of the current plan [s] (0 without one)."""
         return self.plan.duration if self.plan is not None else 0.0
 
+    @property
+    def moving(self) -> bool:
+        """True while rotor commands are being produced (a plan or a stop ramp)."""
+        return self.ramp is not None or (self.state == 'executing' and self.plan is not None)
+
     def start(self, points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
               options: PlanOptions, now: float) -> Plan:
         """Plan from the ball's state and start executing at ``now``."""
-        pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        if pts.shape[0] >= 1 and np.all(np.isfinite(pts)):
-            if np.linalg.norm(pts[0] - xy) > START_SNAP:
-                pts = np.vstack([xy, pts])
-            else:
-                pts = np.vstack([xy, pts[1:]])
+        # The goal itself must be a valid path (two distinct finite points at least) before
+        # the ball's own position joins it.
+        pts = clean_points(points)
+        if np.linalg.norm(pts[0] - xy) > START_SNAP:
+            pts = np.vstack([xy, pts])
+        else:
+            pts = np.vstack([xy, pts[1:]])
         plan = plan_waypoints(pts, robot, q0 / np.linalg.norm(q0), qf, options)
-        self.plan, self.t0, self.goal = plan, now, pts[-1].copy()
+        self.plan, self.robot, self.t0, self.goal = plan, robot, now, pts[-1].copy()
+        self.ramp = None
         self.state = 'executing'
-        self.message = (f'executing a {plan.path_length:.3f} m plan of {plan.duration:.3f} s')
+        self.message = f'executing a {plan.path_length:.3f} m plan of {plan.duration:.3f} s'
         self._finished = False
         return plan
 
     def reject(self, reason: str) -> None:
-        """A goal could not be planned; the previous plan, if any, is dropped."""
+        """A goal could not be planned (only when nothing is moving)."""
         self.plan = None
         self.state = 'rejected'
         self.message = f'goal rejected: {reason}'
 
+    def stop(self, now: float, state: str, message: str) -> None:
+        """Ramp the rotors to zero from the last command; then report ``state``."""
+        self.plan = None
+        if self.robot is not None and np.any(self.last != 0):
+            self.ramp = Ramp(now, self.last.copy(), stop_duration(self.robot, self.last))
+        self._after_ramp = (state, message)
+        self.state = 'executing' if state == 'preempted' else state
+        self.message = message
+
     def command(self, now: float) -> tuple[Vec, Vec] | None:
         """(rotor speeds, voltages) to send now, or None when there is nothing to send."""
+        if self.ramp is not None:
+            return self._ramp_command(now)
         if self.state != 'executing' or self.plan is None:
             return None
         t = now - self.t0
         if t >= self.plan.duration:
             self.state, self.message = 'succeeded', 'goal reached (open loop)'
             self._finished = True
+            self.last = np.zeros(3)
             return np.zeros(3), np.zeros(3)
         tab = self.plan.sample(np.array([max(t, 0.0)]))
         w, u = tab.rotor_speed[0], tab.voltage[0]
@@ -77,14 +144,35 @@ class Execution:
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))) \
                 or np.abs(w).max() > robot.rotor_speed_limit * (1 + LIMIT_SLACK) \
                 or np.abs(u).max() > robot.voltage_limit * (1 + LIMIT_SLACK):
-            self.state = 'aborted'
-            self.message = 'aborted: the plan produced a command beyond the limits'
-            self._finished = True
-            return np.zeros(3), np.zeros(3)
+            self.stop(now, 'aborted', 'aborted: the plan produced a command beyond the limits')
+            return self._ramp_command(now) if self.ramp is not None else (np.zeros(3),
+                                                                          np.zeros(3))
+        self.last = w.copy()
         return w, u
 
+    def _ramp_command(self, now: float) -> tuple[Vec, Vec]:
+        assert self.ramp is not None and self.robot is not None
+        w, dw, done = self.ramp.at(now)
+        k = self.robot.rotor_inertia * (w @ self.robot.N)
+        dk = self.robot.rotor_inertia * (dw @ self.robot.N)
+        u = voltages(self.robot, k[None], dk[None], np.zeros((1, 3)), 'paper')[0]
+        u = np.clip(u, -self.robot.voltage_limit, self.robot.voltage_limit)
+        self.last = w.copy()
+        if done:
+            self.ramp = None
+            state, message = self._after_ramp
+            if state != 'preempted':
+                self.state, self.message = state, message
+            self._finished = True
+        return w, u
+
+    @property
+    def stopped(self) -> bool:
+        """True when no stop ramp is running."""
+        return self.ramp is None
+
     def just_finished(self) -> bool:
-        """True once, right after the execution ended."""
+        """True once, right after a plan or a stop ramp ended."""
         done, self._finished = self._finished, False
         return done
 
@@ -96,6 +184,6 @@ class Execution:
 
     def distance_to_goal(self, xy: Vec | None) -> float:
         """Distance from the ball to the goal's last point [m] (NaN when unknown)."""
-        if xy is None or self.plan is None:
+        if xy is None:
             return float('nan')
         return float(np.linalg.norm(np.asarray(xy) - self.goal))

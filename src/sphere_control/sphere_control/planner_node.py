@@ -10,9 +10,11 @@ plan on the node clock: rotor speeds on ``rotor_speed_controller/commands`` and 
 
 from __future__ import annotations
 
+import time
 from typing import Any, Sequence
 
 import numpy as np
+import rclpy.clock
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
@@ -20,6 +22,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from sphere_common import ros_diagnostics
 from sphere_common.errors import SphereError
@@ -27,6 +30,8 @@ from sphere_common.node_main import run_node
 from sphere_common.robot import robot_from_flat
 from sphere_common.ros_params import declare_table
 from sphere_control import ros_conversions as conv
+from sphere_common.rotations import parse_quaternion
+from sphere_control.curves.waypoints import clean_points
 from sphere_control.execution import Execution
 from sphere_control.planner_params import check_planner, NODE_NAME, options_from
 from sphere_control.planner_params import PLANNER_TABLE
@@ -39,6 +44,8 @@ JointTrajectory and reports on /diagnostics."""
 
 #: Ball motion (|v| + |Omega| from odometry) below which the ball counts as at rest.
 REST_MOTION = 1e-3
+#: How long a preempting goal waits for the ball to come to rest after the stop ramp [s].
+REST_WAIT = 3.0
 
 
 class PlannerNode(Node):
@@ -50,6 +57,9 @@ class PlannerNode(Node):
         self.joints = list(self.values['joints'])
         self.execution = Execution()
         self.odom: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        self.pending: Path | None = None
+        self.started_wall = 0.0
+        self.pending_since = 0.0
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -61,23 +71,61 @@ class PlannerNode(Node):
                                               'rotor_trajectory_controller/joint_trajectory',
                                               reliable)
         self.path_pub = self.create_publisher(Path, 'planned_path', latched)
+        self.trace_pub = self.create_publisher(MarkerArray, 'planned_ball_trace', latched)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Path, 'goal_path', self.on_goal, reliable)
         self.create_subscription(Odometry, 'odom', self.on_odom, reliable)
         self.create_timer(1.0 / self.values['command_rate_hz'], self.on_tick)
         self.create_timer(1.0, self.publish_diagnostics)
+        # The odometry watchdog runs on the steady wall clock: on sim time a simulator that
+        # stopped would also stop the node's clock, and nothing would notice.
+        self.create_timer(0.05, self.check_odometry, clock=rclpy.clock.Clock(
+            clock_type=rclpy.clock.ClockType.STEADY_TIME))
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def on_odom(self, msg: Odometry) -> None:
         xy, q, motion = conv.odom_state(msg)
-        self.odom = (xy, q, motion, self.now_s())
+        self.odom = (xy, q, motion, time.monotonic())
+
+    def check_odometry(self) -> None:
+        timeout = self.get_parameter('odom_timeout').value
+        if timeout <= 0 or not self.execution.moving or self.odom is None:
+            return
+        # Time spent planning inside this node is not odometry loss: count from the later of
+        # the last odometry and the start of the execution.
+        age = time.monotonic() - max(self.odom[3], self.started_wall)
+        if age > timeout and self.execution.state == 'executing':
+            self.pending = None
+            self.execution.stop(self.now_s(), 'aborted',
+                                f'aborted: no odometry for {age:.2f} s (odom_timeout '
+                                f'{timeout:g} s); rotors ramped to zero')
+            self.get_logger().error(self.execution.message)
+            self.publish_diagnostics()
 
     def on_goal(self, msg: Path) -> None:
+        if self.execution.moving:
+            # Preempt (or cancel, for an empty path): stop smoothly, then plan from rest.
+            empty = len(msg.poses) == 0
+            self.pending = None if empty else msg
+            self.pending_since = self.now_s()
+            if self.execution.ramp is None:
+                self.execution.stop(self.now_s(), 'rejected' if empty else 'preempted',
+                                    'goal cancelled by an empty path: ball brought to rest'
+                                    if empty else 'preempted by a new goal: bringing the '
+                                    'ball to rest first')
+            self.get_logger().info(self.execution.message)
+            return
+        self.plan_goal(msg)
+
+    def plan_goal(self, msg: Path) -> None:
         try:
             values = {n: self.get_parameter(n).value for n in self.values}
             pts, q_last = conv.path_points(msg, values['frame_id'], values['max_waypoints'])
+            clean_points(pts)
+            if values['final_orientation'] == 'path':
+                parse_quaternion(q_last, 'final orientation (last pose)')
             if self.odom is None:
                 raise SphereError('no odometry received yet on odom: cannot plan from an '
                                   'unknown state')
@@ -88,22 +136,30 @@ class PlannerNode(Node):
             qf = q_last if values['final_orientation'] == 'path' else None
             plan = self.execution.start(pts, xy, q0, qf, robot_from_flat(values),
                                         options_from(values), self.now_s())
-        except SphereError as exc:
+        except (SphereError, ValueError) as exc:
+            # ValueError: numerical input checks of numpy/scipy on a degenerate goal; the goal
+            # is rejected and the node keeps serving.
             self.execution.reject(str(exc))
             self.get_logger().error(f'goal rejected: {exc}')
             self.publish_diagnostics()
             return
-        table = plan.sample(plan.times(1.0 / values['command_rate_hz']))
+        table = plan.sample(plan.times(1.0 / values['trajectory_rate_hz']))
         self.traj_pub.publish(conv.joint_trajectory(table, self.joints, plan.robot.rotor_inertia,
                                                     plan.robot.N))
+        table = plan.sample(plan.times(1.0 / values['command_rate_hz']))
         self.path_pub.publish(conv.planned_path(table, values['frame_id'],
                                                 self.get_clock().now().to_msg()))
+        self.trace_pub.publish(conv.ball_trace(table, plan.robot.radius,
+                                               self.get_clock().now().to_msg()))
+        self.started_wall = time.monotonic()
         self.get_logger().info(f'executing: {len(plan.phases)} phases, '
                                f'{plan.path_length:.3f} m in {plan.duration:.3f} s')
         self.publish_diagnostics()
 
     def on_tick(self) -> None:
         command = self.execution.command(self.now_s())
+        if self.pending is not None and self.execution.stopped:
+            self.start_pending()
         if command is None:
             return
         speeds, volts = command
@@ -111,6 +167,16 @@ class PlannerNode(Node):
         self.volt_pub.publish(conv.float_array(volts))
         if self.execution.just_finished():
             self.get_logger().info(f'goal {self.execution.state}')
+            self.publish_diagnostics()
+
+    def start_pending(self) -> None:
+        """Plan the preempting goal once the ball is at rest."""
+        if self.odom is not None and self.odom[2] <= REST_MOTION:
+            msg, self.pending = self.pending, None
+            self.plan_goal(msg)
+        elif self.now_s() - self.pending_since > REST_WAIT + 10.0:
+            self.pending = None
+            self.execution.reject('the ball did not come to rest after the preemption')
             self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:

@@ -38,6 +38,9 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               kind='string', choices=MOTOR_LAWS),
     ParamSpec('command_rate_hz', 100.0, 'rate of streamed rotor commands [Hz]', low=1.0,
               high=10000.0),
+    ParamSpec('trajectory_rate_hz', 1000.0, 'sample rate of the published JointTrajectory '
+              '(cubic Hermite between samples: 1 kHz keeps tracking error near 1e-7 of the '
+              'path length) [Hz]', low=1.0, high=100000.0),
     ParamSpec('joints', ('rotor_1', 'rotor_2', 'rotor_3'),
               'rotor joint names, in the order of the command arrays [-]',
               kind='string_array', length=3, read_only=True),

@@ -8,12 +8,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
 
 from sphere_common.errors import PlanningError
+from sphere_common.rotations import quat_to_matrix
 from sphere_control.maneuver import PlanTable
 
 Vec = NDArray[np.float64]
@@ -92,3 +94,18 @@ def planned_path(table: PlanTable, frame: str, stamp: object) -> Path:
         pose.pose.orientation.y, pose.pose.orientation.z = float(q[2]), float(q[3])
         msg.poses.append(pose)
     return msg
+
+
+def ball_trace(table: PlanTable, radius: float, stamp: object,
+               frame: str = 'base_link') -> MarkerArray:
+    """The planned contact trace on the shell, -R gamma(t), as a line in the body frame."""
+    gamma = quat_to_matrix(table.quat)[:, 2, :]
+    marker = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=0, ns='planned_ball_trace')
+    marker.header.frame_id = frame
+    marker.header.stamp = stamp
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = 0.01 * radius
+    marker.color.r, marker.color.g, marker.color.a = 1.0, 0.4, 1.0
+    marker.points = [Point(x=float(-radius * g[0]), y=float(-radius * g[1]),
+                           z=float(-radius * g[2])) for g in gamma]
+    return MarkerArray(markers=[marker])

@@ -42,7 +42,7 @@ dynamics (2.6)+(2.7)), on sim time it owns. Takes rotor-speed or voltage command
 rotor trajectories; publishes odometry, joint states, markers, /clock and its health on
 /diagnostics."""
 
-WALL_TICK = 0.005
+WALL_TICK = 0.002
 
 
 class SimNode(Node):
@@ -94,7 +94,9 @@ class SimNode(Node):
         self.get_logger().warn(f'command rejected: {exc}', throttle_duration_sec=1.0)
 
     def on_speeds(self, msg: Float64MultiArray) -> None:
-        if self.values['speed_source'] != 'stream':
+        # The planner publishes speeds, voltages and the timed plan; the simulator follows the
+        # one its parameters name and ignores the others without complaint.
+        if self.values['input'] != 'speed' or self.values['speed_source'] != 'stream':
             return
         try:
             w = conv.command_vector(msg.data, 3, self.robot.rotor_speed_limit, 'rotor speed')
@@ -103,6 +105,8 @@ class SimNode(Node):
             self._reject(exc)
 
     def on_voltages(self, msg: Float64MultiArray) -> None:
+        if self.values['input'] != 'voltage':
+            return
         try:
             u = conv.command_vector(msg.data, 3, self.robot.voltage_limit, 'voltage')
             self.sim.command_voltages(u)
@@ -110,7 +114,7 @@ class SimNode(Node):
             self._reject(exc)
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
-        if self.values['speed_source'] != 'trajectory':
+        if self.values['input'] != 'speed' or self.values['speed_source'] != 'trajectory':
             return
         try:
             t, w, dw = conv.trajectory_samples(msg.joint_names, self.joints, msg.points,

@@ -128,6 +128,11 @@ class SlalomPath(PlanePath):
         return float(self.arc_length_jet(self.end)[0, 0])
 
 
+def _zero_like(pts: Vec):
+    """A function u -> zeros of shape (n, 2)."""
+    return lambda u: np.zeros((np.size(u), pts.shape[1]))
+
+
 class SplinePath(PlanePath):
     """C4 quintic interpolating spline through waypoints, reparametrised by arc length.
 
@@ -149,7 +154,9 @@ class SplinePath(PlanePath):
         degree = min(5, pts.shape[0] - 1)
         self.degree = degree
         self._spline = make_interp_spline(u, pts, k=degree)
-        self._derivs = [self._spline.derivative(k) for k in (1, 2, 3)]
+        # a spline of degree k has zero derivatives above k (three points give a parabola)
+        self._derivs = [self._spline.derivative(k) if k <= degree else _zero_like(pts)
+                        for k in (1, 2, 3)]
         self._arc = ArcLength(self._jet_u, u, tangent_u=self._derivs[0])
         self.end = self._arc.length
         self.points = pts

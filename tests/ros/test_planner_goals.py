@@ -1,0 +1,126 @@
+"""The planner node against a fake robot at rest (the test owns /clock and odom).
+
+Bad goals are rejected with a specific message and no rotor motion, and the node still serves
+the next good goal; losing odometry mid-maneuver aborts and ramps the rotors to zero.
+"""
+
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry, Path
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+
+from sphere_control.goal_node import make_path
+from tests.ros.conftest import spin_until
+
+
+class FakeRobot:
+    """Publishes /clock (5 ms steps) and odometry of a ball at rest at the origin."""
+
+    def __init__(self, node):
+        self.node, self.t, self.odom_on = node, 0.0, True
+        self.clock = node.create_publisher(Clock, '/clock', 10)
+        self.odom = node.create_publisher(Odometry, 'odom', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.diags, self.commands = [], []
+        node.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 100)
+        node.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
+                                 lambda m: self.commands.append(list(m.data)), 1000)
+        self.goal = node.create_publisher(Path, 'goal_path', QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        node.create_timer(0.005, self.tick)
+
+    def tick(self):
+        self.t += 0.005
+        stamp = Time(sec=int(self.t), nanosec=int(round((self.t % 1) * 1e9)) % 1000000000)
+        self.clock.publish(Clock(clock=stamp))
+        if self.odom_on:
+            msg = Odometry()
+            msg.header.stamp, msg.header.frame_id = stamp, 'odom'
+            msg.child_frame_id = 'base_link'
+            msg.pose.pose.orientation.w = 1.0
+            self.odom.publish(msg)
+
+    def state(self):
+        for d in reversed(self.diags):
+            for s in d.status:
+                if s.name.endswith('sphere_planner'):
+                    return {k.key: k.value for k in s.values}.get('state'), s.message
+        return None, ''
+
+
+def path_msg(points, frame='odom', quat=(1.0, 0.0, 0.0, 0.0)):
+    msg = make_path(np.asarray(points, dtype=float).reshape(-1, 2), frame)
+    if msg.poses:
+        o = msg.poses[-1].pose.orientation
+        o.w, o.x, o.y, o.z = quat
+    return msg
+
+
+BAD = [
+    ('empty', [], {}, 'the path is empty'),
+    ('one pose', [[0.0, 0.0]], {}, 'single point'),
+    ('nan', [[0.0, 0.0], [float('nan'), 1.0]], {}, 'NaN or infinite'),
+    ('inf', [[0.0, 0.0], [float('inf'), 1.0]], {}, 'NaN or infinite'),
+    ('duplicates', [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]], {}, 'same point'),
+    ('wrong frame', [[0.0, 0.0], [1.0, 0.0]], {'frame': 'map'}, "frame 'map'"),
+    ('too short', [[0.0, 0.0], [0.01, 0.0]], {'quat': (0.0, 1.0, 0.0, 0.0)}, 'too short'),
+    ('non-unit quaternion', [[0.0, 0.0], [1.0, 0.0]], {'quat': (1.0, 1.0, 0.0, 0.0)},
+     'not a unit quaternion'),
+]
+
+
+@pytest.fixture
+def fake(context, executor, processes):
+    planner = processes('sphere_planner', '-p', 'use_sim_time:=true', '-p',
+                        'final_orientation:=path', '-p', 'odom_timeout:=0.3')
+    node = rclpy.create_node('fake_robot', context=context)
+    executor.add_node(node)
+    robot = FakeRobot(node)
+    assert spin_until(executor, lambda: robot.goal.get_subscription_count() > 0
+                      and robot.state()[0] == 'idle', timeout=60), planner.interrupt()[1]
+    # the planner must have heard the odometry before a goal can be planned
+    assert spin_until(executor, lambda: robot.odom.get_subscription_count() > 0, timeout=30)
+    spin_until(executor, lambda: False, timeout=1.0)
+    yield robot
+    node.destroy_node()
+    assert planner.interrupt()[0] == 0
+
+
+def test_bad_goals_rejected_then_good_goal_served(fake, executor):
+    """Each bad goal: state rejected, its reason, no rotor motion; then a good goal runs."""
+    for name, points, extra, words in BAD:
+        n_before = len(fake.diags)
+        fake.goal.publish(path_msg(points, **extra))
+        assert spin_until(executor, lambda: len(fake.diags) > n_before and
+                          fake.state()[0] == 'rejected' and words in fake.state()[1],
+                          timeout=20), (name, fake.state())
+    assert all(not any(c) for c in fake.commands), 'rotors moved on a bad goal'
+    start = time.monotonic()
+    big = np.stack([np.linspace(0, 1, 100000), np.zeros(100000)], 1)
+    fake.goal.publish(path_msg(big))
+    assert spin_until(executor, lambda: fake.state()[0] in ('executing', 'rejected')
+                      and 'executing' in fake.state()[1] or 'more than' in fake.state()[1],
+                      timeout=60), fake.state()
+    assert time.monotonic() - start < 60
+
+
+def test_odometry_loss_aborts_and_ramps_to_zero(fake, executor):
+    """No odometry while executing: aborted, said so, rotor commands ramp smoothly to zero."""
+    fake.goal.publish(path_msg([[0.0, 0.0], [0.5, 0.0]]))
+    assert spin_until(executor, lambda: fake.state()[0] == 'executing', timeout=20)
+    assert spin_until(executor, lambda: len(fake.commands) > 50, timeout=20)
+    fake.odom_on = False
+    assert spin_until(executor, lambda: fake.state()[0] == 'aborted', timeout=20)
+    assert 'no odometry' in fake.state()[1]
+    assert spin_until(executor, lambda: fake.commands and not any(fake.commands[-1]),
+                      timeout=20)
+    w = np.array(fake.commands)
+    steps = np.abs(np.diff(w, axis=0)).max(axis=1)
+    assert steps.max() < 0.1 * np.abs(w).max(), 'a step in rotor speed'
