@@ -38,7 +38,29 @@ def update_readme(only_existing: bool = False) -> None:
         text, count = pattern.subn(lambda m: m.group(1) + table + '\n' + m.group(2), text)
         if count == 0:
             print(f'README has no section for bench:{name}', file=sys.stderr)
+    text = _param_tables(text)
     readme.write_text(text)
+
+
+def param_tables() -> dict[str, str]:
+    """Markdown of every node's parameter table (the README shows them)."""
+    sys.path.insert(0, str(ROOT))
+    from sphere_common.param_table import markdown_table
+    from sphere_common.robot import ROBOT_TABLE
+    from sphere_control.planner_params import PLANNER_TABLE
+    from sphere_log.log_params import RECORDER_TABLE, REPLAY_TABLE
+    from sphere_sim.sim_params import SIM_TABLE
+    n = len(ROBOT_TABLE)
+    return {'robot': markdown_table(ROBOT_TABLE), 'planner': markdown_table(PLANNER_TABLE[n:]),
+            'sim': markdown_table(SIM_TABLE[n:]), 'recorder': markdown_table(RECORDER_TABLE),
+            'replay': markdown_table(REPLAY_TABLE)}
+
+
+def _param_tables(text: str) -> str:
+    for name, table in param_tables().items():
+        pattern = re.compile(rf'(<!-- params:{name} -->\n).*?(<!-- /params:{name} -->)', re.S)
+        text = pattern.sub(lambda m: m.group(1) + table + '\n' + m.group(2), text)
+    return text
 
 
 def main() -> int:

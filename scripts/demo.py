@@ -82,7 +82,8 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
     node = rclpy.create_node('sphere_demo', context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    seen: dict = {'state': None, 'odom': None, 'w': 0.0, 'u': 0.0, 'message': ''}
+    seen: dict = {'state': None, 'odom': None, 'w': 0.0, 'u': 0.0, 'message': '',
+                  'planned': None}
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -99,6 +100,11 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
                              lambda m: seen.__setitem__('u', max(seen['u'], *np.abs(m.data))),
                              10)
     from nav_msgs.msg import Path as PathMsg
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(PathMsg, 'planned_path',
+                             lambda m: seen.__setitem__('planned', m), latched)
     pub = node.create_publisher(PathMsg, 'goal_path', 1)
     try:
         deadline = time.monotonic() + 60
@@ -125,9 +131,19 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
         final = np.array([o.position.x, o.position.y])
         length = float(np.sum(np.hypot(*np.diff(goal, axis=0).T)))
         print(f'planner: {seen["state"]} ({seen["message"]}) after {elapsed:.1f} s wall')
+        angle = float('nan')
+        if seen['planned'] is not None and seen['planned'].poses:
+            p = seen['planned'].poses[-1].pose.orientation
+            q_plan = np.array([p.w, p.x, p.y, p.z])
+            q_end = np.array([o.orientation.w, o.orientation.x, o.orientation.y,
+                              o.orientation.z])
+            from sphere_common.rotations import quat_multiply
+            rel = quat_multiply(q_plan * [1.0, -1.0, -1.0, -1.0], q_end)
+            angle = 2 * float(np.arctan2(np.linalg.norm(rel[1:]), abs(rel[0])))
         print(f'summary: path length {length:.3f} m, final position error '
               f'{np.linalg.norm(final - goal[-1]) * 1000:.3f} mm (open loop, {source} '
-              'commands), final orientation free; peak rotor speed '
+              f'commands), final orientation error {angle:.1e} rad against the plan (free '
+              'final orientation); peak rotor speed '
               f'{seen["w"]:.1f} rad/s, peak voltage {seen["u"]:.2f} V')
     finally:
         node.destroy_node()

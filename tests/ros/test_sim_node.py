@@ -62,3 +62,36 @@ def test_commands_move_the_ball_and_odometry_follows_conventions(context, execut
     finally:
         sim.destroy_node()
         probe.destroy_node()
+
+
+def test_markers_and_services(context, executor):
+    """Markers carry the ball, its trail and the contact trace; reset, pause, resume work."""
+    from std_srvs.srv import Trigger
+    from visualization_msgs.msg import MarkerArray
+    sim = make_sim(context, marker_rate_hz=20.0)
+    probe = rclpy.create_node('probe', context=context)
+    executor.add_node(sim)
+    executor.add_node(probe)
+    markers = []
+    probe.create_subscription(MarkerArray, 'markers', markers.append, 10)
+    pub = probe.create_publisher(Float64MultiArray, 'rotor_speed_controller/commands', 10)
+    clients = {name: probe.create_client(Trigger, f'sphere_sim/{name}')
+               for name in ('reset', 'pause', 'resume')}
+    try:
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and all(
+            c.service_is_ready() for c in clients.values()))
+        pub.publish(Float64MultiArray(data=[100.0, 0.0, 0.0]))
+        assert spin_until(executor, lambda: markers and len(markers[-1].markers[2].points) > 5)
+        ns = [m.ns for m in markers[-1].markers]
+        assert ns == ['ball', 'trail', 'contact_trace']
+        for name in ('pause', 'resume', 'reset'):
+            future = clients[name].call_async(Trigger.Request())
+            assert spin_until(executor, future.done) and future.result().success
+            if name == 'pause':
+                t_paused = sim.sim.t
+                spin_until(executor, lambda: False, timeout=0.3)
+                assert sim.sim.t == t_paused
+        assert sim.sim.t < 0.5 and np.all(sim.sim.y[0:2] == 0)
+    finally:
+        sim.destroy_node()
+        probe.destroy_node()

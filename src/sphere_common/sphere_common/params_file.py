@@ -9,12 +9,12 @@ later, more specific sections override earlier ones.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import yaml
 
 from sphere_common.errors import ParameterError
-from sphere_common.param_table import flatten
+from sphere_common.param_table import flatten, ParamSpec, validate_values
 
 WILDCARD = '/**'
 
@@ -64,3 +64,14 @@ def load_node_params(path: str | Path, node_name: str) -> dict[str, Any]:
         if section_applies(pattern, node_name):
             merged.update(params)
     return merged
+
+
+def load_table_values(path: str | Path, node_name: str, table: Sequence[ParamSpec]) -> dict:
+    """The node's validated parameters from a file, as the node would get them.
+
+    Keys of other nodes (in ``/**``) are left out, as ROS leaves undeclared overrides unused;
+    the test of config/ checks that every key belongs to some node's table.
+    """
+    names = {spec.name for spec in table}
+    values = {k: v for k, v in load_node_params(path, node_name).items() if k in names}
+    return validate_values(table, values)

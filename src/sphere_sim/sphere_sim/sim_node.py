@@ -32,7 +32,7 @@ from sphere_common.node_main import run_node
 from sphere_common.robot import robot_from_flat
 from sphere_common.ros_params import declare_table
 from sphere_sim import ros_conversions as conv
-from sphere_sim.dynamics import Floor
+from sphere_sim.dynamics import Floor, rotation
 from sphere_sim.realtime import RealTimeSim, SimSettings
 from sphere_sim.sim_params import check_sim, NODE_NAME, SIM_TABLE
 
@@ -64,6 +64,7 @@ class SimNode(Node):
         self.paused = False
         self.problem = ''
         self.trail: list[tuple[float, float, float]] = []
+        self.contact: list[np.ndarray] = []
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.odom_pub = self.create_publisher(Odometry, 'odom', reliable)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
@@ -126,6 +127,7 @@ class SimNode(Node):
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         self.sim.reset()
         self.trail.clear()
+        self.contact.clear()
         self.next_publish = self.next_marker = self.next_diag = 0.0
         response.success, response.message = True, 'reset to the initial state'
         return response
@@ -181,11 +183,18 @@ class SimNode(Node):
                                                     self.sim.motor_torque(), t))
             self.trail.append((self.sim.y[0], self.sim.y[1], 0.0))
             del self.trail[:-2000]
+            # contact direction gamma in body axes: the trace the floor leaves on the shell
+            self.contact.append(rotation(self.sim.y[2:6])[2].copy())
+            del self.contact[:-2000]
         rate = self.get_parameter('marker_rate_hz').value
         if rate > 0 and t >= self.next_marker:
             self.next_marker = t + 1.0 / rate
+            rq = rotation(self.sim.y[2:6])
+            centre = np.array([self.sim.y[0], self.sim.y[1], self.robot.radius])
+            on_shell = centre + (-self.robot.radius * 1.01) * np.array(self.contact) @ rq.T \
+                if self.contact else np.zeros((0, 3))
             self.marker_pub.publish(conv.markers(self.robot, self.sim.y, np.array(self.trail),
-                                                 np.zeros((0, 3)), t, v['odom_frame']))
+                                                 on_shell, t, v['odom_frame']))
         if t >= self.next_diag or self.problem:
             self.next_diag = t + 1.0
             self.publish_diagnostics(t)

@@ -11,8 +11,7 @@ from typing import Sequence
 import numpy as np
 
 from sphere_common.errors import SphereError
-from sphere_common.param_table import validate_values
-from sphere_common.params_file import load_node_params
+from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat
 from sphere_control.maneuver import Plan
 from sphere_control.plan_io import write_plan_csv
@@ -86,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def make_plan(args: argparse.Namespace) -> Plan:
     """The plan the command line asks for."""
-    values = validate_values(PLANNER_TABLE, load_node_params(args.params, NODE_NAME))
+    values = load_table_values(args.params, NODE_NAME, PLANNER_TABLE)
     robot = robot_from_flat(values)
     base = options_from(values)
     if args.example:

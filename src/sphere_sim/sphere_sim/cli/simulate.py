@@ -12,8 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sphere_common.errors import SphereError
-from sphere_common.param_table import validate_values
-from sphere_common.params_file import load_node_params
+from sphere_common.params_file import load_table_values
 from sphere_common.robot import RobotParams, robot_from_flat
 from sphere_sim.dynamics import Floor, kinematics, momentum_fixed, rest_state, slip
 from sphere_sim.inputs import HermiteSpeeds, SplineVoltages
@@ -38,7 +37,7 @@ RUN_COLUMNS = ('t', 'x', 'y', 'qw', 'qx', 'qy', 'qz', 'omega_x', 'omega_y', 'ome
 
 def load_sim(path: str) -> tuple[RobotParams, Floor, dict]:
     """Robot, floor and all simulator values from a parameter file."""
-    values = validate_values(SIM_TABLE, load_node_params(path, NODE_NAME))
+    values = load_table_values(path, NODE_NAME, SIM_TABLE)
     floor = Floor(values['rolling_resistance'], values['spin_resistance'],
                   values['bearing_friction'])
     return robot_from_flat(values), floor, values
