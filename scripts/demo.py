@@ -83,13 +83,15 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     seen: dict = {'state': None, 'odom': None, 'w': 0.0, 'u': 0.0, 'message': '',
-                  'planned': None}
+                  'planned': None, 'duration': float('nan')}
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
             if st.name.endswith('sphere_planner'):
                 kv = {k.key: k.value for k in st.values}
                 seen['state'], seen['message'] = kv.get('state'), st.message
+                if float(kv.get('plan_duration', 0.0)) > 0:
+                    seen['duration'] = float(kv['plan_duration'])
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     node.create_subscription(Odometry, 'odom', lambda m: seen.__setitem__('odom', m), 10)
@@ -140,7 +142,8 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
             from sphere_common.rotations import quat_multiply
             rel = quat_multiply(q_plan * [1.0, -1.0, -1.0, -1.0], q_end)
             angle = 2 * float(np.arctan2(np.linalg.norm(rel[1:]), abs(rel[0])))
-        print(f'summary: path length {length:.3f} m, final position error '
+        print(f'summary: path length {length:.3f} m, plan duration {seen["duration"]:.2f} s '
+              '(sim time), final position error '
               f'{np.linalg.norm(final - goal[-1]) * 1000:.3f} mm (open loop, {source} '
               f'commands), final orientation error {angle:.1e} rad against the plan (free '
               'final orientation); peak rotor speed '
