@@ -21,21 +21,10 @@ def planner_state(diags):
 
 def test_goal_reached_in_trajectory_mode_and_bad_goal_rejected(context, executor, processes):
     """Trajectory mode follows the plan exactly; an empty path is rejected with a reason."""
-    sim = processes('sphere_sim', '-p', 'speed_source:=trajectory', '-p',
-                    'real_time_factor:=4.0')
-    planner = processes('sphere_planner', '-p', 'use_sim_time:=true')
-    node = rclpy.create_node('tester', context=context)
-    executor.add_node(node)
-    diags, odoms = [], []
-    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
-    node.create_subscription(Odometry, 'odom', odoms.append,
-                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    pub = node.create_publisher(Path, 'goal_path',
-                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    node, pub, diags, odoms, (sim, planner) = run_goal(
+        context, executor, processes, np.zeros((0, 2)),
+        sim_args=('-p', 'speed_source:=trajectory'))
     try:
-        assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms,
-                          timeout=60), (sim.interrupt()[1], planner.interrupt()[1])
-        pub.publish(make_path([], 'odom'))
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'rejected', timeout=30)
         assert 'empty' in planner_state(diags)[1]
         goal = np.array([[0.0, 0.0], [0.2, 0.0], [0.3, 0.1]])
@@ -43,9 +32,8 @@ def test_goal_reached_in_trajectory_mode_and_bad_goal_rejected(context, executor
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'executing', timeout=30)
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'succeeded',
                           timeout=120), planner_state(diags)
-        spin_until(executor, lambda: False, timeout=1.0)
-        p = odoms[-1].pose.pose.position
-        err = np.hypot(p.x - goal[-1, 0], p.y - goal[-1, 1])
+        xy, _ = final_pose(executor, odoms)
+        err = np.linalg.norm(xy - goal[-1])
         length = 0.2 + np.hypot(0.1, 0.1)
         print('trajectory mode polyline: final error', err, 'of', length)
         assert err < 1e-6 * length, err
@@ -57,7 +45,7 @@ def test_goal_reached_in_trajectory_mode_and_bad_goal_rejected(context, executor
 
 def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
              planner_args=(), rtf=4.0):
-    """Start a simulator and a planner (namespace ns), send goal, wait for a final state."""
+    """Start a simulator and a planner (namespace ns), wait for both, publish the goal."""
     remap = ['-r', f'__ns:={ns}'] if ns else []
     sim = processes('sphere_sim', *remap, '-p', f'real_time_factor:={rtf}', *sim_args)
     planner = processes('sphere_planner', *remap, '-p', 'use_sim_time:=true', *planner_args)
