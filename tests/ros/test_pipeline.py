@@ -69,7 +69,14 @@ def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
 
 
 def final_pose(executor, odoms):
-    spin_until(executor, lambda: False, timeout=1.0)
+    """Pose once the simulated ball is at rest (the simulator may lag the planner's clock)."""
+    def at_rest():
+        v = odoms[-1].twist.twist.linear
+        return np.linalg.norm([v.x, v.y, v.z]) < 1e-7
+
+    spin_until(executor, lambda: False, timeout=0.5)
+    assert spin_until(executor, at_rest, timeout=60), 'the ball did not come to rest'
+    spin_until(executor, lambda: False, timeout=0.5)
     p, o = odoms[-1].pose.pose.position, odoms[-1].pose.pose.orientation
     return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z])
 
@@ -154,7 +161,7 @@ def test_two_namespaced_robots(context, executor, processes):
                 for d in diags for s in d.status), timeout=120), ns
             xy, _ = final_pose(executor, odoms)
             print(ns, 'final error', np.linalg.norm(xy - goals[ns][-1]))
-            assert np.linalg.norm(xy - goals[ns][-1]) < 1e-2, (ns, xy)
+            assert np.linalg.norm(xy - goals[ns][-1]) < 1e-6, (ns, xy)
     finally:
         for node, *_ in runs.values():
             node.destroy_node()
