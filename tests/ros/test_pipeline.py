@@ -151,14 +151,16 @@ def test_two_namespaced_robots(context, executor, processes):
     runs = {ns: run_goal(context, executor, processes, g, ns=ns,
                          sim_args=('-p', 'speed_source:=trajectory', '-p',
                                    'publish_clock:=false'),
-                         planner_args=('-p', 'use_sim_time:=false'))
+                         planner_args=('-p', 'use_sim_time:=false', '-p',
+                                       'odom_timeout:=5.0'))
             for ns, g in goals.items()}
     try:
         for ns, (node, pub, diags, odoms, procs) in runs.items():
             assert spin_until(executor, lambda: any(
                 s.name == f'{ns}/sphere_planner' and any(
                     k.key == 'state' and k.value == 'succeeded' for k in s.values)
-                for d in diags for s in d.status), timeout=120), ns
+                for d in diags for s in d.status), timeout=120), (ns, [
+                    (s.name, s.message) for d in diags[-4:] for s in d.status])
             xy, _ = final_pose(executor, odoms)
             print(ns, 'final error', np.linalg.norm(xy - goals[ns][-1]))
             assert np.linalg.norm(xy - goals[ns][-1]) < 1e-6, (ns, xy)

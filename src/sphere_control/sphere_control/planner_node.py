@@ -127,8 +127,10 @@ class PlannerNode(Node):
             if values['final_orientation'] == 'path':
                 parse_quaternion(q_last, 'final orientation (last pose)')
             if self.odom is None:
-                raise SphereError('no odometry received yet on odom: cannot plan from an '
-                                  'unknown state')
+                # A valid goal that arrives before the first odometry waits for it.
+                self.pending, self.pending_since = msg, self.now_s()
+                self.execution.message = 'goal received: waiting for odometry on odom'
+                return
             xy, q0, motion, _ = self.odom
             if motion > REST_MOTION:
                 raise SphereError(f'the ball is moving (|v| + |Omega| = {motion:.3g}); a plan '
@@ -176,7 +178,8 @@ class PlannerNode(Node):
             self.plan_goal(msg)
         elif self.now_s() - self.pending_since > REST_WAIT + 10.0:
             self.pending = None
-            self.execution.reject('the ball did not come to rest after the preemption')
+            self.execution.reject('no odometry received on odom' if self.odom is None else
+                                  'the ball did not come to rest after the preemption')
             self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:
