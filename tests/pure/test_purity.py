@@ -14,7 +14,7 @@ PURE = [
     'sphere_control.cli.plan',
     'sphere_sim.dynamics', 'sphere_sim.inputs', 'sphere_sim.integrators', 'sphere_sim.plan_csv',
     'sphere_sim.realtime', 'sphere_sim.sim_params', 'sphere_sim.cli.simulate',
-    'sphere_log.log_params', 'sphere_log.cli.plot',
+    'sphere_log.log_params', 'sphere_log.cli.plot', 'sphere_log.schema',
 ]
 BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'sensor_msgs', 'trajectory_msgs',
            'visualization_msgs', 'diagnostic_msgs', 'rosgraph_msgs', 'builtin_interfaces',
