@@ -31,14 +31,7 @@ class ChebyshevSpeeds:
         for start, phase in zip(plan.starts, plan.phases):
             todo += list(zip(np.linspace(start, start + phase.duration, 17)[:-1],
                              np.linspace(start, start + phase.duration, 17)[1:]))
-        robot = plan.robot
-
-        def speeds(t):
-            tab = plan.sample(t)
-            dw = np.linalg.solve(robot.N.T, tab.dmomentum.T).T / robot.rotor_inertia
-            return tab.rotor_speed, dw
-
-        peak_w = np.abs(speeds(np.linspace(0, plan.duration, 2001))[0]).max()
+        peak_w = np.abs(plan.sample(np.linspace(0, plan.duration, 2001)).rotor_speed).max()
         done = []
         for _ in range(max_levels):
             if not todo:
@@ -46,7 +39,7 @@ class ChebyshevSpeeds:
             a, b = np.array(todo).T
             nodes = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * x[None]
             tests = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * probe[None]
-            both = speeds(np.concatenate([nodes.ravel(), tests.ravel()]))[0]
+            both = plan.sample(np.concatenate([nodes.ravel(), tests.ravel()])).rotor_speed
             w = both[:nodes.size].reshape(a.size, DEGREE + 1, 3)
             exact = both[nodes.size:].reshape(a.size, probe.size, 3)
             todo = []

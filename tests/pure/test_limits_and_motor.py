@@ -120,14 +120,13 @@ class _VoltageView:
     """A plan whose 'rotor speeds' are its voltages (to reuse the interpolation helper)."""
 
     def __init__(self, plan):
-        self.plan, self.robot = plan, plan.robot
+        self.plan = plan
         self.starts, self.phases, self.duration = plan.starts, plan.phases, plan.duration
 
     def sample(self, t):
-        tab = self.plan.sample(t)
-        return _Swap(tab.voltage, tab.dmomentum)
+        return _Swap(self.plan.sample(t).voltage)
 
 
 class _Swap:
-    def __init__(self, rotor_speed, dmomentum):
-        self.rotor_speed, self.dmomentum = rotor_speed, dmomentum
+    def __init__(self, rotor_speed):
+        self.rotor_speed = rotor_speed

@@ -104,3 +104,17 @@ def test_simulate_bad_plan_one_line_error(tmp_path):
                 tmp_path / 'o.csv')
     assert done.returncode != 0 and len(done.stderr.strip().splitlines()) == 1
     assert 'not a sphere_plan CSV' in done.stderr
+
+
+def test_plan_csv_round_trip(tmp_path, paper_robot):
+    """write_plan_csv then read_plan_csv gives back every value exactly."""
+    from sphere_control.plan_io import read_plan_csv, table_columns, write_plan_csv
+    from sphere_control.planning import plan_example
+    table = plan_example('slalom', paper_robot).sample(np.linspace(0, 1, 57))
+    path = tmp_path / 'plan.csv'
+    write_plan_csv(table, path)
+    back = read_plan_csv(path)
+    values = table_columns(table)
+    numeric = [c for c in PLAN_COLUMNS if c != 'phase']
+    np.testing.assert_array_equal(np.column_stack([back[c] for c in numeric]), values)
+    assert list(back['phase']) == list(table.phase)
