@@ -95,3 +95,51 @@ def test_markers_and_services(context, executor):
     finally:
         sim.destroy_node()
         probe.destroy_node()
+
+
+def test_voltage_input_drives_rotors_through_the_motor_law(context, executor):
+    """input:=voltage: held voltages spin the rotors by the exact motor law and roll the ball;
+    speed commands are not integrated; over-limit voltages are rejected and reported; stale
+    voltages drop to zero and the rotors spin down."""
+    from sensor_msgs.msg import JointState
+    sim = make_sim(context, input='voltage')
+    probe = rclpy.create_node('probe', context=context)
+    executor.add_node(sim)
+    executor.add_node(probe)
+    joints, diags = [], []
+    probe.create_subscription(JointState, 'joint_states', joints.append, 50)
+    probe.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 50)
+    volt = probe.create_publisher(Float64MultiArray, 'rotor_voltage_controller/commands', 10)
+    speed = probe.create_publisher(Float64MultiArray, 'rotor_speed_controller/commands', 10)
+    robot = sim.robot
+    u = [12.0, 0.0, -6.0]
+
+    def drive():
+        volt.publish(Float64MultiArray(data=u))
+        speed.publish(Float64MultiArray(data=[500.0, 500.0, 500.0]))
+        return sim.sim.t > 1.0
+
+    try:
+        assert spin_until(executor, lambda: volt.get_subscription_count() > 0 and joints)
+        assert spin_until(executor, drive, timeout=30)
+        w = sim.sim.y[12:15]
+        # rotors spun up in the voltages' directions (rotor 2 only by the coupling
+        # i (n_2, Omega')), below the motor's free speed c_u |u| / c_v
+        free = robot.c_u * np.abs(u).max() / robot.c_v
+        assert w[0] > 10.0 and w[2] < -5.0 and abs(w[1]) < 0.1 * abs(w[0])
+        assert np.all(np.abs(w) < free)
+        assert np.hypot(*sim.sim.y[0:2]) > 1e-3
+        msg = joints[-1]
+        assert len(msg.velocity) == 3 and len(msg.effort) == 3
+        volt.publish(Float64MultiArray(data=[robot.voltage_limit * 2, 0.0, 0.0]))
+        assert spin_until(executor, lambda: any(
+            'exceeds the limit' in s.message for d in diags for s in d.status))
+        w_before = np.abs(sim.sim.y[12:15]).max()
+        assert spin_until(executor, lambda: sim.sim.stale, timeout=10)
+        t_stale = sim.sim.t
+        assert spin_until(executor, lambda: sim.sim.t > t_stale + 0.5, timeout=10)
+        assert np.abs(sim.sim.y[12:15]).max() < w_before
+        assert np.all(np.isfinite(sim.sim.y))
+    finally:
+        sim.destroy_node()
+        probe.destroy_node()

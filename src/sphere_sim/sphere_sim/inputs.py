@@ -44,6 +44,7 @@ class HermiteSpeeds:
         _check_samples(t, domega, 'rotor accelerations')
         self.t_end = float(t[-1])
         self.t_start = float(t[0])
+        self.knots, self.values, self.slopes = t, omega, domega
         self._spline = CubicHermiteSpline(t, omega, domega)
         self._deriv = self._spline.derivative()
         self._last = omega[-1].copy()
@@ -77,6 +78,9 @@ class SplineVoltages:
         _check_samples(t, u, 'voltages')
         self.t_end = float(t[-1])
         self._spline = CubicSpline(t, u)
+        self.knots, self.values = t, u
+        #: piecewise cubic coefficients (4, n - 1, 3), highest power first (scipy's layout)
+        self.coefficients = self._spline.c
         self._last = u[-1].copy()
 
     def __call__(self, t: float) -> Vec:

@@ -16,13 +16,15 @@ from sphere_common.params_file import load_table_values
 from sphere_common.robot import RobotParams, robot_from_flat
 from sphere_sim.dynamics import Floor, kinematics, momentum_fixed, rest_state, slip
 from sphere_sim.inputs import HermiteSpeeds, SplineVoltages
+from sphere_sim.compiled import integrate_compiled
 from sphere_sim.integrators import integrate_adaptive, Model, Trajectory
 from sphere_sim.plan_csv import read_plan
 from sphere_sim.sim_params import NODE_NAME, SIM_TABLE
 
 DESCRIPTION = """\
 Simulate the Chaplygin sphere with three rotors by integrating the full equations of motion
-(2.6)+(2.7) with an adaptive integrator (DOP853). The rotors receive the plan's rotor speeds
+(2.6)+(2.7) with an adaptive integrator (compiled Dormand-Prince 5(4); scipy DOP853 with
+--integrator scipy). The rotors receive the plan's rotor speeds
 (joined by Hermite interpolation with their derivatives from dK) or its motor voltages. The ball
 starts at rest at the plan's first position and orientation.
 
@@ -44,8 +46,13 @@ def load_sim(path: str) -> tuple[RobotParams, Floor, dict]:
 
 
 def run_plan(plan: dict[str, NDArray[np.float64]], planner_robot: RobotParams,
-             true_robot: RobotParams, floor: Floor, mode: str, rtol: float) -> Trajectory:
-    """Integrate the true robot driven by the plan's inputs (speeds or voltages)."""
+             true_robot: RobotParams, floor: Floor, mode: str, rtol: float,
+             integrator: str = 'compiled') -> Trajectory:
+    """Integrate the true robot driven by the plan's inputs (speeds or voltages).
+
+    ``integrator``: ``compiled`` (numba Dormand-Prince 5(4), :mod:`sphere_sim.compiled`) or
+    ``scipy`` (DOP853 on the numpy right-hand side, the reference).
+    """
     t = plan['t']
     y0 = rest_state(plan['x'][0], plan['y'][0],
                     (plan['qw'][0], plan['qx'][0], plan['qy'][0], plan['qz'][0]))
@@ -58,7 +65,8 @@ def run_plan(plan: dict[str, NDArray[np.float64]], planner_robot: RobotParams,
     else:
         u = np.column_stack([plan['u_1'], plan['u_2'], plan['u_3']])
         model = Model(true_robot, floor, 'voltage', voltages=SplineVoltages(t, u))
-    return integrate_adaptive(model, y0, t, rtol=rtol, atol=rtol * 1e-2)
+    run = integrate_compiled if integrator == 'compiled' else integrate_adaptive
+    return run(model, y0, t, rtol=rtol, atol=rtol * 1e-2)
 
 
 def write_run(path: str | Path, robot: RobotParams, model_floor: Floor,
@@ -87,6 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='drive the rotors by speed (default) or by voltage')
     parser.add_argument('--rtol', type=float, default=1e-10, help='relative tolerance')
     parser.add_argument('--truth', help='parameter file of the true robot (default: --params)')
+    parser.add_argument('--integrator', choices=('compiled', 'scipy'), default='compiled',
+                        help='compiled Dormand-Prince 5(4) (default, fast) or scipy DOP853 '
+                        '(reference)')
     return parser
 
 
@@ -98,7 +109,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         planner_robot, floor, _ = load_sim(args.params)
         true_robot = load_sim(args.truth)[0] if args.truth else planner_robot
         plan = read_plan(args.plan)
-        traj = run_plan(plan, planner_robot, true_robot, floor, args.input, args.rtol)
+        traj = run_plan(plan, planner_robot, true_robot, floor, args.input, args.rtol,
+                        args.integrator)
         write_run(args.out, true_robot, floor, traj)
     except SphereError as exc:
         print(f'sphere_simulate: error: {exc}', file=sys.stderr)
