@@ -2,17 +2,18 @@
 
 1. Offline: plan the paper's two examples (Sec. 5.1, 5.2), draw Figures 3 and 4, simulate the
    slalom with the full dynamics and draw the tracking and health plot.
-2. Over ROS: start ``sphere_sim`` and ``sphere_planner`` as processes with config/sphere.yaml
-   (isolated DDS domain, sim time), publish a preset goal, wait for ``succeeded``, print a
-   summary and shut everything down (also on Ctrl-C).
-
-The recorder does not record yet (issue 6); the demo says so instead of writing a log.
+2. Over ROS: start ``sphere_recorder``, ``sphere_sim`` and ``sphere_planner`` as processes with
+   config/sphere.yaml (isolated DDS domain, sim time), publish a preset goal, wait for
+   ``succeeded``, print a summary and shut everything down (also on Ctrl-C). The run is
+   recorded into an MCAP bag (``demo_output/<preset>_bag``), described as ``ros2 bag info``
+   would, and drawn from the bag into a one-page summary (``run_summary.png``).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -68,6 +69,15 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
     from sphere_control.goal_node import make_path
 
     params = ['--params-file', str(ROOT / 'config/sphere.yaml')]
+    bag = out / f'{preset}_bag'
+    if bag.exists():
+        shutil.rmtree(bag)
+        print(f'removed the previous demo recording {bag.name}')
+    recorder = subprocess.Popen([str(BIN / 'sphere_recorder'), '--ros-args', '-p',
+                                 f'output:={bag}', '-p',
+                                 'exclude_regex:=^/(rosout|parameter_events)$'], cwd=ROOT,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    time.sleep(0.5)
     procs = [subprocess.Popen([str(BIN / 'sphere_sim'), '--ros-args', *params,
                                '-p', f'speed_source:={source}'], cwd=ROOT,
                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT),
@@ -76,7 +86,7 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)]
     print(f'started sphere_sim (following the {source} commands) and sphere_planner '
           '(config/sphere.yaml, sim time)')
-    print('sphere_recorder does not record yet (issue 6): no MCAP log is written')
+    print(f'recording every topic (but /rosout, /parameter_events) into {bag}')
     ctx = Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node('sphere_demo', context=ctx)
@@ -93,7 +103,7 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
                 if float(kv.get('plan_duration', 0.0)) > 0:
                     seen['duration'] = float(kv['plan_duration'])
 
-    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
     node.create_subscription(Odometry, 'odom', lambda m: seen.__setitem__('odom', m), 10)
     node.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
                              lambda m: seen.__setitem__('w', max(seen['w'], *np.abs(m.data))),
@@ -110,10 +120,14 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
     pub = node.create_publisher(PathMsg, 'goal_path', 1)
     try:
         deadline = time.monotonic() + 60
-        while (pub.get_subscription_count() == 0 or seen['odom'] is None) \
+
+        def planner_listens() -> bool:   # the recorder subscribes too: wait for the planner
+            return any(i.node_name == 'sphere_planner'
+                       for i in node.get_subscriptions_info_by_topic('goal_path'))
+        while (not planner_listens() or seen['odom'] is None) \
                 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
-        if pub.get_subscription_count() == 0 or seen['odom'] is None:
+        if not planner_listens() or seen['odom'] is None:
             raise SystemExit('demo: the planner or the simulator did not come up')
         radius = load_node_params(ROOT / 'config/sphere.yaml', 'sphere_planner')['robot.radius']
         goal = preset_path(preset, radius)
@@ -152,15 +166,24 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
         node.destroy_node()
         ex.shutdown()
         rclpy.try_shutdown(context=ctx)
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        print('stopped sphere_sim and sphere_planner')
+        for group in (procs, [recorder]):     # the recorder last: it sees everything
+            for p in group:
+                if p.poll() is None:
+                    p.send_signal(signal.SIGINT)
+            for p in group:
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        print('stopped sphere_sim, sphere_planner and sphere_recorder')
+    if (bag / 'metadata.yaml').exists():
+        info = subprocess.run([str(BIN / 'sphere_replay'), '--info', str(bag)], cwd=ROOT,
+                              capture_output=True, text=True)
+        print(info.stdout.rstrip())
+        run([str(BIN / 'sphere_plot'), '--bag', str(bag), '--params', 'config/sphere.yaml',
+             '--kind', 'summary', '--title', f'{preset}: recorded ROS run ({source} commands)',
+             '--out', str(out / 'run_summary.png')])
+        print(f'replay it with: .venv/bin/sphere_replay {bag.relative_to(ROOT)}')
 
 
 def main() -> int:

@@ -65,12 +65,26 @@ def test_plan_path_simulate_and_plot(tmp_path):
     xy_plan = np.array([[float(r[2]), float(r[3])] for r in rows])
     xy_run = np.array([[float(r[1]), float(r[2])] for r in rr])
     assert np.abs(xy_plan - xy_run).max() < 1e-5
-    for kind in ('momentum', 'rotors', 'tracking'):
+    from sphere_log.figures import DPI, KINDS, SIZES
+    for kind in KINDS:
         png = tmp_path / f'{kind}.png'
         done = tool('sphere_plot', '--plan', plan, '--run', run, '--kind', kind,
                     '--params', 'config/sphere.yaml', '--out', png)
         assert done.returncode == 0, done.stderr
-        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 10000
+        assert png_size(png) == (SIZES[kind][0] * DPI, SIZES[kind][1] * DPI), kind
+        assert png.stat().st_size > 10000
+    svg = tmp_path / 'summary.svg'
+    done = tool('sphere_plot', '--plan', plan, '--run', run, '--out', svg)
+    assert done.returncode == 0 and svg.read_text().lstrip().startswith('<?xml')
+    done = tool('sphere_plot', '--plan', plan, '--kind', 'tracking', '--out', png)
+    assert done.returncode != 0 and 'needs --run' in done.stderr
+
+
+def png_size(path):
+    """(width, height) from a PNG's header; fails on anything that is not a PNG."""
+    data = Path(path).read_bytes()
+    assert data[:8] == b'\x89PNG\r\n\x1a\n' and data[12:16] == b'IHDR'
+    return int.from_bytes(data[16:20], 'big'), int.from_bytes(data[20:24], 'big')
 
 
 @pytest.mark.parametrize('content, extra, words', [

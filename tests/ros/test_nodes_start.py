@@ -8,10 +8,30 @@ from tests.ros.conftest import spin_until
 NODES = ['sphere_planner', 'sphere_sim', 'sphere_recorder', 'sphere_replay']
 
 
+def node_args(exe, tmp_path):
+    """What each executable needs to start: a fresh output, a bag to play."""
+    if exe == 'sphere_recorder':
+        return ['-p', f'output:={tmp_path / "bag"}']
+    if exe == 'sphere_replay':
+        from rclpy.serialization import serialize_message
+        from std_msgs.msg import Float64MultiArray
+        from sphere_log.bag import qos
+        from sphere_log.bag.writer import BagWriter, Topic
+        from sphere_log.schema import definition
+        writer = BagWriter(tmp_path / 'play')
+        typ = 'std_msgs/msg/Float64MultiArray'
+        writer.add_topic(Topic('/x', typ, definition(typ), qos.to_yaml([qos.profile()])))
+        for k in range(2):
+            writer.write('/x', serialize_message(Float64MultiArray(data=[k])), k * 10 ** 9, 0)
+        writer.close()
+        return ['-p', f'bag:={tmp_path / "play"}', '-p', 'loop:=true']
+    return []
+
+
 @pytest.mark.parametrize('exe', NODES)
-def test_node_process_starts_and_stops(exe, context, executor, processes):
+def test_node_process_starts_and_stops(exe, context, executor, processes, tmp_path):
     """The node appears in the ROS graph and exits with code 0 on SIGINT."""
-    proc = processes(exe)
+    proc = processes(exe, *node_args(exe, tmp_path))
     probe = rclpy.create_node('probe', context=context)
     executor.add_node(probe)
     try:

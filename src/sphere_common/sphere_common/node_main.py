@@ -41,7 +41,8 @@ def _raise_interrupt(signum: int, frame: object) -> None:
 
 
 def run_node(factory: Callable[[], Node], prog: str, description: str,
-             table: Sequence[ParamSpec] = (), argv: Sequence[str] | None = None) -> int:
+             table: Sequence[ParamSpec] = (), argv: Sequence[str] | None = None,
+             parser: argparse.ArgumentParser | None = None) -> int:
     """Parse ``--help``, start rclpy, spin the node, shut down safely.
 
     :param factory: builds the node (after ``rclpy.init``).
@@ -49,10 +50,12 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     :param description: one paragraph saying what the node does.
     :param table: the node's parameter table, listed by ``--help``.
     :param argv: command line, ``sys.argv`` by default.
+    :param parser: the executable's own argument parser (non-ROS arguments), if it has any.
+        A node whose ``finished`` attribute becomes true ends the spin (a replay that is done).
     :returns: process exit code (0 on a clean shutdown, 2 on invalid start-up parameters).
     """
     args = list(sys.argv if argv is None else argv)
-    help_parser(prog, description, table).parse_args(remove_ros_args(args)[1:])
+    (parser or help_parser(prog, description, table)).parse_args(remove_ros_args(args)[1:])
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, _raise_interrupt)
     node = None
@@ -63,7 +66,7 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
         executor.add_node(node)
         # Wake up regularly: on sim time with no /clock nothing else would, and a signal is
         # only handled between waits.
-        while rclpy.ok():
+        while rclpy.ok() and not getattr(node, 'finished', False):
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

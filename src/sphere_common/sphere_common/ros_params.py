@@ -96,7 +96,12 @@ def declare_table(node: Node, table: Sequence[ParamSpec],
 
     for spec in table:
         default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-        node.declare_parameter(spec.name, default, descriptor(spec))
+        desc = descriptor(spec)
+        if isinstance(default, list) and not default:
+            # rclpy types an empty list as a byte array; let the table's validation check
+            # the element type instead of the descriptor
+            desc.dynamic_typing = True
+        node.declare_parameter(spec.name, default, desc)
     values = current()
     for name, value in values.items():
         problem = validate_value(by_name[name], value)

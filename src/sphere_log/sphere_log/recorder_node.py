@@ -1,20 +1,319 @@
-"""ROS node ``sphere_recorder`` (recording arrives with issue 6; see placeholder.py)."""
+"""ROS node ``sphere_recorder``: record topics into a rosbag2-compatible MCAP bag.
+
+Thin: topic discovery, raw subscriptions and diagnostics here; the bag itself (MCAP, splitting,
+metadata.yaml, recovery) is the pure :mod:`sphere_log.bag`.
+
+Receiving: the executor would cost tens of microseconds per message, so the recorded topics'
+subscriptions are not given to it. A reader thread waits on them (an rcl wait set) and drains
+each one with ``take_message`` (raw bytes), writing in batches; the executor thread flushes the
+open chunk every ``flush_interval`` and keeps discovery, diagnostics and parameters. The
+writer is shared under a lock; while a flush holds it, the reader keeps taking.
+"""
 
 from __future__ import annotations
 
-from typing import Sequence
+import argparse
+import re
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
 
-from sphere_common.node_main import run_node
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.type_support import check_is_valid_msg_type
+
+from sphere_common import ros_diagnostics
+from sphere_common.errors import BagError
+from sphere_common.node_main import help_parser, run_node
+from sphere_common.ros_params import declare_table
+from sphere_log import ros_conversions as conv
+from sphere_log.bag import qos
+from sphere_log.bag.recover import recover
+from sphere_log.bag.writer import BagWriter, Topic
 from sphere_log.log_params import RECORDER_TABLE
-from sphere_log.placeholder import NotYetNode
+from sphere_log.schema import definition
 
 DESCRIPTION = """\
-Record topics into a rosbag2-compatible MCAP bag. NOT YET IMPLEMENTED: this version starts,
-declares its parameters and reports on /diagnostics that it records nothing."""
+Record topics into a rosbag2-compatible bag directory (MCAP, profile ros2, cdr messages,
+ros2msg schemas with every nested type, offered_qos_profiles from the actual publishers,
+Statistics, zstd chunks, metadata.yaml version 9) that ros2 bag, rosbags and Foxglove open.
+
+  sphere_recorder --ros-args -p output:=BAG_DIR -p topics:=[/odom,/joint_states]
+  sphere_recorder --recover BAG_DIR     complete the bag of a killed recording in place
+
+Topics: the list given, or all when it is empty, plus those matching include_regex, minus
+those matching exclude_regex; topics that appear later are picked up. Messages are recorded
+raw (no deserialisation) with a QoS compatible with every publisher. Log time = receive time
+(system clock), publish time = the sender's timestamp. Every flush_interval the open chunk is
+written out: a SIGKILL loses at most that much, and --recover completes the files; SIGINT and
+SIGTERM close the bag properly. Errors (unwritable path, disk full) go to the log and to
+/diagnostics; the node keeps running and what was written stays readable."""
+
+
+@dataclass
+class Recorded:
+    """A topic being recorded."""
+
+    name: str
+    type_name: str
+    msg_class: Any
+    handle: Any             #: the rcl subscription, drained by the reader thread
+    single_publisher: bool
+    last_sequence: int | None = None
+    drops: int = 0
+
+
+class RecorderNode(Node):
+    """Discovers topics, subscribes raw, writes them to a :class:`BagWriter`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('sphere_recorder', **kwargs)
+        self.values = declare_table(self, RECORDER_TABLE)
+        v = self.values
+        self.wanted = {self._absolute(t) for t in v['topics']}
+        self.include = re.compile(v['include_regex']) if v['include_regex'] else None
+        self.exclude = re.compile(v['exclude_regex']) if v['exclude_regex'] else None
+        self.recorded: dict[str, Recorded] = {}
+        self.skipped: dict[str, str] = {}
+        self.error = ''
+        self.error_logged = False
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.writer: BagWriter | None = None
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        if not v['output']:
+            v['output'] = time.strftime('sphere_bag_%Y_%m_%d-%H_%M_%S')
+        try:
+            self.writer = BagWriter(v['output'], v['max_bag_size'],
+                                    int(v['max_bag_duration'] * 1e9))
+            self.get_logger().info(f'recording to {self.writer.directory}')
+        except BagError as exc:
+            self.fail(str(exc))
+        self.create_timer(v['discovery_interval'], self.discover)
+        self.create_timer(v['flush_interval'], self.flush)
+        self.create_timer(1.0, self.report)
+        self.discover()
+        self.reader = threading.Thread(target=self._read_loop, daemon=True)
+        self.reader.start()
+
+    def _absolute(self, name: str) -> str:
+        return name if name.startswith('/') else '/' + name
+
+    def selected(self, name: str) -> bool:
+        if self.exclude is not None and self.exclude.search(name):
+            return False
+        if self.include is not None and self.include.search(name):
+            return True
+        if self.wanted:
+            return name in self.wanted
+        return self.include is None
+
+    def fail(self, message: str) -> None:
+        """Stop writing, keep running, say why (once in the log, always on /diagnostics)."""
+        if not self.error:
+            self.error = message
+        self.report()
+
+    def discover(self) -> None:
+        if self.writer is None or self.error:
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self.recorded or not self.selected(name):
+                continue
+            publishers = self.get_publishers_info_by_topic(name)
+            if not publishers:
+                continue   # its QoS is not known yet; look again later
+            type_name = types[0]
+            try:
+                cls = conv.message_class(type_name)
+                offered = [conv.profile_to_dict(p.qos_profile) for p in publishers]
+                topic = Topic(name, type_name, definition(type_name), qos.to_yaml(offered),
+                              str(publishers[0].topic_type_hash))
+                with self.lock:
+                    self.writer.add_topic(topic)
+            except BagError as exc:
+                if self.skipped.get(name) != str(exc):
+                    self.get_logger().warning(f'not recording {name}: {exc}')
+                self.skipped[name] = str(exc)
+                continue
+            sub_qos = conv.dict_to_profile(qos.subscription_profile(
+                offered, self.values['queue_depth']))
+            check_is_valid_msg_type(cls)     # loads its type support
+            with self.handle:
+                handle = _rclpy.Subscription(self.handle, cls, name,
+                                             sub_qos.get_c_qos_profile())
+            with self.lock:
+                self.recorded[name] = Recorded(name, type_name, cls, handle,
+                                               len(publishers) == 1)
+            self.skipped.pop(name, None)
+            self.get_logger().info(f'recording {name} ({type_name})')
+
+    def _read_loop(self) -> None:
+        """Wait for messages and drain every subscription (reader thread).
+
+        What is taken waits in ``pending`` while the executor thread flushes (zstd releases
+        the GIL, so taking goes on meanwhile) and is written as soon as the writer is free.
+        """
+        wait_set, members = None, ()
+        pending: dict[str, tuple[Recorded, list]] = {}
+        while not self.stop.is_set():
+            with self.lock:
+                recs = tuple(self.recorded.values())
+            if not recs or self.writer is None or self.error:
+                self.stop.wait(0.05)
+                continue
+            if members != recs:
+                wait_set = _rclpy.WaitSet(len(recs), 0, 0, 0, 0, 0, self.context.handle)
+                members = recs
+            wait_set.clear_entities()
+            for rec in recs:
+                wait_set.add_subscription(rec.handle)
+            try:
+                wait_set.wait(50_000_000 if not pending else 1_000_000)
+            except Exception:   # the context is shutting down
+                return
+            for rec in recs:
+                batch = self._take(rec)
+                if batch:
+                    pending.setdefault(rec.name, (rec, []))[1].extend(batch)
+            if pending and self.lock.acquire(blocking=False):
+                try:
+                    for rec, batch in pending.values():
+                        self.on_messages(rec, batch)
+                finally:
+                    self.lock.release()
+                pending = {}
+        for rec, batch in pending.values():
+            with self.lock:
+                self.on_messages(rec, batch)
+
+    def _take(self, rec: Recorded, limit: int = 20000) -> list:
+        """Take everything queued on one subscription (raw bytes and message info)."""
+        take, cls, batch = rec.handle.take_message, rec.msg_class, []
+        try:
+            for _ in range(limit):
+                taken = take(cls, True)
+                if taken is None:
+                    break
+                batch.append(taken)
+        except Exception as exc:  # a destroyed subscription at shutdown
+            if not self.stop.is_set():
+                self.fail(f'cannot take from {rec.name}: {exc}')
+        return batch
+
+    def on_messages(self, rec: Recorded, batch: list[tuple[bytes, dict]]) -> None:
+        """Count sequence gaps (drops) and write, the lock held: log time = receive time,
+        publish time = the sender's source timestamp."""
+        if self.error:
+            return
+        now = time.time_ns()
+        items = []
+        last, drops = rec.last_sequence, 0
+        for data, info in batch:
+            seq = info.get('publication_sequence_number')
+            if seq:
+                if last is not None and seq > last + 1:
+                    drops += seq - last - 1
+                last = seq
+            items.append((data, info.get('received_timestamp') or now,
+                          info.get('source_timestamp') or now))
+        if rec.single_publisher:
+            rec.last_sequence, rec.drops = last, rec.drops + drops
+        try:
+            self.writer.write_batch(rec.name, items)  # type: ignore[union-attr]
+        except BagError as exc:
+            self.error = f'recording stopped: {exc}'   # reported by the executor thread
+
+    def flush(self) -> None:
+        """End the open chunk and hand it to the OS (executor thread, every flush_interval)."""
+        if self.writer is None or self.error:
+            return
+        try:
+            with self.lock:
+                self.writer.flush()
+        except BagError as exc:
+            self.fail(f'recording stopped: {exc}')
+
+    def report(self) -> None:
+        if self.error and not self.error_logged:
+            self.error_logged = True
+            self.get_logger().error(self.error)
+        w = self.writer
+        values: dict[str, Any] = {'output': self.values['output'],
+                                  'topics': len(self.recorded)}
+        with self.lock:
+            self._report_values(w, values)
+        if self.error:
+            level, message = 'error', self.error
+        else:
+            level = 'ok'
+            message = f'recording {len(self.recorded)} topics'
+        status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message, values)
+        self.diag_pub.publish(ros_diagnostics.array(self.get_clock().now().to_msg(), [status]))
+
+    def _report_values(self, w: BagWriter | None, values: dict[str, Any]) -> None:
+        if w is not None:
+            values['files'] = len(w.files)
+            values['messages'] = sum(s.messages for s in w.stats.values())
+            values['bytes'] = sum(s.bytes for s in w.stats.values())
+            for name, rec in self.recorded.items():
+                s = w.stats[name]
+                values[name] = f'{s.messages} messages, {s.bytes} bytes, {rec.drops} dropped'
+        for name, why in self.skipped.items():
+            values[name] = f'not recorded: {why}'
+
+    def on_shutdown(self) -> None:
+        """SIGINT/SIGTERM: take what has arrived, close the bag (summary, metadata.yaml)."""
+        self.stop.set()
+        self.reader.join(timeout=5.0)
+        if self.writer is None:
+            return
+        for rec in tuple(self.recorded.values()):
+            batch = self._take(rec)
+            if batch and not self.error:
+                with self.lock:
+                    self.on_messages(rec, batch)
+            rec.handle.destroy_when_not_in_use()
+        try:
+            with self.lock:
+                info = self.writer.close()
+            count = info['rosbag2_bagfile_information']['message_count']
+            self.get_logger().info(f'closed {self.writer.directory}: {count} messages')
+        except BagError as exc:
+            self.get_logger().error(f'could not close the bag: {exc}; run sphere_recorder '
+                                    f'--recover {self.writer.directory}')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = help_parser('sphere_recorder', DESCRIPTION, RECORDER_TABLE)
+    parser.add_argument('--recover', metavar='BAG_DIR',
+                        help='complete the bag of a killed recording in place and exit')
+    return parser
+
+
+def recover_main(directory: str) -> int:
+    try:
+        repairs = recover(Path(directory))
+    except BagError as exc:
+        print(f'sphere_recorder: error: {exc}', file=sys.stderr)
+        return 1
+    for r in repairs:
+        state = f'repaired ({r.note})' if r.repaired else 'complete'
+        print(f'{r.path.name}: {state}, {r.messages} messages')
+    print(f'wrote {Path(directory) / "metadata.yaml"}')
+    return 0
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return run_node(lambda: NotYetNode('sphere_recorder', RECORDER_TABLE,
-                                       'sphere_recorder does not record yet (issue 6): '
-                                       'nothing is written'),
-                    'sphere_recorder', DESCRIPTION, RECORDER_TABLE, args)
+    from rclpy.utilities import remove_ros_args
+    argv = list(sys.argv if args is None else args)
+    parser = build_parser()
+    parsed = parser.parse_args(remove_ros_args(argv)[1:])
+    if parsed.recover:
+        return recover_main(parsed.recover)
+    return run_node(RecorderNode, 'sphere_recorder', DESCRIPTION, RECORDER_TABLE, argv,
+                    parser=parser)

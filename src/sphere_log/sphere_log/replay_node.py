@@ -1,19 +1,267 @@
-"""ROS node ``sphere_replay`` (replay arrives with issue 6; see placeholder.py)."""
+"""ROS node ``sphere_replay``: play a bag back with its original timing and QoS.
+
+Thin: publishers, the playback thread, /clock and the terminal; reading the bag is the pure
+:mod:`sphere_log.bag.reader` and the timing the pure :class:`sphere_log.playback.Schedule`.
+"""
 
 from __future__ import annotations
 
-from typing import Sequence
+import argparse
+import os
+import select
+import sys
+import threading
+import time
+from typing import Any, Sequence
 
-from sphere_common.node_main import run_node
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from sphere_common import ros_diagnostics
+from sphere_common.errors import BagError
+from sphere_common.node_main import help_parser, run_node
+from sphere_common.ros_params import declare_table
+from sphere_log import ros_conversions as conv
+from sphere_log.bag import qos
+from sphere_log.bag.reader import Bag, open_bag
 from sphere_log.log_params import REPLAY_TABLE
-from sphere_log.placeholder import NotYetNode
+from sphere_log.playback import describe, parse_remaps, Schedule, select_topics
 
 DESCRIPTION = """\
-Replay a rosbag2 MCAP bag with its original timing. NOT YET IMPLEMENTED: this version starts,
-declares its parameters and reports on /diagnostics that it plays nothing."""
+Play a bag directory or a single .mcap file (ours, or one written by ros2 bag record -s mcap)
+with its original timing scaled by --rate, from --start seconds in, once or --loop, restoring
+each topic's recorded QoS (a latched topic stays latched). Messages are published raw.
+
+  sphere_replay BAG [--rate R] [--start SECONDS] [--delay SECONDS] [--loop] [--clock]
+                [--topics T ...] [--exclude T ...] [--remap FROM:=TO ...] [--ros-args ...]
+  sphere_replay --info BAG        what ros2 bag info would print
+
+With --clock, /clock is published from bag time (and a recorded /clock is not replayed).
+Pause and resume: the space bar on a terminal, or the services ~/pause, ~/resume and
+~/toggle_pause (std_srvs/Trigger); a one-line progress display runs on a terminal."""
+
+
+class ReplayNode(Node):
+    """Publishes a bag's messages on a background thread; ends when done (unless looping)."""
+
+    def __init__(self, cli: argparse.Namespace | None = None, **kwargs: Any) -> None:
+        super().__init__('sphere_replay', **kwargs)
+        self.values = declare_table(self, REPLAY_TABLE)
+        v = dict(self.values)
+        if cli is not None:
+            for key, attr in (('bag', 'bag'), ('rate', 'rate'), ('start_offset', 'start'),
+                              ('delay', 'delay'),
+                              ('topics', 'topics'), ('exclude_topics', 'exclude'),
+                              ('remap', 'remap')):
+                if getattr(cli, attr) not in (None, []):
+                    v[key] = getattr(cli, attr)
+            v['loop'] = v['loop'] or cli.loop
+            v['clock'] = v['clock'] or cli.clock
+        if not v['bag']:
+            raise BagError('no bag given: sphere_replay BAG or -p bag:=BAG')
+        if not v['rate'] > 0:
+            raise BagError(f'--rate must be positive, got {v["rate"]}')
+        self.settings = v
+        self.bag: Bag = open_bag(v['bag'])
+        self.topics = select_topics(self.bag, v['topics'], v['exclude_topics'], v['clock'])
+        remaps = parse_remaps(v['remap'])
+        self.publishers_by_topic = {}
+        for name in self.topics:
+            entry = self.bag.topics[name]
+            profile = conv.dict_to_profile(qos.replay_profile(entry.qos_profiles))
+            out_name = remaps.get(name, name)
+            self.publishers_by_topic[name] = self.create_publisher(
+                conv.message_class(entry.type_name), out_name, profile)
+        self.clock_pub = None
+        if v['clock']:
+            self.clock_pub = self.create_publisher(
+                Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                            durability=DurabilityPolicy.VOLATILE))
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.schedule = Schedule(self.bag.start_ns + int(v['start_offset'] * 1e9), v['rate'])
+        self.paused = threading.Event()
+        self.stop = threading.Event()
+        self.finished = False
+        self.published = 0
+        self.bag_time_ns = self.schedule.bag_start_ns
+        self.error = ''
+        for name, cb in (('pause', self._pause), ('resume', self._resume),
+                         ('toggle_pause', self._toggle)):
+            self.create_service(Trigger, f'~/{name}', cb)
+        self.create_timer(1.0, self.report)
+        self.tty = sys.stdin.isatty() and sys.stderr.isatty()
+        self.thread = threading.Thread(target=self._play, daemon=True)
+        self.thread.start()
+        self.get_logger().info(f'playing {len(self.topics)} topics of {self.bag.path} at rate '
+                               f'{v["rate"]:g}')
+
+    # -- services --------------------------------------------------------------------------
+    def _set_paused(self, paused: bool) -> None:
+        if paused and not self.paused.is_set():
+            self.schedule.pause(time.monotonic_ns())
+            self.paused.set()
+        elif not paused and self.paused.is_set():
+            self.schedule.resume(time.monotonic_ns())
+            self.paused.clear()
+
+    def _pause(self, request, response):
+        self._set_paused(True)
+        response.success, response.message = True, 'paused'
+        return response
+
+    def _resume(self, request, response):
+        self._set_paused(False)
+        response.success, response.message = True, 'playing'
+        return response
+
+    def _toggle(self, request, response):
+        self._set_paused(not self.paused.is_set())
+        response.success = True
+        response.message = 'paused' if self.paused.is_set() else 'playing'
+        return response
+
+    # -- playback thread -------------------------------------------------------------------
+    def _publish_clock(self, bag_ns: int) -> None:
+        if self.clock_pub is not None:
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(bag_ns, 1_000_000_000)
+            self.clock_pub.publish(msg)
+
+    def _wait_until(self, bag_ns: int) -> bool:
+        """Sleep until bag time bag_ns is due (publishing /clock meanwhile); False if stopped."""
+        clock_step = int(1e9 / self.settings['clock_rate_hz'])
+        while not self.stop.is_set():
+            self._poll_keys()
+            now = time.monotonic_ns()
+            if self.paused.is_set():
+                time.sleep(0.02)
+                continue
+            due = self.schedule.wall_due(bag_ns)
+            current = self.schedule.bag_now(now)
+            if due <= now:
+                return True
+            if self.clock_pub is not None and current - self.bag_time_ns >= clock_step:
+                self.bag_time_ns = current
+                self._publish_clock(current)
+            wait = (due - now) / 1e9
+            if self.clock_pub is not None:
+                wait = min(wait, clock_step / self.settings['rate'] / 1e9)
+            time.sleep(min(wait, 0.05))
+        return False
+
+    def _play(self) -> None:
+        try:
+            if self.stop.wait(self.settings['delay']):
+                return
+            while not self.stop.is_set():
+                self.schedule.start(time.monotonic_ns())
+                wanted = set(self.topics)
+                for msg in self.bag.messages(self.schedule.bag_start_ns, wanted):
+                    if not self._wait_until(msg.log_time_ns):
+                        return
+                    self.bag_time_ns = msg.log_time_ns
+                    self._publish_clock(msg.log_time_ns)
+                    self.publishers_by_topic[msg.topic].publish(msg.data)
+                    self.published += 1
+                    self._progress()
+                if not self.settings['loop']:
+                    break
+                self.stop.wait(0.01)    # a bag of one instant must not loop hot
+        except BagError as exc:
+            self.error = str(exc)
+            self.get_logger().error(f'replay stopped: {exc}')
+        finally:
+            if self.tty:
+                sys.stderr.write('\n')
+            self.finished = not self.settings['loop'] or bool(self.error)
+
+    def _progress(self) -> None:
+        if not self.tty:
+            return
+        state = 'PAUSED ' if self.paused.is_set() else 'RUNNING'
+        t = (self.bag_time_ns - self.bag.start_ns) / 1e9
+        sys.stderr.write(f'\r[{state}] bag time {t:10.3f} / {self.bag.duration_ns / 1e9:.3f} s'
+                         f'  messages {self.published}  (space: pause/resume) ')
+        sys.stderr.flush()
+
+    def _poll_keys(self) -> None:
+        if not self.tty:
+            return
+        try:
+            ready, _, _ = select.select([sys.stdin], [], [], 0)
+        except (OSError, ValueError):
+            return
+        if ready:
+            key = os.read(sys.stdin.fileno(), 1)
+            if key == b' ':
+                self._set_paused(not self.paused.is_set())
+                self._progress()
+
+    def report(self) -> None:
+        level = 'error' if self.error else 'ok'
+        message = self.error or ('paused' if self.paused.is_set() else
+                                 'done' if self.finished else 'playing')
+        values = {'bag': str(self.bag.path), 'published': self.published,
+                  'bag_time': (self.bag_time_ns - self.bag.start_ns) / 1e9,
+                  'rate': self.settings['rate'], 'topics': ', '.join(self.topics)}
+        status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message, values)
+        self.diag_pub.publish(ros_diagnostics.array(self.get_clock().now().to_msg(), [status]))
+
+    def on_shutdown(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=2.0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = help_parser('sphere_replay', DESCRIPTION, REPLAY_TABLE)
+    parser.add_argument('bag', nargs='?', help='bag directory or .mcap file')
+    parser.add_argument('--info', metavar='BAG', help='describe the bag and exit')
+    parser.add_argument('--rate', type=float, help='playback rate (default 1)')
+    parser.add_argument('--start', type=float, help='start this many seconds into the bag')
+    parser.add_argument('--delay', type=float, help='wait this long before playing [s] '
+                        '(lets recorders and other late joiners discover the publishers)')
+    parser.add_argument('--loop', action='store_true', help='play again when done')
+    parser.add_argument('--clock', action='store_true', help='publish /clock from bag time')
+    parser.add_argument('--topics', nargs='+', default=[], help='play only these topics')
+    parser.add_argument('--exclude', nargs='+', default=[], help='never play these topics')
+    parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
+                        help='publish topic FROM as TO')
+    return parser
+
+
+def _cbreak():
+    """Put a terminal's stdin in cbreak mode (keys without Enter); returns a restore fn."""
+    if not sys.stdin.isatty():
+        return lambda: None
+    import termios
+    import tty
+    fd = sys.stdin.fileno()
+    old = termios.tcgetattr(fd)
+    tty.setcbreak(fd)
+    return lambda: termios.tcsetattr(fd, termios.TCSADRAIN, old)
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return run_node(lambda: NotYetNode('sphere_replay', REPLAY_TABLE,
-                                       'sphere_replay does not play bags yet (issue 6)'),
-                    'sphere_replay', DESCRIPTION, REPLAY_TABLE, args)
+    argv = list(sys.argv if args is None else args)
+    # Our arguments are those before --ros-args: FROM:=TO there is a replay remap, not rcl's
+    # (deprecated) global remap, so rcl only gets what follows --ros-args.
+    cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+    parser = build_parser()
+    cli = parser.parse_args(argv[1:cut])
+    argv = argv[:1] + argv[cut:]
+    if cli.info:
+        try:
+            print(describe(open_bag(cli.info)))
+        except BagError as exc:
+            print(f'sphere_replay: error: {exc}', file=sys.stderr)
+            return 1
+        return 0
+    restore = _cbreak() if sys.stderr.isatty() else (lambda: None)
+    try:
+        return run_node(lambda: ReplayNode(cli), 'sphere_replay', DESCRIPTION, REPLAY_TABLE,
+                        argv, parser=parser)
+    finally:
+        restore()

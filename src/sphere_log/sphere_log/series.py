@@ -1,0 +1,219 @@
+"""Time series for the plots, from sphere_plan/sphere_simulate CSVs or from a bag (pure).
+
+A bag is decoded with ``mcap-ros2-support`` from the schemas it carries (no rclpy needed):
+
+- ``odom`` (nav_msgs/Odometry): actual contact point and orientation, on its header time;
+- ``planned_path`` (nav_msgs/Path, latched): the planned contact path (its last message);
+- ``joint_states``: rotor speeds (and K = i N^T omega with the robot's parameters);
+- ``rotor_speed_controller/commands``, ``rotor_voltage_controller/commands``: commanded speeds
+  and voltages, on the odometry's clock (their receive times mapped through the odometry's);
+- ``/diagnostics`` of ``sphere_sim``: M in fixed axes and the no-slip residual.
+
+Topics are matched by their last name component, so namespaced robots work
+(``/ball1/odom``).
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sphere_common.errors import SphereError
+
+Arr = NDArray[np.float64]
+
+
+@dataclass
+class Series:
+    """What a plot may draw; every field may be missing (None)."""
+
+    title: str = ''
+    plan_xy: Arr | None = None          #: (n, 2) planned contact path
+    plan_t: Arr | None = None           #: (n,) plan times when known
+    plan_k: Arr | None = None           #: (n, 3) planned K
+    plan_w: Arr | None = None           #: (n, 3) planned / commanded rotor speeds
+    plan_w_t: Arr | None = None
+    plan_u: Arr | None = None           #: (n, 3) planned / commanded voltages
+    plan_u_t: Arr | None = None
+    t: Arr | None = None                #: (m,) actual times
+    xy: Arr | None = None               #: (m, 2) actual contact point
+    quat: Arr | None = None             #: (m, 4) actual orientation (w, x, y, z)
+    w_t: Arr | None = None
+    w: Arr | None = None                #: actual rotor speeds
+    k: Arr | None = None                #: actual K
+    health_t: Arr | None = None
+    momentum: Arr | None = None         #: (h, 3) M in fixed axes
+    slip: Arr | None = None             #: (h,) no-slip residual [m/s]
+    radius: float = 1.0
+    limits: tuple[float, float] | None = None   #: rotor speed, voltage limits
+    notes: dict = field(default_factory=dict)
+
+
+def read_columns(path: str | Path) -> dict[str, NDArray]:
+    """Columns of a CSV by header name (numbers where they parse, else strings)."""
+    try:
+        with open(path, newline='') as handle:
+            rows = list(csv.reader(handle))
+    except OSError as exc:
+        raise SphereError(f'cannot read {path}: {exc.strerror}') from exc
+    if len(rows) < 2:
+        raise SphereError(f'{path}: needs a header and at least one row')
+    out: dict[str, NDArray] = {}
+    for k, name in enumerate(rows[0]):
+        col = [r[k] for r in rows[1:]]
+        try:
+            out[name] = np.array([float(c) for c in col])
+        except ValueError:
+            out[name] = np.array(col)
+    return out
+
+
+def need(cols: dict[str, NDArray], names, path) -> None:
+    missing = [n for n in names if n not in cols]
+    if missing:
+        raise SphereError(f'{path}: missing columns {", ".join(missing)}')
+
+
+def _stack(cols, prefix):
+    return np.column_stack([cols[f'{prefix}_{k}'] for k in (1, 2, 3)])
+
+
+def from_csv(plan_path: str | Path, run_path: str | Path | None = None,
+             radius: float = 1.0) -> Series:
+    """A plan CSV, and optionally a run of it."""
+    plan = read_columns(plan_path)
+    need(plan, ('t', 'x', 'y', 'K_1', 'K_2', 'K_3', 'w_1', 'w_2', 'w_3', 'u_1', 'u_2', 'u_3'),
+         plan_path)
+    s = Series(plan_xy=np.column_stack([plan['x'], plan['y']]), plan_t=plan['t'],
+               plan_k=_stack(plan, 'K'), plan_w=_stack(plan, 'w'), plan_w_t=plan['t'],
+               plan_u=_stack(plan, 'u'), plan_u_t=plan['t'], radius=radius)
+    if {'qw', 'qx', 'qy', 'qz'} <= set(plan):
+        s.notes['plan_quat'] = np.column_stack([plan[c] for c in ('qw', 'qx', 'qy', 'qz')])
+    if run_path is not None:
+        run = read_columns(run_path)
+        need(run, ('t', 'x', 'y', 'qw', 'qx', 'qy', 'qz', 'K_1', 'w_1', 'M_x', 'slip'),
+             run_path)
+        s.t = run['t']
+        s.xy = np.column_stack([run['x'], run['y']])
+        s.quat = np.column_stack([run[c] for c in ('qw', 'qx', 'qy', 'qz')])
+        s.w_t, s.w, s.k = run['t'], _stack(run, 'w'), _stack(run, 'K')
+        s.health_t = run['t']
+        s.momentum = np.column_stack([run['M_x'], run['M_y'], run['M_z']])
+        s.slip = run['slip']
+    return s
+
+
+def _leaf(topic: str) -> str:
+    return topic.rstrip('/').split('/')[-1]
+
+
+def _stamp(header) -> float:
+    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+
+
+def from_bag(path: str | Path, robot=None) -> Series:
+    """Series of a recorded run (see the module docstring for the topics used)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from sphere_common.errors import BagError
+    from sphere_log.bag.reader import open_bag
+    bag = open_bag(path)
+    odom_t, odom_log, xy, quat = [], [], [], []
+    js_t, js_w = [], []
+    cmd = {'speed': ([], []), 'voltage': ([], [])}
+    h_t, h_m, h_slip = [], [], []
+    plan_xy = None
+    for f in bag.files:
+        with open(f, 'rb') as handle:
+            reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+            try:
+                items = list(reader.iter_decoded_messages(log_time_order=True))
+            except Exception as exc:  # the decoder raises several kinds on foreign schemas
+                raise BagError(f'cannot decode {f.name}: {exc}') from exc
+        for schema, channel, message, m in items:
+            leaf, typ = _leaf(channel.topic), schema.name if schema else ''
+            if typ == 'nav_msgs/msg/Odometry' and leaf == 'odom':
+                p, q = m.pose.pose.position, m.pose.pose.orientation
+                odom_t.append(_stamp(m.header))
+                odom_log.append(message.log_time * 1e-9)
+                xy.append((p.x, p.y))
+                quat.append((q.w, q.x, q.y, q.z))
+            elif typ == 'nav_msgs/msg/Path' and leaf == 'planned_path' and m.poses:
+                plan_xy = np.array([(p.pose.position.x, p.pose.position.y) for p in m.poses])
+            elif typ == 'sensor_msgs/msg/JointState' and leaf == 'joint_states' \
+                    and len(m.velocity) == 3:
+                js_t.append(_stamp(m.header))
+                js_w.append(tuple(m.velocity))
+            elif typ == 'std_msgs/msg/Float64MultiArray' and leaf == 'commands' \
+                    and len(m.data) == 3:
+                kind = 'speed' if 'speed' in channel.topic else \
+                    'voltage' if 'voltage' in channel.topic else None
+                if kind:
+                    cmd[kind][0].append(message.log_time * 1e-9)
+                    cmd[kind][1].append(tuple(m.data))
+            elif typ == 'diagnostic_msgs/msg/DiagnosticArray':
+                for st in m.status:
+                    if not st.name.endswith('sphere_sim'):
+                        continue
+                    vals = {kv.key: kv.value for kv in st.values}
+                    try:
+                        h_m.append([float(vals[k]) for k in ('M_x', 'M_y', 'M_z')])
+                        h_slip.append(float(vals['slip']))
+                        h_t.append(float(vals.get('sim_time', _stamp(m.header))))
+                    except (KeyError, ValueError):
+                        continue
+    if not odom_t:
+        raise SphereError(f'{path}: no odom (nav_msgs/Odometry) messages to plot')
+    s = Series(title=str(Path(path).name), plan_xy=plan_xy, t=np.array(odom_t),
+               xy=np.array(xy), quat=np.array(quat))
+    order = np.argsort(s.t, kind='stable')
+    s.t, s.xy, s.quat = s.t[order], s.xy[order], s.quat[order]
+    log = np.array(odom_log)[order]
+    if js_t:
+        s.w_t, s.w = np.array(js_t), np.array(js_w)
+    # commands carry no stamp: put them on the odometry's clock through its receive times
+    for kind, (times, values) in cmd.items():
+        if times and log.size > 1:
+            sim_t = np.interp(np.array(times), log, s.t)
+            if kind == 'speed':
+                s.plan_w_t, s.plan_w = sim_t, np.array(values)
+            else:
+                s.plan_u_t, s.plan_u = sim_t, np.array(values)
+    if h_t:
+        s.health_t, s.momentum, s.slip = np.array(h_t), np.array(h_m), np.array(h_slip)
+    if robot is not None:
+        s.radius = robot.radius
+        s.limits = (robot.speed_limit, robot.voltage_limit)
+        if s.w is not None:
+            s.k = robot.rotor_inertia * s.w @ np.asarray(robot.N)
+        if s.plan_w is not None:
+            s.plan_k = robot.rotor_inertia * s.plan_w @ np.asarray(robot.N)
+            s.plan_t = s.plan_w_t
+    return s
+
+
+def cross_track(xy: Arr, path: Arr) -> Arr:
+    """Distance of each point of xy (m, 2) to the polyline ``path`` (n, 2)."""
+    if path.shape[0] == 1:
+        return np.hypot(*(xy - path[0]).T)
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    length2 = np.maximum((ab ** 2).sum(1), 1e-300)
+    out = np.empty(xy.shape[0])
+    for i, p in enumerate(xy):
+        u = np.clip(((p - a) * ab).sum(1) / length2, 0.0, 1.0)
+        d = a + u[:, None] * ab - p
+        out[i] = np.sqrt((d ** 2).sum(1).min())
+    return out
+
+
+def contact_trace(quat: Arr, radius: float) -> Arr:
+    """Contact point on the shell in body axes, -R gamma with gamma = Rq^T e_z (m, 3)."""
+    q = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    gamma = np.column_stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    return -radius * gamma

@@ -1,0 +1,436 @@
+"""sphere_recorder and sphere_replay as processes; bags read back by rosbags and mcap-ros2."""
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from nav_msgs.msg import Odometry, Path as PathMsg
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
+from std_msgs.msg import Float64MultiArray
+
+from tests.ros.conftest import BIN, ROOT, spin_until
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def recorder(processes, bag, topics=None, *params, name=None):
+    args = ['-p', f'output:={bag}']
+    if name:
+        args += ['-r', f'__node:={name}']
+    if topics is not None:
+        args += ['-p', f'topics:=[{",".join(topics)}]']
+    for p in params:
+        args += ['-p', p]
+    return processes('sphere_recorder', *args, params=())
+
+
+def odom(k):
+    m = Odometry()
+    m.header.frame_id = 'odom'
+    m.child_frame_id = 'base_link'
+    m.header.stamp.sec, m.header.stamp.nanosec = k // 100, (k % 100) * 10_000_000
+    m.pose.pose.position.x = 0.01 * k
+    m.pose.pose.position.y = np.sin(0.1 * k)
+    m.twist.twist.angular.z = -0.5 * k
+    return m
+
+
+def a_path(n=4):
+    msg = PathMsg()
+    msg.header.frame_id = 'odom'
+    for k in range(n):
+        p = PoseStamped()
+        p.header.frame_id = 'odom'
+        p.pose.position.x, p.pose.position.y = float(k), float(k * k)
+        msg.poses.append(p)
+    return msg
+
+
+def read_rosbags(bag):
+    """topic -> list of (log time, decoded message), and connections, by rosbags."""
+    out, conns = {}, {}
+    with AnyReader([Path(bag)], default_typestore=TYPESTORE) as reader:
+        for c in reader.connections:
+            conns[c.topic] = c
+        for c, t, raw in reader.messages():
+            out.setdefault(c.topic, []).append((t, reader.deserialize(raw, c.msgtype)))
+    return out, conns
+
+
+def read_mcap_ros2(files):
+    out = {}
+    for f in files:
+        with open(f, 'rb') as handle:
+            reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+            for schema, channel, message, decoded in reader.iter_decoded_messages(
+                    log_time_order=True):
+                out.setdefault(channel.topic, []).append((schema.name, message, decoded))
+    return out
+
+
+class Probe:
+    """A test node that publishes and watches /diagnostics."""
+
+    def __init__(self, context, executor, name='probe'):
+        self.node = rclpy.create_node(name, context=context)
+        executor.add_node(self.node)
+        self.executor = executor
+        self.diags = []
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 100)
+
+    def status(self, name='sphere_recorder'):
+        for d in reversed(self.diags):
+            for s in d.status:
+                if s.name.endswith(name):
+                    return s
+        return None
+
+    def value(self, key, name='sphere_recorder'):
+        s = self.status(name)
+        if s is None:
+            return None
+        for kv in s.values:
+            if kv.key == key:
+                return kv.value
+        return None
+
+    def recorded(self, topic, name='sphere_recorder'):
+        text = self.value(topic, name)
+        return int(text.split()[0]) if text and text[0].isdigit() else 0
+
+    def spin(self, predicate, timeout=20.0):
+        return spin_until(self.executor, predicate, timeout)
+
+    def destroy(self):
+        self.node.destroy_node()
+
+
+def publish_paced(probe, pub, messages, period):
+    t_next = time.monotonic()
+    for m in messages:
+        pub.publish(m)
+        t_next += period
+        while time.monotonic() < t_next:
+            probe.executor.spin_once(timeout_sec=max(0.0, min(0.002, t_next - time.monotonic())))
+
+
+def test_record_and_read_back_with_two_readers(context, executor, processes, tmp_path):
+    bag = tmp_path / 'run'
+    probe = Probe(context, executor)
+    path_pub = probe.node.create_publisher(PathMsg, 'planned_path', LATCHED)
+    odom_pub = probe.node.create_publisher(Odometry, 'odom', 10)
+    cmd_pub = probe.node.create_publisher(Float64MultiArray, 'rotor_speed_controller/commands',
+                                          10)
+    path_pub.publish(a_path())
+    rec = recorder(processes, bag, ['/odom', '/planned_path',
+                                    '/rotor_speed_controller/commands'])
+    try:
+        assert probe.spin(lambda: odom_pub.get_subscription_count() > 0
+                          and cmd_pub.get_subscription_count() > 0, 30)
+        sent = [odom(k) for k in range(200)]
+        publish_paced(probe, odom_pub, sent, 0.002)
+        for k in range(20):
+            cmd_pub.publish(Float64MultiArray(data=[float(k), -1.0, 2.5]))
+        assert probe.spin(lambda: probe.recorded('/odom') == 200
+                          and probe.recorded('/rotor_speed_controller/commands') == 20)
+        assert probe.status().level == b'\x00'
+        code, out = rec.interrupt()
+        assert code == 0, out
+    finally:
+        probe.destroy()
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    assert info['message_count'] == 221
+    # rosbags reads the directory through metadata.yaml as a rosbag2 bag
+    got, conns = read_rosbags(bag)
+    assert conns['/odom'].msgtype == 'nav_msgs/msg/Odometry'
+    assert [m.pose.pose.position.x for _, m in got['/odom']] == \
+        [m.pose.pose.position.x for m in sent]
+    assert [m.twist.twist.angular.z for _, m in got['/odom']] == \
+        [m.twist.twist.angular.z for m in sent]
+    assert got['/odom'][7][1].child_frame_id == 'base_link'
+    assert [list(m.data) for _, m in got['/rotor_speed_controller/commands']] == \
+        [[float(k), -1.0, 2.5] for k in range(20)]
+    latched_qos = conns['/planned_path'].ext.offered_qos_profiles[0]
+    assert latched_qos.durability.name == 'TRANSIENT_LOCAL'
+    assert latched_qos.reliability.name == 'RELIABLE'
+    assert conns['/odom'].ext.offered_qos_profiles[0].durability.name == 'VOLATILE'
+    # mcap-ros2-support decodes every message from the embedded schemas
+    files = [bag / f for f in info['relative_file_paths']]
+    dec = read_mcap_ros2(files)
+    assert len(dec['/odom']) == 200
+    assert dec['/odom'][0][0] == 'nav_msgs/msg/Odometry'
+    assert [d.pose.pose.position.y for _, _, d in dec['/odom']] == \
+        [m.pose.pose.position.y for m in sent]
+    assert [p.pose.position.y for p in dec['/planned_path'][0][2].poses] == [0.0, 1.0, 4.0, 9.0]
+    # log time is the receive time, publish time the sender's; both increase
+    stamps = [(m.log_time, m.publish_time) for _, m, _ in dec['/odom']]
+    assert all(b[0] >= a[0] for a, b in zip(stamps, stamps[1:]))
+    assert all(0 <= lt - pt < 5e9 for lt, pt in stamps)
+    with open(files[0], 'rb') as handle:
+        summary = make_reader(handle).get_summary()
+    assert summary.statistics.message_count == 221
+    assert {c.compression for c in summary.chunk_indexes} == {'zstd'}
+    schema = next(s for s in summary.schemas.values() if s.name == 'nav_msgs/msg/Odometry')
+    assert schema.encoding == 'ros2msg'
+    assert b'MSG: geometry_msgs/PoseWithCovariance' in schema.data
+
+
+def test_replay_rerecords_the_same_messages_with_timing_and_latching(
+        context, executor, processes, tmp_path):
+    """record -> replay -> record: same messages, same relative timing, latched stays latched."""
+    first, second = tmp_path / 'first', tmp_path / 'second'
+    probe = Probe(context, executor)
+    path_pub = probe.node.create_publisher(PathMsg, 'planned_path', LATCHED)
+    odom_pub = probe.node.create_publisher(Odometry, 'odom', 10)
+    path_pub.publish(a_path(3))
+    rec = recorder(processes, first, ['/odom', '/planned_path'])
+    assert probe.spin(lambda: odom_pub.get_subscription_count() > 0, 30)
+    sent = [odom(k) for k in range(150)]
+    period = np.where(np.arange(150) % 10 == 0, 0.03, 0.005)   # uneven timing
+    t_next = time.monotonic()
+    for m, dt in zip(sent, period):
+        odom_pub.publish(m)
+        t_next += dt
+        while time.monotonic() < t_next:
+            executor.spin_once(timeout_sec=0.001)
+    assert probe.spin(lambda: probe.recorded('/odom') == 150)
+    assert rec.interrupt()[0] == 0
+    probe.node.destroy_publisher(odom_pub)
+    probe.node.destroy_publisher(path_pub)
+
+    rec2 = recorder(processes, second, ['/odom', '/planned_path'])
+    play = processes('sphere_replay', params=(), extra=[str(first), '--delay', '2.0'])
+    late = []
+    try:
+        # a subscriber that joins after the path was replayed still gets it (latched)
+        assert probe.spin(lambda: probe.recorded('/odom') > 50
+                          or play.proc.poll() is not None, 30)
+        probe.node.create_subscription(PathMsg, 'planned_path', late.append, LATCHED)
+        assert probe.spin(lambda: late, 10)
+        assert play.proc.wait(30) == 0, play.output()
+        assert probe.spin(lambda: probe.recorded('/odom') == 150)
+        assert rec2.interrupt()[0] == 0
+    finally:
+        probe.destroy()
+    assert [p.pose.position.y for p in late[0].poses] == [0.0, 1.0, 4.0]
+    a, _ = read_rosbags(first)
+    b, conns = read_rosbags(second)
+    assert [m.pose.pose.position.x for _, m in b['/odom']] == \
+        [m.pose.pose.position.x for _, m in a['/odom']]
+    assert len(b['/planned_path']) == 1
+    assert conns['/planned_path'].ext.offered_qos_profiles[0].durability.name == \
+        'TRANSIENT_LOCAL'
+    ta = np.array([t for t, _ in a['/odom']], dtype=np.int64)
+    tb = np.array([t for t, _ in b['/odom']], dtype=np.int64)
+    jitter = np.abs(np.diff(tb) - np.diff(ta)) / 1e6
+    # stated tolerance: intervals between consecutive messages kept to 5 ms at the median
+    # and 30 ms at worst (two DDS hops and Python on a loaded 2-core machine)
+    assert np.median(jitter) < 5.0 and jitter.max() < 30.0, (np.median(jitter), jitter.max())
+    total_a, total_b = (ta[-1] - ta[0]) / 1e9, (tb[-1] - tb[0]) / 1e9
+    assert abs(total_b - total_a) < 0.05 * total_a + 0.03
+
+
+def test_sigkill_then_recover_keeps_every_flushed_message(context, executor, processes,
+                                                          tmp_path):
+    bag = tmp_path / 'killed'
+    probe = Probe(context, executor)
+    pub = probe.node.create_publisher(Odometry, 'odom', 10)
+    rec = recorder(processes, bag, ['/odom'], 'flush_interval:=0.2')
+    try:
+        assert probe.spin(lambda: pub.get_subscription_count() > 0, 30)
+        publish_paced(probe, pub, [odom(k) for k in range(100)], 0.002)
+        assert probe.spin(lambda: probe.recorded('/odom') == 100)
+        probe.spin(lambda: False, timeout=0.8)      # several flush intervals
+        publish_paced(probe, pub, [odom(k) for k in range(100, 150)], 0.001)
+        rec.proc.send_signal(signal.SIGKILL)
+        rec.proc.wait(10)
+    finally:
+        probe.destroy()
+    assert not (bag / 'metadata.yaml').exists()
+    with pytest.raises(Exception):
+        read_rosbags(bag)
+    done = subprocess.run([str(BIN / 'sphere_recorder'), '--recover', str(bag)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert 'repaired' in done.stdout
+    got, _ = read_rosbags(bag)
+    xs = [m.pose.pose.position.x for _, m in got['/odom']]
+    assert xs[:100] == [odom(k).pose.pose.position.x for k in range(100)]
+    assert len(xs) <= 150
+    # recovering a complete bag changes nothing
+    again = subprocess.run([str(BIN / 'sphere_recorder'), '--recover', str(bag)], cwd=ROOT,
+                           capture_output=True, text=True, timeout=60)
+    assert again.returncode == 0 and 'complete' in again.stdout
+
+
+def test_split_by_size_and_duration(context, executor, processes, tmp_path):
+    probe = Probe(context, executor)
+    pub = probe.node.create_publisher(Odometry, 'odom', 10)
+    by_size = recorder(processes, tmp_path / 'size', ['/odom'], 'max_bag_size:=30000',
+                       name='rec_size')
+    by_time = recorder(processes, tmp_path / 'time', ['/odom'], 'max_bag_duration:=0.5',
+                       name='rec_time')
+    try:
+        assert probe.spin(lambda: pub.get_subscription_count() == 2, 30)
+        publish_paced(probe, pub, [odom(k) for k in range(400)], 0.005)
+        assert probe.spin(lambda: probe.recorded('/odom', 'rec_size') == 400
+                          and probe.recorded('/odom', 'rec_time') == 400)
+        assert by_size.interrupt()[0] == 0 and by_time.interrupt()[0] == 0
+    finally:
+        probe.destroy()
+    for name, min_files in (('size', 3), ('time', 3)):
+        info = yaml.safe_load((tmp_path / name / 'metadata.yaml').read_text())
+        info = info['rosbag2_bagfile_information']
+        assert len(info['files']) >= min_files, (name, info['files'])
+        assert sum(f['message_count'] for f in info['files']) == 400
+        got, _ = read_rosbags(tmp_path / name)
+        assert [m.pose.pose.position.x for _, m in got['/odom']] == \
+            [odom(k).pose.pose.position.x for k in range(400)]
+    sizes = [p.stat().st_size for p in (tmp_path / 'size').glob('*.mcap')]
+    assert max(sizes) < 30000 + 20000
+
+
+def test_unwritable_output_is_reported_and_node_stays_up(context, executor, processes,
+                                                         tmp_path):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('not a directory')
+    probe = Probe(context, executor)
+    rec = recorder(processes, blocker / 'bag')
+    try:
+        assert probe.spin(lambda: probe.status() is not None
+                          and probe.status().level == b'\x02')
+        assert 'cannot create bag directory' in probe.status().message
+        probe.spin(lambda: False, timeout=1.0)
+        assert rec.proc.poll() is None, 'the recorder must keep running'
+        code, out = rec.interrupt()
+        assert code == 0 and 'cannot create bag directory' in out
+    finally:
+        probe.destroy()
+
+
+def test_all_topics_include_exclude_and_late_topics(context, executor, processes, tmp_path):
+    bag = tmp_path / 'all'
+    probe = Probe(context, executor)
+    early = probe.node.create_publisher(Odometry, 'early', 10)
+    skipped = probe.node.create_publisher(Odometry, 'skip_me', 10)
+    rec = recorder(processes, bag, None, 'exclude_regex:=^/skip|^/rosout|^/parameter_events')
+    try:
+        assert probe.spin(lambda: early.get_subscription_count() > 0, 30)
+        early.publish(odom(1))
+        skipped.publish(odom(2))
+        probe.spin(lambda: False, timeout=1.5)
+        late = probe.node.create_publisher(Odometry, 'late/odom', 10)
+        assert probe.spin(lambda: late.get_subscription_count() > 0, 30)
+        late.publish(odom(3))
+        assert probe.spin(lambda: probe.recorded('/late/odom') == 1)
+        assert skipped.get_subscription_count() == 0
+        assert rec.interrupt()[0] == 0
+    finally:
+        probe.destroy()
+    got, _ = read_rosbags(bag)
+    assert '/skip_me' not in got and '/rosout' not in got
+    assert got['/early'][0][1].pose.pose.position.x == odom(1).pose.pose.position.x
+    assert got['/late/odom'][0][1].pose.pose.position.x == odom(3).pose.pose.position.x
+
+
+def test_burst_at_10khz_is_counted_with_drops_reported(context, executor, processes,
+                                                       tmp_path):
+    """10,000 messages as fast as 10 kHz: what is recorded plus what is reported dropped is
+    what was sent (sequence gaps of the single publisher)."""
+    bag = tmp_path / 'burst'
+    probe = Probe(context, executor)
+    pub = probe.node.create_publisher(Float64MultiArray, 'burst', 10)
+    rec = recorder(processes, bag, ['/burst'])
+    try:
+        assert probe.spin(lambda: pub.get_subscription_count() > 0, 30)
+        t_next = time.monotonic()
+        for k in range(10000):
+            pub.publish(Float64MultiArray(data=[float(k)]))
+            t_next += 1e-4
+            while time.monotonic() < t_next:
+                pass
+        probe.spin(lambda: False, timeout=2.0)
+        assert probe.spin(lambda: probe.value('/burst') is not None)
+        text = probe.value('/burst')
+        assert rec.interrupt()[0] == 0
+    finally:
+        probe.destroy()
+    recorded = int(text.split()[0])
+    dropped = int(text.split(',')[2].split()[0])
+    got, _ = read_rosbags(bag)
+    values = [m.data[0] for _, m in got['/burst']]
+    assert len(values) == recorded
+    assert values == sorted(values)
+    assert recorded + dropped == 10000, (recorded, dropped)
+    print(f'10 kHz burst: {recorded} recorded, {dropped} dropped')
+
+
+def test_replay_options_and_info(context, executor, processes, tmp_path):
+    """--info; --topics/--exclude/--remap; --rate halves the duration; --clock publishes bag
+    time and never replays a recorded /clock; --start skips ahead."""
+    from rosgraph_msgs.msg import Clock
+    from sphere_log.bag.writer import BagWriter, Topic
+    from sphere_log.bag import qos
+    from sphere_log.schema import definition
+    from rclpy.serialization import serialize_message
+    bag = tmp_path / 'made'
+    writer = BagWriter(bag)
+    default = qos.to_yaml([qos.profile()])
+    for name, typ in (('/odom', 'nav_msgs/msg/Odometry'), ('/clock', 'rosgraph_msgs/msg/Clock'),
+                      ('/other', 'std_msgs/msg/Float64MultiArray')):
+        writer.add_topic(Topic(name, typ, definition(typ), default))
+    t0 = 1_700_000_000_000_000_000
+    for k in range(40):
+        t = t0 + k * 25_000_000                    # 1 s of bag time at 40 Hz
+        writer.write('/odom', serialize_message(odom(k)), t, t)
+        writer.write('/other', serialize_message(Float64MultiArray(data=[k])), t, t)
+        c = Clock()
+        c.clock.sec = 99
+        writer.write('/clock', serialize_message(c), t, t)
+    writer.close()
+    info = subprocess.run([str(BIN / 'sphere_replay'), '--info', str(bag)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0
+    assert 'Messages:          120' in info.stdout
+    assert 'Topic: /odom | Type: nav_msgs/msg/Odometry | Count: 40' in info.stdout
+    assert 'Duration:          0.975000000s' in info.stdout
+
+    probe = Probe(context, executor)
+    got, clocks, other = [], [], []
+    probe.node.create_subscription(Odometry, 'renamed', lambda m: got.append(time.monotonic()),
+                                   10)
+    probe.node.create_subscription(Float64MultiArray, 'other', other.append, 10)
+    probe.node.create_subscription(Clock, '/clock', clocks.append, 10)
+    play = processes('sphere_replay', params=(), extra=[
+        str(bag), '--rate', '2', '--clock', '--exclude', '/other', '--remap',
+        '/odom:=/renamed', '--start', '0.5', '--delay', '1.5'])
+    try:
+        assert probe.spin(lambda: play.proc.poll() is not None, 30)
+        assert play.proc.returncode == 0, play.output()
+        probe.spin(lambda: False, timeout=0.3)
+    finally:
+        probe.destroy()
+    assert len(got) == 20                           # from 0.5 s on
+    span = got[-1] - got[0]
+    assert 0.19 < span < 0.35, span                 # 0.475 s of bag time at rate 2
+    assert not other
+    assert clocks and all(c.clock.sec != 99 for c in clocks)
+    stamps = [c.clock.sec * 10 ** 9 + c.clock.nanosec for c in clocks]
+    assert stamps == sorted(stamps) and stamps[0] >= t0 + 500_000_000 - 1
+    bad = subprocess.run([str(BIN / 'sphere_replay'), str(tmp_path / 'nothing')], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode != 0 and 'no bag at' in bad.stderr
