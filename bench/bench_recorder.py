@@ -7,7 +7,8 @@ In one run, on nav_msgs/Odometry messages with varied contents (708 bytes serial
 - ``rosbags``: the ``rosbags`` rosbag2 writer (version 9, MCAP storage);
 - ``BagWriter``: our pure writer without ROS (what the recorder adds on top of raw mcap);
 - ``sphere_recorder``: the node as a process, fed over DDS by a publisher in this process at
-  fixed rates (2 s each, fresh recorder each time) and as fast as the publisher goes; the
+  fixed rates (2 s each, fresh recorder each time) and as fast as the publisher goes (it
+  publishes from C, ``sphere_log._rawio``, so that the feeder is not the bottleneck); the
   count in the closed bag against the count sent; sustained = the highest rate without loss.
 
 Then a mixed load: odometry and joint_states at 1 kHz, the planner's two command streams at
@@ -37,7 +38,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 sys.path.insert(0, str(ROOT))
 
-N_WRITE = 50000
+N_WRITE = 100000
 
 
 def odometry_messages(n: int) -> list[bytes]:
@@ -164,33 +165,26 @@ def bag_counts(bag: Path) -> dict[str, int]:
 
 
 def paced(pub, data: list[bytes], rate: float | None) -> float:
-    """Publish data at rate [Hz] (None: as fast as possible); returns the achieved rate."""
-    t0 = time.perf_counter()
-    if rate is None:
-        for d in data:
-            pub.publish(d)
-    else:
-        period = 1.0 / rate
-        for k, d in enumerate(data):
-            due = t0 + k * period
-            while time.perf_counter() < due:
-                pass
-            pub.publish(d)
-    return len(data) / (time.perf_counter() - t0)
+    """Publish data at rate [Hz] (None: as fast as possible) from C (sphere_log._rawio, so the
+    feeder is not the bottleneck); returns the achieved rate."""
+    from sphere_log import _rawio
+    with pub.handle:
+        wall = _rawio.publish_batch(pub.handle.pointer, data, int(1e9 / rate) if rate else 0)
+    return len(data) / wall
 
 
 def bench_recorder(g: Graph, data: list[bytes], tmp: Path) -> list[dict]:
     from nav_msgs.msg import Odometry
     from rclpy.qos import QoSProfile
     rows = []
-    for rate in (2000, 5000, 10000, 20000, 40000, None):
+    for rate in (5000, 10000, 20000, 30000, None):
         bag = tmp / f'rec_{rate or "max"}'
         rec = start_recorder(bag, ['/odom'])
-        pub = g.node.create_publisher(Odometry, 'odom', QoSProfile(depth=1000))
+        pub = g.node.create_publisher(Odometry, 'odom', QoSProfile(depth=5000))
         try:
             if not g.spin_until(lambda: pub.get_subscription_count() > 0, 30):
                 raise SystemExit('bench: the recorder did not subscribe')
-            n = min(len(data), int(2 * rate)) if rate else len(data)
+            n = min(len(data), int(1.5 * rate)) if rate else len(data)
             achieved = paced(pub, data[:n], rate)
             g.spin_until(lambda: False, 1.5)
         finally:
@@ -202,6 +196,54 @@ def bench_recorder(g: Graph, data: list[bytes], tmp: Path) -> list[dict]:
                      'publish_rate_hz': achieved, 'mb_per_s': size / (n / achieved) / 1e6})
         print(rows[-1], flush=True)
     return rows
+
+
+def take_only_subscriber(seconds: float) -> int:
+    """(Run as a process) take /odom from C without writing; print the count and rate."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile
+    from sphere_log import _rawio
+    rclpy.init()
+    node = rclpy.create_node('take_only')
+    sub = node.create_subscription(Odometry, 'odom', lambda m: None, QoSProfile(depth=5000),
+                                   raw=True)
+    got, first, last = 0, None, None
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        batch = _rawio.take_batch(sub.handle.pointer, 10000)
+        if batch:
+            first = first or time.perf_counter()
+            last = time.perf_counter()
+            got += len(batch)
+        else:
+            time.sleep(0.0002)
+    print(json.dumps({'received': got, 'rate': got / (last - first) if got > 1 else 0.0}))
+    return 0
+
+
+def bench_transport(g: Graph, data: list[bytes]) -> dict:
+    """The DDS ceiling: a C publisher to a C take-only subscriber process, no writing."""
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile
+    sub = subprocess.Popen([sys.executable, __file__, '--take-only', '8'], cwd=ROOT,
+                           stdout=subprocess.PIPE, text=True)
+    pub = g.node.create_publisher(Odometry, 'odom', QoSProfile(depth=5000))
+    try:
+        if not g.spin_until(lambda: pub.get_subscription_count() > 0, 30):
+            raise SystemExit('bench: the take-only subscriber did not come up')
+        achieved = paced(pub, data, None)
+        out, _ = sub.communicate(timeout=60)
+    finally:
+        g.node.destroy_publisher(pub)
+        if sub.poll() is None:
+            sub.kill()
+    result = json.loads(out.strip().splitlines()[-1])
+    # delivered per second of publishing (what arrives while the publisher runs)
+    result.update(sent=len(data), publish_rate_hz=achieved,
+                  rate=result['received'] * achieved / len(data))
+    print('transport', result, flush=True)
+    return result
 
 
 def bench_mixed(g: Graph, tmp: Path) -> dict:
@@ -313,6 +355,7 @@ def main() -> int:
             result['writers'] = bench_writers(data, tmp)
             g = Graph()
             try:
+                result['transport'] = bench_transport(g, data)
                 result['recorder'] = bench_recorder(g, data, tmp)
                 result['mixed'] = bench_mixed(g, tmp)
                 result['replay_jitter'] = bench_replay_jitter(g, data, tmp)
@@ -323,6 +366,7 @@ def main() -> int:
     result['sustained'] = best
     raw = result['writers']['raw_mcap']['msgs_per_s']
     result['sustained_over_raw'] = best['publish_rate_hz'] / raw if best else 0.0
+    result['transport_over_raw'] = result['transport']['rate'] / raw
     out = ROOT / 'bench/results/recorder.json'
     out.write_text(json.dumps(result, indent=2) + '\n')
     print(markdown(result))
@@ -347,7 +391,12 @@ def markdown(d: dict) -> str:
     j = d['replay_jitter']
     sustained = (f"{s['publish_rate_hz']:,.0f} messages/s ({s['mb_per_s']:.1f} MB/s), "
                  f"{d['sustained_over_raw']:.2f} of the raw writer's") if s else 'none'
-    lines += ['', f"Sustained without loss: {sustained}. Mixed load for {m['seconds']:.0f} s "
+    t = d['transport']
+    lines += ['', f'Sustained without loss: {sustained}. The transport itself (a C publisher '
+              f"at {t['publish_rate_hz']:,.0f} messages/s to a C subscriber that only takes, "
+              f"no writing) delivered {t['received']:,} of {t['sent']:,} at "
+              f"{t['rate']:,.0f} messages/s, {d['transport_over_raw']:.2f} of the raw "
+              f"writer's. Mixed load for {m['seconds']:.0f} s "
               '(1 kHz odometry and joint_states, 2 x 100 Hz commands, 1 Hz diagnostics, one '
               f"{m['trajectory_bytes'] / 1e6:.1f} MB JointTrajectory): "
               f"{sum(m['sent'].values()):,} sent, {sum(m['recorded'].values()):,} recorded, "
@@ -358,4 +407,6 @@ def markdown(d: dict) -> str:
 
 
 if __name__ == '__main__':
+    if len(sys.argv) == 3 and sys.argv[1] == '--take-only':
+        sys.exit(take_only_subscriber(float(sys.argv[2])))
     sys.exit(main())

@@ -37,6 +37,11 @@ from sphere_log.bag.writer import BagWriter, Topic
 from sphere_log.log_params import RECORDER_TABLE
 from sphere_log.schema import definition
 
+try:  # batch take through rcl (C); without it, rclpy's take (slower per message)
+    from sphere_log import _rawio
+except ImportError:  # pragma: no cover - built by setup.py where rcl's headers are
+    _rawio = None
+
 DESCRIPTION = """\
 Record topics into a rosbag2-compatible bag directory (MCAP, profile ros2, cdr messages,
 ros2msg schemas with every nested type, offered_qos_profiles from the actual publishers,
@@ -192,37 +197,42 @@ class RecorderNode(Node):
                 self.on_messages(rec, batch)
 
     def _take(self, rec: Recorded, limit: int = 20000) -> list:
-        """Take everything queued on one subscription (raw bytes and message info)."""
-        take, cls, batch = rec.handle.take_message, rec.msg_class, []
+        """Take everything queued on one subscription: [(data, received ns, source ns,
+        publication sequence)], by one rcl call (``_rawio``) or through rclpy."""
         try:
+            if _rawio is not None:
+                return _rawio.take_batch(rec.handle.pointer, limit)
+            take, cls, batch = rec.handle.take_message, rec.msg_class, []
             for _ in range(limit):
                 taken = take(cls, True)
                 if taken is None:
                     break
-                batch.append(taken)
+                data, info = taken
+                batch.append((data, info.get('received_timestamp') or 0,
+                              info.get('source_timestamp') or 0,
+                              info.get('publication_sequence_number') or 0))
+            return batch
         except Exception as exc:  # a destroyed subscription at shutdown
             if not self.stop.is_set():
                 self.fail(f'cannot take from {rec.name}: {exc}')
-        return batch
+            return []
 
-    def on_messages(self, rec: Recorded, batch: list[tuple[bytes, dict]]) -> None:
+    def on_messages(self, rec: Recorded, batch: list[tuple[bytes, int, int, int]]) -> None:
         """Count sequence gaps (drops) and write, the lock held: log time = receive time,
         publish time = the sender's source timestamp."""
         if self.error:
             return
         now = time.time_ns()
-        items = []
         last, drops = rec.last_sequence, 0
-        for data, info in batch:
-            seq = info.get('publication_sequence_number')
-            if seq:
-                if last is not None and seq > last + 1:
-                    drops += seq - last - 1
-                last = seq
-            items.append((data, info.get('received_timestamp') or now,
-                          info.get('source_timestamp') or now))
         if rec.single_publisher:
+            for item in batch:
+                seq = item[3]
+                if seq:
+                    if last is not None and seq > last + 1:
+                        drops += seq - last - 1
+                    last = seq
             rec.last_sequence, rec.drops = last, rec.drops + drops
+        items = [(data, received or now, source or now) for data, received, source, _ in batch]
         try:
             self.writer.write_batch(rec.name, items)  # type: ignore[union-attr]
         except BagError as exc:
@@ -244,7 +254,8 @@ class RecorderNode(Node):
             self.get_logger().error(self.error)
         w = self.writer
         values: dict[str, Any] = {'output': self.values['output'],
-                                  'topics': len(self.recorded)}
+                                  'topics': len(self.recorded),
+                                  'receive_path': 'rcl batch take' if _rawio else 'rclpy take'}
         with self.lock:
             self._report_values(w, values)
         if self.error:

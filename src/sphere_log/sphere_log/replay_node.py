@@ -7,7 +7,9 @@ Thin: publishers, the playback thread, /clock and the terminal; reading the bag 
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
+import queue
 import select
 import sys
 import threading
@@ -93,6 +95,7 @@ class ReplayNode(Node):
             self.create_service(Trigger, f'~/{name}', cb)
         self.create_timer(1.0, self.report)
         self.tty = sys.stdin.isatty() and sys.stderr.isatty()
+        sys.setswitchinterval(0.0005)   # the player thread must not wait 5 ms for the GIL
         self.thread = threading.Thread(target=self._play, daemon=True)
         self.thread.start()
         self.get_logger().info(f'playing {len(self.topics)} topics of {self.bag.path} at rate '
@@ -152,14 +155,43 @@ class ReplayNode(Node):
             time.sleep(min(wait, 0.05))
         return False
 
+    def _prefetch(self, out: queue.Queue) -> None:
+        """Read the bag ahead of the player (reading a chunk would stall the timing)."""
+        try:
+            for msg in self.bag.messages(self.schedule.bag_start_ns, set(self.topics)):
+                while not self.stop.is_set():
+                    try:
+                        out.put(msg, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if self.stop.is_set():
+                    return
+        except BagError as exc:
+            out.put(exc)
+        out.put(None)
+
+    def _messages(self):
+        q: queue.Queue = queue.Queue(maxsize=20000)
+        reader = threading.Thread(target=self._prefetch, args=(q,), daemon=True)
+        reader.start()
+        while True:
+            item = q.get()
+            if item is None:
+                return
+            if isinstance(item, BagError):
+                raise item
+            yield item
+
     def _play(self) -> None:
         try:
             if self.stop.wait(self.settings['delay']):
                 return
             while not self.stop.is_set():
+                messages = self._messages()
+                first = next(messages, None)   # the first chunk is read before the clock starts
                 self.schedule.start(time.monotonic_ns())
-                wanted = set(self.topics)
-                for msg in self.bag.messages(self.schedule.bag_start_ns, wanted):
+                for msg in itertools.chain([first] if first else [], messages):
                     if not self._wait_until(msg.log_time_ns):
                         return
                     self.bag_time_ns = msg.log_time_ns
