@@ -121,7 +121,8 @@ def main() -> int:
         # 1. latency against path size
         latency = []
         state['fake'] = True
-        planner = start('sphere_planner', '-p', 'use_sim_time:=true', '-p', 'odom_timeout:=0.0')
+        planner = start('sphere_planner', '-p', 'use_sim_time:=true', '-p', 'odom_timeout:=0.0',
+                        '-p', 'mode:=open_loop')
         spin(60, lambda: goal_pub.get_subscription_count() > 0)
         spin(1.0)
         for n in (10, 100, 1000, 10000, 100000):
@@ -156,7 +157,8 @@ def main() -> int:
             state['diag'].clear()
             procs = [start('sphere_sim', '-p', f'real_time_factor:={rtf}', '-p',
                            f'speed_source:={source}'),
-                     start('sphere_planner', '-p', 'use_sim_time:=true')]
+                     start('sphere_planner', '-p', 'use_sim_time:=true', '-p',
+                           'mode:=open_loop')]
             spin(60, lambda: goal_pub.get_subscription_count() > 0 and state['odom'] is not None)
             spin(1.0)
             goal_pub.publish(make_path(goal, 'odom'))

@@ -69,6 +69,8 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
     from sphere_control.goal_node import make_path
 
     params = ['--params-file', str(ROOT / 'config/sphere.yaml')]
+    # streamed commands: the planner's closed loop (its default); the timed plan: open loop
+    mode = 'closed_loop' if source == 'stream' else 'open_loop'
     bag = out / f'{preset}_bag'
     if bag.exists():
         shutil.rmtree(bag)
@@ -82,10 +84,10 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
                                '-p', f'speed_source:={source}'], cwd=ROOT,
                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT),
              subprocess.Popen([str(BIN / 'sphere_planner'), '--ros-args', *params,
-                               '-p', 'use_sim_time:=true'], cwd=ROOT,
+                               '-p', 'use_sim_time:=true', '-p', f'mode:={mode}'], cwd=ROOT,
                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)]
     print(f'started sphere_sim (following the {source} commands) and sphere_planner '
-          '(config/sphere.yaml, sim time)')
+          f'({mode.replace("_", " ")}, config/sphere.yaml, sim time)')
     print(f'recording every topic (but /rosout, /parameter_events) into {bag}')
     ctx = Context()
     rclpy.init(context=ctx)
@@ -158,9 +160,9 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
             angle = 2 * float(np.arctan2(np.linalg.norm(rel[1:]), abs(rel[0])))
         print(f'summary: path length {length:.3f} m, plan duration {seen["duration"]:.2f} s '
               '(sim time), final position error '
-              f'{np.linalg.norm(final - goal[-1]) * 1000:.3f} mm (open loop, {source} '
-              f'commands), final orientation error {angle:.1e} rad against the plan (free '
-              'final orientation); peak rotor speed '
+              f'{np.linalg.norm(final - goal[-1]) * 1000:.3f} mm '
+              f'({mode.replace("_", " ")}, {source} commands), final orientation error '
+              f'{angle:.1e} rad against the plan (free final orientation); peak rotor speed '
               f'{seen["w"]:.1f} rad/s, peak voltage {seen["u"]:.2f} V')
     finally:
         node.destroy_node()
@@ -181,7 +183,8 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
                               capture_output=True, text=True)
         print(info.stdout.rstrip())
         run([str(BIN / 'sphere_plot'), '--bag', str(bag), '--params', 'config/sphere.yaml',
-             '--kind', 'summary', '--title', f'{preset}: recorded ROS run ({source} commands)',
+             '--kind', 'summary', '--title',
+             f'{preset}: recorded ROS run ({mode.replace("_", " ")}, {source} commands)',
              '--out', str(out / 'run_summary.png')])
         print(f'replay it with: .venv/bin/sphere_replay {bag.relative_to(ROOT)}')
 
@@ -191,8 +194,9 @@ def main() -> int:
     parser.add_argument('--out', default='demo_output', help='output folder')
     parser.add_argument('--preset', default='figure8', help='goal preset for the ROS part')
     parser.add_argument('--timeout', type=float, default=120.0, help='ROS part timeout [s]')
-    parser.add_argument('--source', choices=('trajectory', 'stream'), default='trajectory',
-                        help='which planner output drives the simulated rotors')
+    parser.add_argument('--source', choices=('stream', 'trajectory'), default='stream',
+                        help='which planner output drives the simulated rotors: the 100 Hz '
+                        'stream of the closed loop (default) or the open loop timed plan')
     args = parser.parse_args()
     out = (ROOT / args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)

@@ -47,6 +47,9 @@ def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
              planner_args=(), rtf=4.0):
     """Start a simulator and a planner (namespace ns), wait for both, publish the goal."""
     remap = ['-r', f'__ns:={ns}'] if ns else []
+    if 'speed_source:=trajectory' in sim_args:
+        # the simulator follows the timed plan, which only the open loop publishes
+        planner_args = ('-p', 'mode:=open_loop', *planner_args)
     sim = processes('sphere_sim', *remap, '-p', f'real_time_factor:={rtf}', *sim_args)
     planner = processes('sphere_planner', *remap, '-p', 'use_sim_time:=true', *planner_args)
     node = rclpy.create_node('tester', namespace=ns or '/', context=context)

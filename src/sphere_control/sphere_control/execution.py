@@ -10,17 +10,23 @@ States reported: ``idle``, ``executing``, ``succeeded``, ``rejected``, ``aborted
   Used for preemption by a new goal, cancellation by an empty path and aborts (odometry lost).
 - A command that is not finite or exceeds a limit is never returned: the execution aborts and
   ramps to zero.
+- Closed loop (``start(..., feedback=...)``): the commands come from a
+  :class:`sphere_control.feedback.Tracker` fed with measurements; after the plan's time the
+  tracker holds the goal until the ball is within ``tolerance`` of it and at rest, or
+  ``settle_time`` has passed (``succeeded`` or, missed, ``aborted``); then it keeps holding the
+  ball there (station keeping: after a push the rotors must keep K = M) until the next goal.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.robot import RobotParams
 from sphere_control.curves.waypoints import clean_points
+from sphere_control.feedback import Gains, Measurement, Tracker
 from sphere_control.maneuver import Plan
 from sphere_control.motor import voltages
 from sphere_control.planning import plan_waypoints, PlanOptions
@@ -35,6 +41,21 @@ START_SNAP = 1e-3
 LIMIT_SLACK = 1e-9
 #: Shortest stop ramp [s].
 MIN_STOP = 0.2
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """Closed-loop settings: gains, command period [s], settle time [s], goal tolerance [m],
+    and what counts as at rest (|v| + |Omega|)."""
+
+    gains: Gains
+    dt: float
+    settle_time: float = 3.0
+    tolerance: float = 0.005
+    rest: float = 1e-2
+    #: fraction of the rotor speed and voltage limits kept free for the feedback: the plan is
+    #: made for limits (1 - reserve) times the robot's; the tracker clips at the real ones
+    reserve: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -82,6 +103,9 @@ class Execution:
         self.last = np.zeros(3)
         self._finished = False
         self._after_ramp = ('idle', '')
+        self.feedback: Feedback | None = None
+        self.tracker: Tracker | None = None
+        self.holding = False
 
     @property
     def duration(self) -> float:
@@ -90,12 +114,14 @@ class Execution:
 
     @property
     def moving(self) -> bool:
-        """True while rotor commands are being produced (a plan or a stop ramp)."""
+        """True while rotor commands are being produced (a plan or a stop ramp; holding the
+        ball at a reached goal does not count)."""
         return self.ramp is not None or (self.state == 'executing' and self.plan is not None)
 
     def start(self, points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
-              options: PlanOptions, now: float) -> Plan:
-        """Plan from the ball's state and start executing at ``now``."""
+              options: PlanOptions, now: float, feedback: Feedback | None = None) -> Plan:
+        """Plan from the ball's state and start executing at ``now`` (closed loop with
+        ``feedback``)."""
         # The goal itself must be a valid path (two distinct finite points at least) before
         # the ball's own position joins it.
         pts = clean_points(points)
@@ -103,11 +129,23 @@ class Execution:
             pts = np.vstack([xy, pts])
         else:
             pts = np.vstack([xy, pts[1:]])
-        plan = plan_waypoints(pts, robot, q0 / np.linalg.norm(q0), qf, options)
+        planning_robot = robot
+        if feedback is not None and feedback.reserve > 0:
+            planning_robot = robot.replace(
+                rotor_speed_limit=robot.rotor_speed_limit * (1 - feedback.reserve),
+                voltage_limit=robot.voltage_limit * (1 - feedback.reserve))
+        plan = plan_waypoints(pts, planning_robot, q0 / np.linalg.norm(q0), qf, options)
+        if planning_robot is not robot:
+            plan = replace(plan, robot=robot)   # executed (and clipped) with the real limits
         self.plan, self.robot, self.t0, self.goal = plan, robot, now, pts[-1].copy()
         self.ramp = None
+        self.feedback = feedback
+        self.tracker = Tracker(plan, now, feedback.dt, feedback.gains) if feedback else None
+        self.holding = False
         self.state = 'executing'
-        self.message = f'executing a {plan.path_length:.3f} m plan of {plan.duration:.3f} s'
+        loop = 'closed loop' if feedback else 'open loop'
+        self.message = (f'executing a {plan.path_length:.3f} m plan of {plan.duration:.3f} s '
+                        f'({loop})')
         self._finished = False
         return plan
 
@@ -120,16 +158,25 @@ class Execution:
     def stop(self, now: float, state: str, message: str) -> None:
         """Ramp the rotors to zero from the last command; then report ``state``."""
         self.plan = None
+        self.tracker = None
+        self.holding = False
         if self.robot is not None and np.any(self.last != 0):
             self.ramp = Ramp(now, self.last.copy(), stop_duration(self.robot, self.last))
         self._after_ramp = (state, message)
         self.state = 'executing' if state == 'preempted' else state
         self.message = message
 
-    def command(self, now: float) -> tuple[Vec, Vec] | None:
-        """(rotor speeds, voltages) to send now, or None when there is nothing to send."""
+    def command(self, now: float, measurement: Measurement | None = None
+                ) -> tuple[Vec, Vec] | None:
+        """(rotor speeds, voltages) to send now, or None when there is nothing to send.
+
+        Closed loop needs ``measurement``; without one (no odometry yet) the last command is
+        held.
+        """
         if self.ramp is not None:
             return self._ramp_command(now)
+        if self.tracker is not None and (self.state == 'executing' or self.holding):
+            return self._closed_loop_command(now, measurement)
         if self.state != 'executing' or self.plan is None:
             return None
         t = now - self.t0
@@ -149,6 +196,41 @@ class Execution:
                                                                           np.zeros(3))
         self.last = w.copy()
         return w, u
+
+    def _closed_loop_command(self, now: float, m: Measurement | None) -> tuple[Vec, Vec]:
+        assert self.tracker is not None and self.plan is not None and self.feedback is not None
+        if m is None:
+            return self.last.copy(), np.zeros(3)
+        w, u, saturated = self.tracker.command(now, m)
+        robot = self.plan.robot
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
+            self.stop(now, 'aborted', 'aborted: the feedback produced a non-finite command '
+                      '(bad odometry?)')
+            return self._ramp_command(now) if self.ramp is not None else (np.zeros(3),
+                                                                          np.zeros(3))
+        self.last = w.copy()
+        if self.state == 'executing' and now - self.t0 >= self.plan.duration:
+            fb = self.feedback
+            err = float(np.hypot(*(m.xy - self.goal)))
+            at_rest = float(np.linalg.norm(m.omega)) * robot.radius < fb.rest
+            over = now - self.t0 >= self.plan.duration + fb.settle_time
+            if (err <= fb.tolerance and at_rest) or over:
+                ok = err <= fb.tolerance
+                self.state = 'succeeded' if ok else 'aborted'
+                self.message = (f'goal reached (closed loop): {err * 1000:.2f} mm from the goal'
+                                if ok else f'goal missed (closed loop): {err * 1000:.2f} mm '
+                                f'from the goal after the settle time')
+                if self.tracker.saturated:
+                    self.message += (f'; rotor speeds saturated in {self.tracker.saturated} '
+                                     'commands')
+                self.holding = True
+                self._finished = True
+        return w, u
+
+    @property
+    def saturated(self) -> int:
+        """Closed-loop commands clipped to the rotor speed limit so far."""
+        return self.tracker.saturated if self.tracker is not None else 0
 
     def _ramp_command(self, now: float) -> tuple[Vec, Vec]:
         assert self.ramp is not None and self.robot is not None

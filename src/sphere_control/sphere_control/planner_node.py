@@ -1,6 +1,7 @@
-"""ROS node ``sphere_planner``: goal paths in, rotor commands out (open loop).
+"""ROS node ``sphere_planner``: goal paths in, rotor commands out (open or closed loop).
 
-Subscribes ``goal_path`` (nav_msgs/Path, reliable + volatile) and ``odom`` (nav_msgs/Odometry).
+Subscribes ``goal_path`` (nav_msgs/Path, reliable + volatile), ``odom`` (nav_msgs/Odometry) and,
+for the closed loop, ``joint_states`` (rotor speeds, by the ``joints`` names).
 On a goal it plans from the state odometry reports (the ball must be at rest) and executes the
 plan on the node clock: rotor speeds on ``rotor_speed_controller/commands`` and voltages on
 ``rotor_voltage_controller/commands`` at ``command_rate_hz``; the whole plan once on
@@ -19,6 +20,7 @@ import rclpy.clock
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -33,7 +35,9 @@ from sphere_control import ros_conversions as conv
 from sphere_common.rotations import parse_quaternion
 from sphere_control.curves.waypoints import clean_points
 from sphere_control.execution import Execution
-from sphere_control.planner_params import check_planner, NODE_NAME, options_from
+from sphere_control.feedback import Measurement
+from sphere_control.planner_params import check_planner, feedback_from, NODE_NAME
+from sphere_control.planner_params import options_from
 from sphere_control.planner_params import PLANNER_TABLE
 
 DESCRIPTION = """\
@@ -57,6 +61,8 @@ class PlannerNode(Node):
         self.joints = list(self.values['joints'])
         self.execution = Execution()
         self.odom: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        self.odom_msg: Odometry | None = None
+        self.rotor_speeds: np.ndarray | None = None
         self.pending: Path | None = None
         self.started_wall = 0.0
         self.pending_since = 0.0
@@ -75,6 +81,7 @@ class PlannerNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Path, 'goal_path', self.on_goal, reliable)
         self.create_subscription(Odometry, 'odom', self.on_odom, reliable)
+        self.create_subscription(JointState, 'joint_states', self.on_joints, reliable)
         self.create_timer(1.0 / self.values['command_rate_hz'], self.on_tick)
         self.create_timer(1.0, self.publish_diagnostics)
         # The odometry watchdog runs on the steady wall clock: on sim time a simulator that
@@ -88,6 +95,20 @@ class PlannerNode(Node):
     def on_odom(self, msg: Odometry) -> None:
         xy, q, motion = conv.odom_state(msg)
         self.odom = (xy, q, motion, time.monotonic())
+        self.odom_msg = msg
+
+    def on_joints(self, msg: JointState) -> None:
+        speeds = conv.rotor_speeds(msg, self.joints)
+        if speeds is not None:
+            self.rotor_speeds = speeds
+
+    def measurement(self) -> Measurement | None:
+        """The latest measured state for the closed loop (rotor speeds: joint_states, or the
+        last command while none has arrived)."""
+        if self.odom_msg is None:
+            return None
+        speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
+        return conv.measurement(self.odom_msg, speeds, self.now_s())
 
     def check_odometry(self) -> None:
         timeout = self.get_parameter('odom_timeout').value
@@ -136,8 +157,9 @@ class PlannerNode(Node):
                 raise SphereError(f'the ball is moving (|v| + |Omega| = {motion:.3g}); a plan '
                                   'starts at rest')
             qf = q_last if values['final_orientation'] == 'path' else None
+            feedback = feedback_from(values)
             plan = self.execution.start(pts, xy, q0, qf, robot_from_flat(values),
-                                        options_from(values), self.now_s())
+                                        options_from(values), self.now_s(), feedback)
         except (SphereError, ValueError) as exc:
             # ValueError: numerical input checks of numpy/scipy on a degenerate goal; the goal
             # is rejected and the node keeps serving.
@@ -145,9 +167,11 @@ class PlannerNode(Node):
             self.get_logger().error(f'goal rejected: {exc}')
             self.publish_diagnostics()
             return
-        table = plan.sample(plan.times(1.0 / values['trajectory_rate_hz']))
-        self.traj_pub.publish(conv.joint_trajectory(table, self.joints, plan.robot.rotor_inertia,
-                                                    plan.robot.N))
+        if feedback is None:
+            # (closed loop: the simulator must follow the stream, so no timed plan is sent)
+            table = plan.sample(plan.times(1.0 / values['trajectory_rate_hz']))
+            self.traj_pub.publish(conv.joint_trajectory(table, self.joints,
+                                                        plan.robot.rotor_inertia, plan.robot.N))
         table = plan.sample(plan.times(1.0 / values['command_rate_hz']))
         self.path_pub.publish(conv.planned_path(table, values['frame_id'],
                                                 self.get_clock().now().to_msg()))
@@ -159,7 +183,11 @@ class PlannerNode(Node):
         self.publish_diagnostics()
 
     def on_tick(self) -> None:
-        command = self.execution.command(self.now_s())
+        if self.execution.holding and self.odom is not None \
+                and time.monotonic() - self.odom[3] > max(self.values['odom_timeout'], 0.5):
+            self.execution.holding = False      # no odometry: stop holding the goal
+            self.get_logger().warning('odometry lost: no longer holding the ball at the goal')
+        command = self.execution.command(self.now_s(), self.measurement())
         if self.pending is not None and self.execution.stopped:
             self.start_pending()
         if command is None:
@@ -187,7 +215,11 @@ class PlannerNode(Node):
         xy = self.odom[0] if self.odom is not None else None
         level = {'rejected': 'error', 'aborted': 'error'}.get(ex.state, 'ok')
         values = {'state': ex.state, 'progress': ex.progress(self.now_s()),
-                  'plan_duration': ex.duration, 'distance_to_goal': ex.distance_to_goal(xy)}
+                  'plan_duration': ex.duration, 'distance_to_goal': ex.distance_to_goal(xy),
+                  'mode': self.get_parameter('mode').value, 'saturated': ex.saturated,
+                  'holding_goal': ex.holding}
+        if ex.saturated and level == 'ok':
+            level = 'warn'
         status = ros_diagnostics.status(self.get_fully_qualified_name(), level, ex.message,
                                         values)
         self.diag_pub.publish(ros_diagnostics.array(self.get_clock().now().to_msg(), [status]))

@@ -50,7 +50,36 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               low=0.0),
     ParamSpec('max_waypoints', 100000, 'longest goal path accepted [-]', kind='integer',
               low=2, high=10000000),
+    ParamSpec('mode', 'closed_loop', 'open_loop: stream the plan; closed_loop: track it from '
+              'odometry and joint_states (the simulator must follow the stream) [-]',
+              kind='string', choices=('open_loop', 'closed_loop')),
+    ParamSpec('feedback.position_gain', 3.0, 'closed loop: contact-point error to rolling '
+              'speed k_p [1/s]', low=0.0, high=1000.0),
+    ParamSpec('feedback.integral_gain', 1.0, 'closed loop: integral gain k_i [1/s^2]', low=0.0,
+              high=1000.0),
+    ParamSpec('feedback.heading_gain', 2.0, 'closed loop: heading error to spin rate k_psi '
+              '[1/s]', low=0.0, high=1000.0),
+    ParamSpec('feedback.max_correction', 0.3, 'closed loop: largest correction speed [m/s]',
+              low=0.0),
+    ParamSpec('settle_time', 3.0, 'closed loop: longest hold after the plan for the goal '
+              'tolerance [s]', low=0.0),
+    ParamSpec('goal_tolerance', 0.005, 'closed loop: distance to the goal that counts as '
+              'reached [m]', low=1e-6),
 )
+
+
+def feedback_from(values: Mapping[str, Any]):
+    """Closed-loop settings from planner values, or None in open loop."""
+    from sphere_control.execution import Feedback
+    from sphere_control.feedback import Gains
+    if values.get('mode', 'closed_loop') != 'closed_loop':
+        return None
+    gains = Gains(position=float(values['feedback.position_gain']),
+                  integral=float(values['feedback.integral_gain']),
+                  heading=float(values['feedback.heading_gain']),
+                  max_correction=float(values['feedback.max_correction']))
+    return Feedback(gains, 1.0 / float(values['command_rate_hz']),
+                    float(values['settle_time']), float(values['goal_tolerance']))
 
 
 def options_from(values: Mapping[str, Any]) -> PlanOptions:

@@ -49,6 +49,28 @@ def odom_state(msg: Odometry) -> tuple[Vec, Vec, float]:
     return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z]), motion
 
 
+def rotor_speeds(msg, joints: Sequence[str]) -> Vec | None:
+    """Rotor speeds of a sensor_msgs/JointState in the order of ``joints`` (None when the
+    message lacks one of them or a speed is not finite)."""
+    try:
+        index = [list(msg.name).index(j) for j in joints]
+        speeds = np.array([msg.velocity[k] for k in index], dtype=float)
+    except (ValueError, IndexError):
+        return None
+    return speeds if np.all(np.isfinite(speeds)) else None
+
+
+def measurement(msg: Odometry, rotor_speed: Vec, now: float):
+    """The closed loop's measurement from odometry (twist.angular is Omega in body axes)."""
+    from sphere_control.feedback import Measurement
+    xy, q, _ = odom_state(msg)
+    w = msg.twist.twist.angular
+    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    t = stamp if stamp > 0 else now
+    return Measurement(t, xy, q / np.linalg.norm(q), np.array([w.x, w.y, w.z]),
+                       np.asarray(rotor_speed, dtype=float))
+
+
 def float_array(values: Sequence[float]) -> Float64MultiArray:
     """A forward command; the caller guarantees finite values within limits."""
     return Float64MultiArray(data=[float(v) for v in values])

@@ -187,7 +187,7 @@ def from_bag(path: str | Path, robot=None) -> Series:
         s.health_t, s.momentum, s.slip = np.array(h_t), np.array(h_m), np.array(h_slip)
     if robot is not None:
         s.radius = robot.radius
-        s.limits = (robot.speed_limit, robot.voltage_limit)
+        s.limits = (robot.rotor_speed_limit, robot.voltage_limit)
         if s.w is not None:
             s.k = robot.rotor_inertia * s.w @ np.asarray(robot.N)
         if s.plan_w is not None:

@@ -63,7 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             data = series.from_csv(args.plan, args.run, robot.radius if robot else 1.0)
             if robot is not None:
-                data.limits = (robot.speed_limit, robot.voltage_limit)
+                data.limits = (robot.rotor_speed_limit, robot.voltage_limit)
             if args.kind in ('tracking', 'error', 'health') and not args.run:
                 raise SphereError(f'--kind {args.kind} needs --run')
         figures.render(args.kind, data, args.out, args.title)

@@ -1,0 +1,138 @@
+"""Closed-loop tracking of a plan from odometry (pure; no ROS).
+
+The rolling ball is fully actuated in Omega at every instant: with the momentum about the
+contact point M = A(gamma) Omega + K (2.9), a gyrostatic momentum K = M - A(gamma) Omega_d gives
+the ball the angular velocity Omega_d at once (M does not change when the rotors change K; only
+the floor and pushes change it). So, each command period,
+
+- M is estimated from the measured Omega (odometry twist, body axes) and the measured rotor
+  speeds (joint_states): M = A(gamma) Omega + i N^T omega;
+- the desired angular velocity in fixed axes is the plan's, Omega_ref(t + dt/2) (half a period
+  ahead: the command is held for dt), plus a rolling correction that drives the contact point
+  to the plan: v_c = k_p (r_ref - r) + k_i integral(r_ref - r) (the contact point moves with
+  R (Omega_y, -Omega_x) in fixed axes), plus a spin k_psi e_z that turns the heading toward the
+  plan's (e_z: vertical part of the orientation error's rotation vector);
+- K = M - A(gamma) R^T Omega_d, rotor speeds omega = N^-T K / i, clipped to the speed limit
+  (saturation is reported), voltages by the exact motor law from the change of omega.
+
+The orientation is the non-holonomic part: tilts cannot be corrected while the contact point is
+held on the plan. When the plan requires a final orientation, the tracker hands back to the
+planner after the plan: a corrective maneuver is planned from the measured state (see
+:class:`sphere_control.execution.Execution`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sphere_common.robot import RobotParams
+from sphere_common.rotations import quat_multiply, quat_to_matrix
+from sphere_control.maneuver import Plan
+
+Vec = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Feedback gains.
+
+    :param position: k_p [1/s], contact-point error to rolling velocity.
+    :param integral: k_i [1/s^2] (steady floor resistance).
+    :param heading: k_psi [1/s], heading error to spin rate.
+    :param max_correction: largest correction speed [m/s] (keeps a push from saturating).
+    """
+
+    position: float = 3.0
+    integral: float = 1.0
+    heading: float = 2.0
+    max_correction: float = 0.3
+
+
+@dataclass
+class Measurement:
+    """A measured state: contact point, orientation, body angular velocity, rotor speeds."""
+
+    t: float
+    xy: Vec
+    quat: Vec
+    omega: Vec
+    rotor_speed: Vec
+
+
+def contact_matrix(robot: RobotParams, gamma: Vec) -> Vec:
+    """A(gamma) = I + D (E - gamma gamma^T) (2.6)."""
+    return robot.I + robot.D * (np.eye(3) - np.outer(gamma, gamma))
+
+
+def rotation_error(q_ref: Vec, q: Vec) -> Vec:
+    """Rotation vector (fixed axes) of q_ref q^-1: the rotation that takes q to q_ref."""
+    rel = quat_multiply(q_ref, q * np.array([1.0, -1.0, -1.0, -1.0]))
+    if rel[0] < 0:
+        rel = -rel
+    s = np.linalg.norm(rel[1:])
+    if s < 1e-15:
+        return 2.0 * rel[1:]
+    return 2.0 * np.arctan2(s, rel[0]) * rel[1:] / s
+
+
+class Tracker:
+    """Tracks ``plan`` started at ``t0`` (node clock) with the command period ``dt``."""
+
+    def __init__(self, plan: Plan, t0: float, dt: float, gains: Gains = Gains()) -> None:
+        self.plan, self.t0, self.dt, self.gains = plan, t0, dt, gains
+        self.robot = plan.robot
+        self.integral = np.zeros(2)
+        self.last_w = np.zeros(3)
+        self.saturated = 0
+        self.ticks = 0
+        self.max_error = 0.0
+
+    def reference(self, t: float) -> tuple[Vec, Vec, Vec]:
+        """Plan position, orientation and fixed-axes angular velocity at node time t (held at
+        the ends)."""
+        s = float(np.clip(t - self.t0, 0.0, self.plan.duration))
+        tab = self.plan.sample(np.array([s]))
+        rq = quat_to_matrix(tab.quat[0])
+        return tab.position[0], tab.quat[0], rq @ tab.omega[0]
+
+    def command(self, now: float, m: Measurement) -> tuple[Vec, Vec, bool]:
+        """(rotor speeds, voltages, saturated) to send now."""
+        robot, g = self.robot, self.gains
+        r = robot.radius
+        ref_xy, ref_q, _ = self.reference(m.t)
+        _, _, om_ref = self.reference(now + 0.5 * self.dt)
+        err = ref_xy - m.xy
+        self.max_error = max(self.max_error, float(np.hypot(*err)))
+        v_c = g.position * err + g.integral * self.integral
+        speed = float(np.hypot(*v_c))
+        if speed > g.max_correction:
+            v_c *= g.max_correction / speed
+        else:
+            self.integral += err * self.dt       # no wind-up while the correction saturates
+        e_rot = rotation_error(ref_q, m.quat)
+        om_d = om_ref + np.array([-v_c[1] / r, v_c[0] / r, g.heading * e_rot[2]])
+        rq = quat_to_matrix(m.quat)
+        gamma = rq[2]
+        a = contact_matrix(robot, gamma)
+        n = np.asarray(robot.N)
+        k_meas = robot.rotor_inertia * n.T @ m.rotor_speed
+        momentum = a @ m.omega + k_meas
+        om_d_body = rq.T @ om_d
+        k = momentum - a @ om_d_body
+        w = np.linalg.solve(n.T, k) / robot.rotor_inertia
+        limit = robot.rotor_speed_limit
+        saturated = bool(np.abs(w).max() > limit)
+        if saturated:
+            w = np.clip(w, -limit, limit)
+            self.saturated += 1
+        # exact motor law over the period: i (omega' + N Omega') + c_v omega = c_u u
+        dw = (w - m.rotor_speed) / self.dt
+        dom = (om_d_body - m.omega) / self.dt
+        u = (robot.rotor_inertia * (dw + n @ dom) + robot.c_v * w) / robot.c_u
+        u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
+        self.last_w = w
+        self.ticks += 1
+        return w, u, saturated

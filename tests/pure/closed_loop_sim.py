@@ -1,0 +1,140 @@
+"""Open and closed loop on the same scenarios, without ROS (shared by tests and bench).
+
+The simulator (sphere_sim.realtime, RK4 at 1 kHz, ideal speed streaming) is the judge; the
+planner's robot is config/sphere.yaml. Every command period (100 Hz) the planner node's own
+logic (:class:`sphere_control.execution.Execution`) reads a measurement of the simulated state
+(with odometry noise when asked) and streams rotor speeds: open loop the plan's, closed loop the
+tracker's (planned with 20 % of the limits in reserve). The run lasts ``settle`` seconds past
+the plan (closed loop: the tracker holds the goal), then the final state is read.
+
+Scenarios (issue 7):
+
+1. ``ideal``: the simulator's robot is the planner's;
+2. ``model``: inertia and mass 10 % larger, rotor axes 2 degrees off (config/truth_heavier.yaml);
+3. ``resistance``: viscous rolling resistance c_roll = 0.02 N m s (a rolling-resistance
+   coefficient of about 0.006 at 0.2 m/s for this 3 kg, 0.15 m ball on a hard floor) and spin
+   resistance 0.002 N m s;
+4. ``push``: a push mid-path whose impulse would change the centre speed by 20 %;
+5. ``noise``: odometry noise 2 mm, 0.5 degree, 0.01 rad/s (rotor encoders 0.1 rad/s), seed 7,
+   together with 2-4.
+
+The path: an S through four waypoints (1.2 m across, 1.58 m long, three rolls with spins at
+the two corners), with its final orientation required.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sphere_common.params_file import load_table_values
+from sphere_common.robot import robot_from_flat
+from sphere_common.rotations import quat_multiply, rotvec_to_quat
+from sphere_control.execution import Execution, Feedback
+from sphere_control.feedback import Gains, Measurement
+from sphere_control.planning import plan_waypoints, PlanOptions
+from sphere_sim.dynamics import Floor
+from sphere_sim.realtime import RealTimeSim, SimSettings
+from sphere_sim.sim_params import SIM_TABLE
+from tests.conftest import CONFIG, load_robot
+
+SCENARIOS = ('ideal', 'model', 'resistance', 'push', 'noise')
+#: A 1.2 m path: an S through four waypoints, smooth.
+PATH = np.array([[0.0, 0.0], [0.4, 0.25], [0.8, -0.25], [1.2, 0.0]])
+NOISE = {'position': 0.002, 'angle': np.radians(0.5), 'twist': 0.01, 'rotor': 0.1}
+
+
+@dataclass
+class Outcome:
+    scenario: str
+    mode: str
+    final_position_error: float
+    final_orientation_error: float
+    max_cross_track: float
+    peak_rotor_speed: float
+    saturated_ticks: int
+    duration: float
+
+
+def true_robot(scenario: str):
+    planner = load_robot('sphere')
+    if scenario in ('model', 'noise'):
+        values = load_table_values(CONFIG / 'sphere.yaml', 'sphere_sim', SIM_TABLE)
+        values.update(load_table_values(CONFIG / 'truth_heavier.yaml', 'sphere_sim', SIM_TABLE))
+        return planner, robot_from_flat(values)
+    return planner, planner
+
+
+def floor(scenario: str) -> Floor:
+    if scenario in ('resistance', 'noise'):
+        return Floor(rolling_resistance=0.02, spin_resistance=0.002)
+    return Floor()
+
+
+def angle_between(q1, q2) -> float:
+    rel = quat_multiply(q1 * np.array([1.0, -1.0, -1.0, -1.0]), q2)
+    return 2.0 * float(np.arctan2(np.linalg.norm(rel[1:]), abs(rel[0])))
+
+
+def cross_track(xy, path) -> float:
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    length2 = np.maximum((ab ** 2).sum(1), 1e-300)
+    u = np.clip(((xy - a) * ab).sum(1) / length2, 0.0, 1.0)
+    return float(np.sqrt(((a + u[:, None] * ab - xy) ** 2).sum(1).min()))
+
+
+def run(scenario: str, mode: str, required_orientation: bool = True, settle: float = 3.0,
+        dt: float = 0.01, seed: int = 7) -> Outcome:
+    """One scenario in one mode, through the planner node's own execution logic."""
+    planner, truth = true_robot(scenario)
+    free = plan_waypoints(PATH, planner)
+    # the orientation the free plan ends in, now required (a reachable one: an arbitrary
+    # orientation makes this planner wind the ball curves and take 100 s, see the notes)
+    qf = free.sample(np.array([free.duration])).quat[0] if required_orientation else None
+    feedback = Feedback(Gains(), dt, settle) if mode == 'closed_loop' else None
+    execution = Execution()
+    plan = execution.start(PATH, PATH[0], np.array([1.0, 0.0, 0.0, 0.0]), qf, planner,
+                           PlanOptions(), 0.0, feedback)
+    pushes: tuple = ()
+    if scenario in ('push', 'noise'):
+        # centre speed change dv = J / (m + I_mean / R^2) for a rolling ball; 20 % of the
+        # speed at mid-path, sideways to the motion
+        t_push = 0.5 * plan.duration
+        tab = plan.sample(np.array([t_push - 1e-3, t_push]))
+        v = (tab.position[1] - tab.position[0]) / 1e-3
+        m_eff = truth.mass + np.mean(truth.inertia) / truth.radius ** 2
+        side = np.array([-v[1], v[0]]) / np.linalg.norm(v)
+        j = 0.2 * np.linalg.norm(v) * m_eff * side
+        pushes = (t_push, float(j[0]), float(j[1]))
+    sim = RealTimeSim(truth, floor(scenario), SimSettings(
+        input='speed', stream_follow='ideal', physics_rate_hz=1000.0, command_timeout=0.0,
+        pushes=pushes))
+    rng = np.random.default_rng(seed)
+    noisy = scenario == 'noise'
+    path = plan.sample(plan.times(0.002)).position
+    t, peak, worst = 0.0, 0.0, 0.0
+    end = plan.duration + settle
+    while t < end - 1e-9:
+        y = sim.y
+        xy, q, om, w_meas = y[0:2].copy(), y[2:6] / np.linalg.norm(y[2:6]), y[6:9].copy(), \
+            y[12:15].copy()
+        if noisy:
+            xy += rng.normal(0.0, NOISE['position'], 2)
+            q = quat_multiply(rotvec_to_quat(rng.normal(0.0, NOISE['angle'], 3)), q)
+            om += rng.normal(0.0, NOISE['twist'], 3)
+            w_meas += rng.normal(0.0, NOISE['rotor'], 3)
+        command = execution.command(t, Measurement(t, xy, q, om, w_meas))
+        if command is not None:
+            w = command[0]
+            sim.command_speeds(w)
+            peak = max(peak, float(np.abs(w).max()))
+        sim.advance(dt)
+        t += dt
+        worst = max(worst, cross_track(sim.y[None, 0:2], path))
+    q_end = sim.y[2:6] / np.linalg.norm(sim.y[2:6])
+    q_goal = plan.sample(np.array([plan.duration])).quat[0]
+    return Outcome(scenario, mode, float(np.hypot(*(sim.y[0:2] - PATH[-1]))),
+                   angle_between(q_goal, q_end), worst, peak, execution.saturated,
+                   plan.duration)

@@ -1,0 +1,79 @@
+"""Closed-loop tracking (sphere_control.feedback) judged by the simulator's dynamics."""
+
+import numpy as np
+import pytest
+
+from sphere_control.execution import Execution, Feedback
+from sphere_control.feedback import Gains, Measurement, Tracker
+from sphere_control.planning import plan_waypoints, PlanOptions
+from sphere_sim.dynamics import momentum_fixed, rest_state, rotation
+from sphere_sim.integrators import rotor_step
+from tests.pure.closed_loop_sim import PATH, run
+
+
+def test_momentum_rule_sets_omega_at_once(sphere_robot):
+    """K = M - A(gamma) Omega_d, applied as an ideal rotor step (M conserved, the simulator's
+    own jump), leaves the ball with exactly Omega_d."""
+    y = rest_state(0.1, 0.2, (0.8, 0.36, 0.3, 0.3741657))
+    y[6:9] = [0.7, -0.2, 0.4]
+    y[12:15] = [50.0, -20.0, 30.0]
+    plan = plan_waypoints(PATH, sphere_robot)
+    tracker = Tracker(plan, 0.0, 0.01, Gains(position=0.0, integral=0.0, heading=0.0))
+    rq = rotation(y[2:6])
+    q = y[2:6] / np.linalg.norm(y[2:6])
+    t = 0.4 * plan.duration
+    _, _, om_d = tracker.reference(t + 0.005)      # the plan's Omega half a period ahead
+    assert np.linalg.norm(om_d) > 0.1
+    w, _, saturated = tracker.command(t, Measurement(t, y[0:2], q, y[6:9], y[12:15]))
+    assert not saturated
+    after = rotor_step(sphere_robot, 0.0, w).apply(y)
+    np.testing.assert_allclose(momentum_fixed(sphere_robot, after),
+                               momentum_fixed(sphere_robot, y), atol=1e-12)
+    np.testing.assert_allclose(rq @ after[6:9], om_d, atol=1e-10)
+
+
+def test_saturation_is_clipped_and_reported(sphere_robot):
+    """A measurement far from the plan asks for more than the rotors can give: the command
+    is clipped to the limit, counted, and the result says so."""
+    ex = Execution()
+    ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,
+             Feedback(Gains(position=50.0, max_correction=10.0), 0.01, settle_time=0.05))
+    far = Measurement(0.5, PATH[0] + [0.5, -0.5], np.array([1.0, 0, 0, 0]),
+                      np.array([0.0, 0.0, 3.0]), np.zeros(3))
+    w, u = ex.command(0.5, far)
+    assert np.abs(w).max() == pytest.approx(sphere_robot.rotor_speed_limit)
+    assert np.abs(u).max() <= sphere_robot.voltage_limit
+    assert ex.saturated == 1
+    ex.command(ex.duration + 1.0, far)
+    assert ex.state == 'aborted' and 'saturated in' in ex.message
+    assert ex.holding
+
+
+def test_non_finite_measurement_aborts_without_a_bad_command(sphere_robot):
+    ex = Execution()
+    ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,
+             Feedback(Gains(), 0.01))
+    bad = Measurement(0.1, np.array([np.nan, 0.0]), np.array([1.0, 0, 0, 0]), np.zeros(3),
+                      np.zeros(3))
+    w, u = ex.command(0.1, bad)
+    assert np.all(np.isfinite(w)) and np.all(np.isfinite(u))
+    assert ex.state == 'aborted'
+
+
+@pytest.mark.parametrize('scenario', ['ideal', 'model', 'noise'])
+def test_closed_loop_against_open_loop(scenario):
+    """Final position within 1 cm and orientation within 2 degrees in closed loop (noise:
+    fixed seed); open loop is exact in the ideal case and misses otherwise."""
+    closed = run(scenario, 'closed_loop')
+    opened = run(scenario, 'open_loop')
+    print(scenario, closed, opened)
+    assert closed.final_position_error < 0.01
+    assert closed.final_orientation_error < np.radians(2.0)
+    assert closed.peak_rotor_speed <= 550.0 + 1e-9
+    if scenario == 'ideal':
+        assert closed.final_position_error <= max(2 * opened.final_position_error, 1e-4)
+        assert closed.saturated_ticks == 0
+    else:
+        assert opened.final_position_error > 0.1
+    again = run(scenario, 'closed_loop') if scenario == 'noise' else closed
+    assert again.final_position_error == closed.final_position_error   # seeded: repeatable

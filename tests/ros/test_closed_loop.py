@@ -1,0 +1,92 @@
+"""Closed loop over ROS: planner and simulator as processes, the simulator's robot heavier
+than the planner's (scenario 2) or pushed mid-path (scenario 4). Closed loop reaches the goal
+within 1 cm; open loop clearly misses it."""
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry, Path
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from sphere_control.goal_node import make_path
+from sphere_control.planning import plan_waypoints
+from tests.conftest import load_robot
+from tests.pure.closed_loop_sim import PATH
+from tests.ros.conftest import spin_until
+
+GOAL_AT = 4.0          # sim time at which the goal is published [s]
+
+
+def planner_status(diags):
+    for d in reversed(diags):
+        for s in d.status:
+            if s.name.endswith('sphere_planner'):
+                return {k.key: k.value for k in s.values}, s.message
+    return {}, ''
+
+
+def push_args():
+    """A push on the path whose impulse would change the centre speed by 20 % of the speed at
+    mid-path. It comes 3 s (sim time) after the goal: planning takes 0.1 to 1.5 s of sim time
+    depending on the load, so it lands between a quarter and two fifths of the 6.8 s plan."""
+    robot = load_robot('sphere')
+    plan = plan_waypoints(PATH, robot)
+    t_mid = 0.5 * plan.duration
+    tab = plan.sample(np.array([t_mid - 1e-3, t_mid]))
+    v = (tab.position[1] - tab.position[0]) / 1e-3
+    m_eff = robot.mass + np.mean(robot.inertia) / robot.radius ** 2
+    j = 0.2 * np.linalg.norm(v) * m_eff * np.array([-v[1], v[0]]) / np.linalg.norm(v)
+    t_push = GOAL_AT + 3.0
+    return ('-p', f'pushes:=[{t_push:.3f},{j[0]:.5f},{j[1]:.5f}]')
+
+
+def run(context, executor, processes, mode, sim_params, sim_args=()):
+    """Final distance to the goal and the planner's final status."""
+    sim = processes('sphere_sim', '-p', 'real_time_factor:=2.0', '-p', 'speed_source:=stream',
+                    *sim_args, params=sim_params)
+    planner = processes('sphere_planner', '-p', 'use_sim_time:=true', '-p', f'mode:={mode}')
+    node = rclpy.create_node('tester', context=context)
+    executor.add_node(node)
+    diags, odoms = [], []
+    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
+    node.create_subscription(Odometry, 'odom', odoms.append,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(Path, 'goal_path',
+                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        def stamp():
+            return odoms[-1].header.stamp.sec + 1e-9 * odoms[-1].header.stamp.nanosec
+
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms
+                          and stamp() >= GOAL_AT, timeout=60), sim.interrupt()[1]
+        pub.publish(make_path(PATH, 'odom'))
+        assert spin_until(executor, lambda: planner_status(diags)[0].get('state') ==
+                          'executing', timeout=30), planner.interrupt()[1]
+        assert spin_until(executor, lambda: planner_status(diags)[0].get('state') in
+                          ('succeeded', 'aborted'), timeout=120), planner_status(diags)
+        t_done = stamp()
+        spin_until(executor, lambda: stamp() > t_done + 1.0, timeout=10)
+        p = odoms[-1].pose.pose.position
+        err = float(np.hypot(p.x - PATH[-1, 0], p.y - PATH[-1, 1]))
+        status = planner_status(diags)
+        assert sim.interrupt()[0] == 0 and planner.interrupt()[0] == 0
+        return err, status
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('scenario', ['model', 'push'])
+def test_closed_loop_reaches_the_goal_open_loop_misses(scenario, context, executor,
+                                                       processes):
+    if scenario == 'model':
+        params, args = ('config/sphere.yaml', 'config/truth_heavier.yaml'), ()
+    else:
+        params, args = ('config/sphere.yaml',), push_args()
+    closed, status = run(context, executor, processes, 'closed_loop', params, args)
+    print(f'{scenario}: closed loop {closed * 1000:.2f} mm ({status[1]})')
+    assert status[0]['state'] == 'succeeded' and closed < 0.01, (closed, status)
+    assert status[0]['mode'] == 'closed_loop'
+    opened, status = run(context, executor, processes, 'open_loop', params, args)
+    print(f'{scenario}: open loop {opened * 1000:.2f} mm')
+    assert opened > 0.05, opened
