@@ -41,6 +41,8 @@ from sphere_sim.inputs import HermiteSpeeds  # noqa: E402
 from sphere_sim.integrators import FixedStep, integrate_adaptive, Model  # noqa: E402
 
 TARGETS = (1e-4, 1e-7, 1e-9)
+#: Wall times of tuned MuJoCo quoted by the issue (this machine, h down to 1e-5) [s].
+QUOTED_MUJOCO = {1e-4: 0.02, 1e-7: 0.18, 1e-9: 1.9}
 DENSE = 10001
 
 
@@ -178,15 +180,18 @@ def _cell(row: dict | None, knob: str) -> str:
 
 def markdown(data: dict) -> str:
     lines = ['| target error | compiled DP5(4) (ours) | scipy DOP853 (ours, reference) | '
-             'MuJoCo RK4 | MuJoCo / ours |', '|---|---|---|---|---|']
+             'MuJoCo RK4 (this run) | MuJoCo / ours | quoted tuned MuJoCo / ours |',
+             '|---|---|---|---|---|---|']
     for e in data['targets']:
         c, s, m = e['compiled'], e['scipy'], e['mujoco']
         ck = f"{c['knots']} knots, rtol {c['rtol']:.0e}" if c else ''
         sk = f"rtol {s['rtol']:.0e}" if s else ''
         mk = f"h = {m['h']:.0e}" if m else ''
         ratio = f"{e['mujoco_over_compiled']:.0f}x" if e['mujoco_over_compiled'] else 'n/a'
+        quoted = QUOTED_MUJOCO.get(e['target_R'])
+        qratio = f"{quoted / c['wall_s']:.0f}x ({quoted} s)" if c and quoted else 'n/a'
         lines.append(f"| {e['target_R']:.0e} R | {_cell(c, ck)} | {_cell(s, sk)} | "
-                     f'{_cell(m, mk)} | {ratio} |')
+                     f'{_cell(m, mk)} | {ratio} | {qratio} |')
     f = data['fixed_step']
     lines += ['', 'Fixed-step RK4 at 1 kHz, simulated seconds per wall second: compiled '
               f"{f['compiled_sim_s_per_wall_s']:,.0f}, Python (the node's stepper) "

@@ -68,3 +68,25 @@ def test_schema_layout_and_errors():
         definition('nav_msgs/msg/NoSuchType')
     with pytest.raises(BagError, match='not a message type'):
         definition('Odometry')
+
+
+def test_qos_profile_round_trip():
+    """rclpy QoSProfile -> rosbag2 dict -> rclpy QoSProfile keeps every policy."""
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile
+    from rclpy.qos import ReliabilityPolicy
+    from sphere_log import ros_conversions as conv
+    from sphere_log.bag import qos
+    p = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=7,
+                   reliability=ReliabilityPolicy.BEST_EFFORT,
+                   durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                   deadline=Duration(seconds=1, nanoseconds=5),
+                   liveliness=LivelinessPolicy.MANUAL_BY_TOPIC)
+    d = conv.profile_to_dict(p)
+    assert d['reliability'] == 'best_effort' and d['durability'] == 'transient_local'
+    assert d['deadline'] == {'sec': 1, 'nsec': 5} and d['liveliness'] == 'manual_by_topic'
+    back = conv.dict_to_profile(qos.from_yaml(qos.to_yaml([d]))[0])
+    for name in ('history', 'depth', 'reliability', 'durability', 'liveliness'):
+        assert getattr(back, name) == getattr(p, name), name
+    assert back.deadline.nanoseconds == p.deadline.nanoseconds
+    assert conv.message_class('nav_msgs/msg/Odometry').__name__ == 'Odometry'

@@ -13,7 +13,8 @@ the floor and pushes change it). So, each command period,
   R (Omega_y, -Omega_x) in fixed axes), plus a spin k_psi e_z that turns the heading toward the
   plan's (e_z: vertical part of the orientation error's rotation vector);
 - K = M - A(gamma) R^T Omega_d, rotor speeds omega = N^-T K / i, clipped to the speed limit
-  (saturation is reported), voltages by the exact motor law from the change of omega.
+  (saturation is reported), voltages by the exact motor law from the change of the commanded
+  omega and the plan's Omega' (for a simulator or robot driven by voltage).
 
 The orientation is the non-holonomic part: tilts cannot be corrected while the contact point is
 held on the plan. When the plan requires a final orientation, the tracker hands back to the
@@ -93,10 +94,13 @@ class Tracker:
     def reference(self, t: float) -> tuple[Vec, Vec, Vec]:
         """Plan position, orientation and fixed-axes angular velocity at node time t (held at
         the ends)."""
-        s = float(np.clip(t - self.t0, 0.0, self.plan.duration))
-        tab = self.plan.sample(np.array([s]))
+        tab = self._sample(t)
         rq = quat_to_matrix(tab.quat[0])
         return tab.position[0], tab.quat[0], rq @ tab.omega[0]
+
+    def _sample(self, t: float):
+        s = float(np.clip(t - self.t0, 0.0, self.plan.duration))
+        return self.plan.sample(np.array([s]))
 
     def command(self, now: float, m: Measurement) -> tuple[Vec, Vec, bool]:
         """(rotor speeds, voltages, saturated) to send now."""
@@ -128,9 +132,10 @@ class Tracker:
         if saturated:
             w = np.clip(w, -limit, limit)
             self.saturated += 1
-        # exact motor law over the period: i (omega' + N Omega') + c_v omega = c_u u
-        dw = (w - m.rotor_speed) / self.dt
-        dom = (om_d_body - m.omega) / self.dt
+        # exact motor law i (omega' + N Omega') + c_v omega = c_u u, with omega' from the change
+        # of the command and Omega' the plan's (smooth; the measured one is noisy)
+        dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
+        dom = self._sample(now + 0.5 * self.dt).domega[0]
         u = (robot.rotor_inertia * (dw + n @ dom) + robot.c_v * w) / robot.c_u
         u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
         self.last_w = w

@@ -60,7 +60,7 @@ class Bag:
                 reader = make_reader(handle)
                 wanted = sorted(topics) if topics is not None else None
                 for schema, channel, message in reader.iter_messages(
-                        topics=wanted, start_time=start_ns, log_time_order=True):
+                        topics=wanted, starting_at=start_ns, log_time_order=True):
                     yield RawMessage(channel.topic, schema.name if schema else '', message.data,
                                      message.log_time, message.publish_time)
 
