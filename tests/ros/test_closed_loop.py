@@ -8,6 +8,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
 
 from sphere_control.goal_node import make_path
 from sphere_control.planning import plan_waypoints
@@ -41,11 +42,14 @@ def push_args():
     return ('-p', f'pushes:=[{t_push:.3f},{j[0]:.5f},{j[1]:.5f}]')
 
 
-def run(context, executor, processes, mode, sim_params, sim_args=()):
-    """Final distance to the goal and the planner's final status."""
+def run(context, executor, processes, mode, sim_params, sim_args=(), planner_args=(),
+        commands=None):
+    """Final distance to the goal (odometry averaged over the last 0.5 s) and the planner's
+    final status; ``commands`` collects the streamed rotor speeds."""
     sim = processes('sphere_sim', '-p', 'real_time_factor:=2.0', '-p', 'speed_source:=stream',
                     *sim_args, params=sim_params)
-    planner = processes('sphere_planner', '-p', 'use_sim_time:=true', '-p', f'mode:={mode}')
+    planner = processes('sphere_planner', '-p', 'use_sim_time:=true', '-p', f'mode:={mode}',
+                        *planner_args)
     node = rclpy.create_node('tester', context=context)
     executor.add_node(node)
     diags, odoms = [], []
@@ -54,6 +58,9 @@ def run(context, executor, processes, mode, sim_params, sim_args=()):
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     pub = node.create_publisher(Path, 'goal_path',
                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    if commands is not None:
+        node.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
+                                 lambda m: commands.append(list(m.data)), 100)
     try:
         def stamp():
             return odoms[-1].header.stamp.sec + 1e-9 * odoms[-1].header.stamp.nanosec
@@ -67,8 +74,9 @@ def run(context, executor, processes, mode, sim_params, sim_args=()):
                           ('succeeded', 'aborted'), timeout=120), planner_status(diags)
         t_done = stamp()
         spin_until(executor, lambda: stamp() > t_done + 1.0, timeout=10)
-        p = odoms[-1].pose.pose.position
-        err = float(np.hypot(p.x - PATH[-1, 0], p.y - PATH[-1, 1]))
+        last = [o.pose.pose.position for o in odoms[-25:]]
+        xy = np.mean([[p.x, p.y] for p in last], axis=0)
+        err = float(np.hypot(*(xy - PATH[-1])))
         status = planner_status(diags)
         assert sim.interrupt()[0] == 0 and planner.interrupt()[0] == 0
         return err, status
@@ -90,3 +98,30 @@ def test_closed_loop_reaches_the_goal_open_loop_misses(scenario, context, execut
     opened, status = run(context, executor, processes, 'open_loop', params, args)
     print(f'{scenario}: open loop {opened * 1000:.2f} mm')
     assert opened > 0.05, opened
+
+
+def test_closed_loop_with_odometry_noise_fixed_seed(context, executor, processes):
+    """Scenario 5 over ROS: the simulator's odometry noisy (2 mm, 0.5 degree, 0.01 rad/s,
+    seed 7) and its robot heavier: the goal is still reached within 1 cm."""
+    noise = ('-p', 'odom_noise_position:=0.002', '-p', 'odom_noise_angle:=0.0087', '-p',
+             'odom_noise_twist:=0.01', '-p', 'noise_seed:=7')
+    err, status = run(context, executor, processes, 'closed_loop',
+                      ('config/sphere.yaml', 'config/truth_heavier.yaml'), noise)
+    print(f'noise: closed loop {err * 1000:.2f} mm ({status[1]})')
+    assert status[0]['state'] == 'succeeded' and err < 0.01, (err, status)
+
+
+def test_saturation_is_clipped_and_reported_over_ros(context, executor, processes):
+    """Gains far too high for the rotors and a push: the streamed commands never exceed the
+    rotor speed limit, the planner reports the saturated commands, and it still ends."""
+    commands = []
+    greedy = ('-p', 'feedback.position_gain:=60.0', '-p', 'feedback.max_correction:=5.0')
+    err, status = run(context, executor, processes, 'closed_loop', ('config/sphere.yaml',),
+                      push_args(), greedy, commands)
+    limit = load_robot('sphere').rotor_speed_limit
+    peak = float(np.abs(np.array(commands)).max())
+    print(f'saturation: peak command {peak:.1f} of {limit}, {status[0]["saturated"]} '
+          f'saturated, {err * 1000:.2f} mm ({status[1]})')
+    assert peak <= limit + 1e-9 and np.all(np.isfinite(commands))
+    assert int(status[0]['saturated']) > 0 and 'saturated in' in status[1]
+    assert status[0]['state'] in ('succeeded', 'aborted')

@@ -42,10 +42,16 @@ def path_points(msg: Path, frame: str, max_points: int) -> tuple[Vec, Vec | None
 
 
 def odom_state(msg: Odometry) -> tuple[Vec, Vec, float]:
-    """(x, y), quaternion (w, x, y, z) and speed |v| + R-free |omega| of an odometry message."""
+    """(x, y), quaternion (w, x, y, z) and motion |v| + R-free |omega| of an odometry message,
+    less what its twist covariance explains (4 sigma per component), so that a ball at rest
+    with noisy odometry counts as at rest."""
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
     motion = float(np.linalg.norm([v.x, v.y, v.z])) + float(np.linalg.norm([w.x, w.y, w.z]))
+    cov = np.asarray(msg.twist.covariance, dtype=float)
+    if cov.size == 36 and np.all(np.isfinite(cov)):
+        sigma = np.sqrt(np.clip(np.diag(cov.reshape(6, 6)), 0.0, None))
+        motion = max(0.0, motion - 4.0 * np.sqrt(3.0) * (sigma[:3].max() + sigma[3:].max()))
     return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z]), motion
 
 
