@@ -194,7 +194,7 @@ def markdown(data: dict) -> str:
                      f'{_cell(m, mk)} | {ratio} | {qratio} |')
     f = data['fixed_step']
     lines += ['', 'Fixed-step RK4 at 1 kHz, simulated seconds per wall second: compiled '
-              f"{f['compiled_sim_s_per_wall_s']:,.0f}, Python (the node's stepper) "
+              f"{f['compiled_sim_s_per_wall_s']:,.0f}, Python (the reference stepper) "
               f"{f['python_sim_s_per_wall_s']:,.0f}, MuJoCo with its rotor controller "
               f"{f['mujoco_sim_s_per_wall_s']:,.0f}. First compiled call (numba, from its "
               f"on-disk cache or compiling): {data['first_call_s']:.1f} s, excluded above. "

@@ -136,3 +136,45 @@ def test_non_finite_state_is_reported(sphere_robot):
     y0[7] = np.inf
     with pytest.raises(SimulationError, match='non-finite'):
         integrate_compiled(model, y0, [0.0, 1.0])
+
+
+def test_real_time_stepping_compiled_equals_python_and_reference(sphere_robot):
+    """RealTimeSim's compiled stepping (between events: commands, the watchdog's ramp, pushes,
+    the end of a timed plan) gives the Python RK4's states, and the timed plan's end matches
+    an adaptive reference (the kink at the plan's end seen from one side per step)."""
+    from sphere_sim.realtime import RealTimeSim, SimSettings
+    runs = {}
+    for compiled in (False, True):
+        for mode in ('speed', 'voltage'):
+            sim = RealTimeSim(sphere_robot, Floor(rolling_resistance=0.01), SimSettings(
+                input=mode, command_timeout=0.3, stop_ramp_time=0.45,
+                pushes=(0.333, 0.05, -0.02), compiled=compiled))
+            for k in range(100):
+                if k < 60:
+                    if mode == 'speed':
+                        sim.command_speeds(np.array([3.0 * k, -2.0 * k, 1.5 * k]))
+                    else:
+                        sim.command_voltages(np.array([6.0, -3.0, 2.0]) * np.sin(0.1 * k))
+                sim.advance(0.0137)
+            assert sim.stale
+            runs[compiled, mode] = sim.y.copy()
+    for mode in ('speed', 'voltage'):
+        assert np.abs(runs[True, mode] - runs[False, mode]).max() < 1e-9, mode
+    t, w, dw = wavy_speeds(1.0, 101)
+    ends = {}
+    for compiled in (False, True):
+        settings = SimSettings(command_timeout=0.0, compiled=compiled)
+        sim = RealTimeSim(sphere_robot, Floor(), settings)
+        sim.advance(0.05)
+        y0 = sim.y.copy()
+        y0[12:15] = w[0]
+        sim.y = y0.copy()
+        sim.command_trajectory(t, w, dw)
+        for _ in range(70):
+            sim.advance(0.0171)
+        ends[compiled] = (sim.t, sim.y.copy())
+    spline = HermiteSpeeds(t, w, dw)
+    model = Model(sphere_robot, speeds=CallableSpeeds(lambda s: spline(s - 0.05)))
+    ref = integrate_adaptive(model, y0, [0.05, 1.05, ends[True][0]], rtol=1e-12, atol=1e-14)
+    for compiled in (False, True):
+        assert np.abs(ends[compiled][1][:9] - ref.y[-1][:9]).max() < 1e-8, compiled

@@ -90,13 +90,16 @@ def _solve_sym3(a, b, out):
 def _input(t, mode, tk, va, vb, w, dw):
     """Rotor speeds and derivatives (speed mode) or voltages in w (voltage mode) at time t."""
     n = tk.shape[0]
+    # times within round-off of an end knot are the knot itself (a fixed step that lands on
+    # the end must see the spline there, not the hold after it)
+    eps = 1e-12 * max(1.0, abs(tk[n - 1]))
     if mode == MODE_SPEED:
-        if t > tk[n - 1]:
+        if t > tk[n - 1] + eps:
             for j in range(3):
                 w[j] = va[n - 1, j]
                 dw[j] = 0.0
             return
-        if t < tk[0]:
+        if t < tk[0] - eps:
             for j in range(3):
                 w[j] = va[0, j]
                 dw[j] = 0.0
@@ -104,6 +107,8 @@ def _input(t, mode, tk, va, vb, w, dw):
         k = np.searchsorted(tk, t, side='right') - 1
         if k > n - 2:
             k = n - 2
+        if k < 0:
+            k = 0
         h = tk[k + 1] - tk[k]
         s = (t - tk[k]) / h
         s2 = s * s
@@ -124,7 +129,7 @@ def _input(t, mode, tk, va, vb, w, dw):
             dw[j] = g00 * (p0 - p1) + g10 * m0 + g11 * m1
         return
     # voltage: piecewise cubic, vb holds coefficients (4 * (n - 1), 3), row 4 k + m for power 3-m
-    if t > tk[n - 1]:
+    if t > tk[n - 1] + eps:
         for j in range(3):
             w[j] = va[n - 1, j]
         return

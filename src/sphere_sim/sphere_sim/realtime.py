@@ -26,7 +26,7 @@ from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
 from sphere_sim.dynamics import energy, Floor, kinematics, momentum_fixed, push_jump
 from sphere_sim.dynamics import rest_state, rotation, slip
-from sphere_sim.inputs import HermiteSpeeds
+from sphere_sim.inputs import HermiteSpeeds, SplineVoltages
 from sphere_sim.integrators import FixedStep, Model, rotor_step
 
 Vec = NDArray[np.float64]
@@ -46,6 +46,9 @@ class SimSettings:
     initial_y: float = 0.0
     initial_orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     pushes: tuple[float, ...] = ()
+    #: step with the compiled RK4 (sphere_sim.compiled) between events; the Python RK4 is the
+    #: reference and is always used for the servo (its input depends on the state)
+    compiled: bool = True
 
 
 class RealTimeSim:
@@ -90,6 +93,10 @@ class RealTimeSim:
     def _speeds(self, t: float) -> tuple[Vec, Vec]:
         if self.trajectory is not None:
             t0, spline = self.trajectory
+            # a step that starts at the plan's end (to round-off) is past it: the input has a
+            # kink there, and each step must see one side of it only
+            if self.step_start - t0 >= spline.t_end - 1e-12 * max(1.0, spline.t_end):
+                return spline(spline.t_end + 1.0)
             return spline(t - t0)
         if self.stale:
             return self._ramp(t)
@@ -142,6 +149,9 @@ class RealTimeSim:
         self.carry += duration
         steps = int(np.floor(self.carry / self.stepper.h + 1e-9))
         self.carry -= steps * self.stepper.h
+        if self.settings.compiled and self.model.mode != 'servo':
+            self._advance_compiled(steps)
+            return steps
         for _ in range(steps):
             self._watchdog()
             self.step_start = self.t
@@ -153,18 +163,87 @@ class RealTimeSim:
                 # prescribed speeds: the rotors are where the input says (the integrated copy
                 # would miss a kink of the input inside a step, such as the end of a ramp)
                 self.y[12:15] = self._speeds(self.t)[0]
-            while self.pending_pushes and self.pending_pushes[0][0] <= self.t:
-                _, jx, jy = self.pending_pushes.pop(0)
-                self.y = push_jump(self.robot, self.y, np.array([jx, jy]))
-            if not np.all(np.isfinite(self.y)):
-                raise SimulationError(f'the state became non-finite at t = {self.t:.6g} s')
+            self._after_step()
         return steps
+
+    def _after_step(self) -> None:
+        while self.pending_pushes and self.pending_pushes[0][0] <= self.t:
+            _, jx, jy = self.pending_pushes.pop(0)
+            self.y = push_jump(self.robot, self.y, np.array([jx, jy]))
+        if not np.all(np.isfinite(self.y)):
+            raise SimulationError(f'the state became non-finite at t = {self.t:.6g} s')
+
+    # -- compiled stepping --------------------------------------------------------------------
+    def _steps_to(self, t_event: float) -> int:
+        """Steps from now until the first step that ends at or after t_event (at least 1)."""
+        return max(1, int(np.ceil((t_event - self.t) / self.stepper.h - 1e-9)))
+
+    def _segment(self) -> tuple[Model, float, int]:
+        """The input up to the next event as a compiled-friendly model: (model, time offset
+        of the model's clock, largest step count before the next event)."""
+        t = self.t
+        limit = 1 << 30
+        if self.pending_pushes:
+            limit = min(limit, self._steps_to(self.pending_pushes[0][0]))
+        timeout = self.settings.command_timeout
+        if self.model.mode == 'voltage':
+            u = np.zeros(3) if self.stale else self.held
+            if timeout > 0 and not self.stale and np.isfinite(self.last_command):
+                limit = min(limit, self._steps_to(self.last_command + timeout))
+            key = ('u', tuple(u))
+            inputs = self._cached(key, lambda: SplineVoltages([0.0, 1.0], [u, u]))
+            return Model(self.robot, self.floor, 'voltage', voltages=inputs), t, limit
+        if self.trajectory is not None:
+            t0, spline = self.trajectory
+            limit = min(limit, self._steps_to(t0 + spline.t_end))
+            return Model(self.robot, self.floor, 'speed', speeds=spline), t0, limit
+        if self.stale:
+            end = self.stale_since + self.settings.stop_ramp_time
+            if t < end - 1e-12:
+                limit = min(limit, self._steps_to(end))
+                w0, tr = self.stale_from, self.settings.stop_ramp_time
+                key = ('ramp', tuple(w0), self.stale_since, tr)
+                inputs = self._cached(key, lambda: HermiteSpeeds(
+                    [self.stale_since, end], [w0, np.zeros(3)], [-w0 / tr, -w0 / tr]))
+                return Model(self.robot, self.floor, 'speed', speeds=inputs), 0.0, limit
+            w = np.zeros(3)
+        else:
+            w = self.held
+            if timeout > 0 and np.isfinite(self.last_command):
+                limit = min(limit, self._steps_to(self.last_command + timeout))
+        key = ('w', tuple(w))
+        inputs = self._cached(key, lambda: HermiteSpeeds([0.0, 1.0], [w, w],
+                                                         [np.zeros(3), np.zeros(3)]))
+        return Model(self.robot, self.floor, 'speed', speeds=inputs), t, limit
+
+    def _cached(self, key, build):
+        if getattr(self, '_input_key', None) != key:
+            self._input_key, self._input = key, build()
+        return self._input
+
+    def _advance_compiled(self, steps: int) -> None:
+        from sphere_sim.compiled import fixed_step_compiled
+        h = self.stepper.h
+        done = 0
+        while done < steps:
+            self._watchdog()
+            model, offset, limit = self._segment()
+            n = min(steps - done, limit)
+            start = self.t
+            self.step_start = start + (n - 1) * h
+            self.y = fixed_step_compiled(model, self.y, start - offset, h, n)
+            self.t = start + n * h
+            if self.model.mode == 'speed':
+                self.y[12:15] = self._speeds(self.t)[0]
+            self._after_step()
+            done += n
+        self.stepper.y, self.stepper.t = self.y, self.t
 
     def _watchdog(self) -> None:
         timeout = self.settings.command_timeout
         if self.trajectory is not None:
             t0, spline = self.trajectory
-            if self.t - t0 >= spline.t_end:
+            if self.t - t0 >= spline.t_end - 1e-12 * max(1.0, spline.t_end):
                 self.trajectory = None
             return
         if timeout > 0 and not self.stale and self.t - self.last_command > timeout \

@@ -57,7 +57,7 @@ class SimNode(Node):
         settings = SimSettings(v['input'], v['stream_follow'], v['servo_time_constant'],
                                v['physics_rate_hz'], v['command_timeout'], v['stop_ramp_time'],
                                v['initial_x'], v['initial_y'], tuple(v['initial_orientation']),
-                               tuple(v['pushes']))
+                               tuple(v['pushes']), v['stepper'] == 'compiled')
         self.sim = RealTimeSim(self.robot, floor, settings)
         self.joints: Sequence[str] = list(v['joints'])
         self.rng = np.random.default_rng(v['noise_seed'])

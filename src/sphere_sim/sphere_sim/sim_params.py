@@ -30,6 +30,9 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               low=1e-5, high=10.0),
     ParamSpec('physics_rate_hz', 1000.0, 'fixed integration rate [Hz]', low=10.0,
               high=100000.0),
+    ParamSpec('stepper', 'compiled', 'fixed-step RK4 between events: compiled (numba) or '
+              'python (the reference; the servo always uses it) [-]', kind='string',
+              choices=('compiled', 'python'), read_only=True),
     ParamSpec('publish_rate_hz', 50.0, 'rate of odom and joint_states [Hz]', low=0.1,
               high=10000.0),
     ParamSpec('marker_rate_hz', 5.0, 'rate of visualisation markers, 0 for none [Hz]',
