@@ -31,7 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.errors import SimulationError
 from sphere_sim.inputs import HermiteSpeeds, SplineVoltages
-from sphere_sim.integrators import Jump, Model, Trajectory
+from sphere_sim.integrators import check_request, integrate_segments, Jump, Model
+from sphere_sim.integrators import Trajectory
 
 Vec = NDArray[np.float64]
 
@@ -348,12 +349,6 @@ def supports(model: Model) -> bool:
     return True
 
 
-def _normalised(y: Vec) -> Vec:
-    y = np.array(y, dtype=float)
-    y[..., 2:6] /= np.linalg.norm(y[..., 2:6], axis=-1, keepdims=True)
-    return y
-
-
 def integrate_compiled(model: Model, y0: ArrayLike, t_eval: ArrayLike, rtol: float = 1e-10,
                        atol: float = 1e-12, jumps: Sequence[Jump] = (),
                        max_step: float = np.inf) -> Trajectory:
@@ -363,43 +358,28 @@ def integrate_compiled(model: Model, y0: ArrayLike, t_eval: ArrayLike, rtol: flo
 
     :raises SimulationError: on bad arguments, a step-size underflow or a non-finite state.
     """
-    t_eval = np.asarray(t_eval, dtype=float)
-    if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
-        raise SimulationError('t_eval must be a non-empty increasing array')
-    if not (rtol > 0 and atol > 0):
-        raise SimulationError('tolerances must be positive')
+    t_eval = check_request(t_eval, rtol, atol)
     if not max_step > 0:
         raise SimulationError('max_step must be positive')
     mode, tk, va, vb = _tables(model)
     p = _pack(model)
-    y = np.asarray(y0, dtype=float).copy()
-    t0, t1 = float(t_eval[0]), float(t_eval[-1])
-    cuts = sorted((j for j in jumps if t0 < j.t < t1), key=lambda j: j.t)
-    bounds = [t0] + [j.t for j in cuts] + [t1]
-    out = np.empty((t_eval.size, y.size))
-    nfev = 0
     h_max = float(min(max_step, 1e300))
-    for k in range(len(bounds) - 1):
-        start, stop = bounds[k], bounds[k + 1]
-        last = k == len(bounds) - 2
-        sel = (t_eval >= start) & ((t_eval <= stop) if last else (t_eval < stop))
+
+    def solve(y: Vec, start: float, stop: float, times: Vec) -> tuple[Vec, int]:
         # the input is a polynomial between knots: step onto them, so that every step sees a
         # smooth right-hand side (high order is kept; crossing kinks would cost accuracy)
         inner = tk[(tk > start) & (tk < stop)]
-        times = np.unique(np.concatenate([[start], t_eval[sel], inner, [stop]]))
-        states = np.empty((times.size, y.size))
-        count, status = _dp5(y, times, float(rtol), float(atol), h_max, p, mode, tk, va, vb,
+        grid = np.unique(np.concatenate([[start], times, inner]))
+        states = np.empty((grid.size, y.size))
+        count, status = _dp5(y, grid, float(rtol), float(atol), h_max, p, mode, tk, va, vb,
                              states)
-        nfev += int(count)
         if status:
             what = 'step size underflow' if status == 1 else 'non-finite state'
             raise SimulationError(f'integration failed between t = {start:.6g} s and '
                                   f'{stop:.6g} s: {what}')
-        out[sel] = states[np.searchsorted(times, t_eval[sel])]
-        y = _normalised(states[-1])
-        if not last:
-            y = cuts[k].apply(y)
-    return Trajectory(t_eval, _normalised(out), nfev)
+        return states[np.searchsorted(grid, times)], int(count)
+
+    return integrate_segments(solve, y0, t_eval, jumps)
 
 
 def fixed_step_compiled(model: Model, y0: ArrayLike, t0: float, h: float,

@@ -111,18 +111,25 @@ def _normalised(y: Vec) -> Vec:
     return y
 
 
-def integrate_adaptive(model: Model, y0: ArrayLike, t_eval: ArrayLike, rtol: float = 1e-10,
-                       atol: float = 1e-12, method: str = 'DOP853',
-                       jumps: Sequence[Jump] = ()) -> Trajectory:
-    """Integrate from y0 at t_eval[0], reporting the state at every t_eval.
+#: ``solve(y, start, stop, times) -> (states at times, evaluations)``: one jump-free segment,
+#: ``times`` increasing, from ``start`` (or the first output) to ``stop``, both included.
+SegmentSolver = Callable[[Vec, float, float, Vec], tuple[Vec, int]]
 
-    :raises SimulationError: with the integrator's message if it fails.
-    """
+
+def check_request(t_eval: ArrayLike, rtol: float, atol: float) -> Vec:
+    """t_eval as an array; SimulationError unless it increases and the tolerances are > 0."""
     t_eval = np.asarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
         raise SimulationError('t_eval must be a non-empty increasing array')
     if not (rtol > 0 and atol > 0):
         raise SimulationError('tolerances must be positive')
+    return t_eval
+
+
+def integrate_segments(solve: SegmentSolver, y0: ArrayLike, t_eval: Vec,
+                       jumps: Sequence[Jump] = ()) -> Trajectory:
+    """Split [t_eval[0], t_eval[-1]] at the jumps, solve each segment with ``solve``, apply
+    each jump to the state at its time, and report the states at every t_eval."""
     y = np.asarray(y0, dtype=float).copy()
     t0, t1 = float(t_eval[0]), float(t_eval[-1])
     cuts = sorted((j for j in jumps if t0 < j.t < t1), key=lambda j: j.t)
@@ -135,13 +142,8 @@ def integrate_adaptive(model: Model, y0: ArrayLike, t_eval: ArrayLike, rtol: flo
         sel = (t_eval >= start) & ((t_eval <= stop) if last else (t_eval < stop))
         times = np.unique(np.concatenate([t_eval[sel], [stop]]))
         if stop > start:
-            sol = solve_ivp(model.rhs, (start, stop), y, method=method, rtol=rtol, atol=atol,
-                            t_eval=times)
-            if not sol.success:
-                raise SimulationError(f'integration failed at t = {sol.t[-1]:.6g} s: '
-                                      f'{sol.message}')
-            nfev += sol.nfev
-            states = sol.y.T
+            states, count = solve(y, start, stop, times)
+            nfev += count
         else:
             states = np.repeat(y[None], times.size, axis=0)
         out[sel] = states[np.searchsorted(times, t_eval[sel])]
@@ -149,6 +151,26 @@ def integrate_adaptive(model: Model, y0: ArrayLike, t_eval: ArrayLike, rtol: flo
         if not last:
             y = cuts[k].apply(y)
     return Trajectory(t_eval, _normalised(out), nfev)
+
+
+def integrate_adaptive(model: Model, y0: ArrayLike, t_eval: ArrayLike, rtol: float = 1e-10,
+                       atol: float = 1e-12, method: str = 'DOP853',
+                       jumps: Sequence[Jump] = ()) -> Trajectory:
+    """Integrate from y0 at t_eval[0], reporting the state at every t_eval.
+
+    :raises SimulationError: with the integrator's message if it fails.
+    """
+    t_eval = check_request(t_eval, rtol, atol)
+
+    def solve(y: Vec, start: float, stop: float, times: Vec) -> tuple[Vec, int]:
+        sol = solve_ivp(model.rhs, (start, stop), y, method=method, rtol=rtol, atol=atol,
+                        t_eval=times)
+        if not sol.success:
+            raise SimulationError(f'integration failed at t = {sol.t[-1]:.6g} s: '
+                                  f'{sol.message}')
+        return sol.y.T, sol.nfev
+
+    return integrate_segments(solve, y0, t_eval, jumps)
 
 
 class FixedStep:

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
+from sphere_sim.compiled import fixed_step_compiled
 from sphere_sim.dynamics import energy, Floor, kinematics, momentum_fixed, push_jump
 from sphere_sim.dynamics import rest_state, rotation, slip
 from sphere_sim.inputs import HermiteSpeeds, SplineVoltages
@@ -222,7 +223,6 @@ class RealTimeSim:
         return self._input
 
     def _advance_compiled(self, steps: int) -> None:
-        from sphere_sim.compiled import fixed_step_compiled
         h = self.stepper.h
         done = 0
         while done < steps:
