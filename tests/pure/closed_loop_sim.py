@@ -34,6 +34,7 @@ from sphere_common.rotations import quat_multiply, rotvec_to_quat
 from sphere_control.execution import Execution, Feedback
 from sphere_control.feedback import Gains, Measurement
 from sphere_control.planning import plan_waypoints, PlanOptions
+from sphere_log.series import cross_track
 from sphere_sim.dynamics import Floor
 from sphere_sim.realtime import RealTimeSim, SimSettings
 from sphere_sim.sim_params import SIM_TABLE
@@ -75,14 +76,6 @@ def floor(scenario: str) -> Floor:
 def angle_between(q1, q2) -> float:
     rel = quat_multiply(q1 * np.array([1.0, -1.0, -1.0, -1.0]), q2)
     return 2.0 * float(np.arctan2(np.linalg.norm(rel[1:]), abs(rel[0])))
-
-
-def cross_track(xy, path) -> float:
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    length2 = np.maximum((ab ** 2).sum(1), 1e-300)
-    u = np.clip(((xy - a) * ab).sum(1) / length2, 0.0, 1.0)
-    return float(np.sqrt(((a + u[:, None] * ab - xy) ** 2).sum(1).min()))
 
 
 def run(scenario: str, mode: str, required_orientation: bool = True, settle: float = 3.0,
@@ -132,7 +125,7 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
             peak = max(peak, float(np.abs(w).max()))
         sim.advance(dt)
         t += dt
-        worst = max(worst, cross_track(sim.y[None, 0:2], path))
+        worst = max(worst, float(cross_track(sim.y[None, 0:2], path)[0]))
     q_end = sim.y[2:6] / np.linalg.norm(sim.y[2:6])
     q_goal = plan.sample(np.array([plan.duration])).quat[0]
     return Outcome(scenario, mode, float(np.hypot(*(sim.y[0:2] - PATH[-1]))),

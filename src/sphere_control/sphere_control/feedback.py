@@ -29,8 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sphere_common.robot import RobotParams
 from sphere_common.rotations import quat_multiply, quat_to_matrix
+from sphere_control.control_law import contact_matrix
 from sphere_control.maneuver import Plan
 
 Vec = NDArray[np.float64]
@@ -61,11 +61,6 @@ class Measurement:
     quat: Vec
     omega: Vec
     rotor_speed: Vec
-
-
-def contact_matrix(robot: RobotParams, gamma: Vec) -> Vec:
-    """A(gamma) = I + D (E - gamma gamma^T) (2.6)."""
-    return robot.I + robot.D * (np.eye(3) - np.outer(gamma, gamma))
 
 
 def rotation_error(q_ref: Vec, q: Vec) -> Vec:
@@ -120,7 +115,7 @@ class Tracker:
         om_d = om_ref + np.array([-v_c[1] / r, v_c[0] / r, g.heading * e_rot[2]])
         rq = quat_to_matrix(m.quat)
         gamma = rq[2]
-        a = contact_matrix(robot, gamma)
+        a = contact_matrix(robot.I, robot.D, gamma)
         n = np.asarray(robot.N)
         k_meas = robot.rotor_inertia * n.T @ m.rotor_speed
         momentum = a @ m.omega + k_meas
