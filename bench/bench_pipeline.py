@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -29,22 +28,13 @@ ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 sys.path.insert(0, str(ROOT))
 
+from bench.common import stop_processes  # noqa: E402
+
 
 def start(exe: str, *args: str) -> subprocess.Popen:
     return subprocess.Popen([str(BIN / exe), '--ros-args', '--params-file',
                              str(ROOT / 'config/sphere.yaml'), *args], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
-def stop(procs: list[subprocess.Popen]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-    for p in procs:
-        try:
-            p.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            p.kill()
 
 
 def main() -> int:
@@ -143,7 +133,7 @@ def main() -> int:
                 spin(0.5)
             latency.append({'waypoints': n, 'latency_s': float(np.median(times))})
             print(latency[-1], flush=True)
-        stop([planner])
+        stop_processes([planner])
         state['fake'] = False
 
         # 2. jitter on sim time and 3. real-time factor
@@ -178,7 +168,7 @@ def main() -> int:
                          'command_gap_p99_s': float(np.percentile(gaps, 99)),
                          'command_gap_max_s': float(np.max(gaps))})
             print(runs[-1], flush=True)
-            stop(procs)
+            stop_processes(procs)
         node.destroy_node()
         rclpy.try_shutdown()
     ok = [r['real_time_factor'] for r in runs

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import json
 import platform
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,20 +20,12 @@ sys.path.insert(0, str(ROOT))
 
 from tests.conftest import load_robot  # noqa: E402
 from sphere_control.planning import plan_waypoints  # noqa: E402
+from bench.common import timed  # noqa: E402
 
 
 def figure_eight(n: int) -> np.ndarray:
     u = np.linspace(0, 2 * np.pi, n)
     return np.stack([0.5 * np.sin(u), 0.25 * np.sin(2 * u)], 1)
-
-
-def timed(fn, repeats: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main() -> int:

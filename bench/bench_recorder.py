@@ -24,7 +24,6 @@ import json
 import os
 import platform
 import shutil
-import signal
 import statistics
 import subprocess
 import sys
@@ -37,6 +36,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 sys.path.insert(0, str(ROOT))
+
+from bench.common import stop_processes  # noqa: E402
 
 N_WRITE = 100000
 
@@ -150,15 +151,6 @@ def start_recorder(bag: Path, topics: list[str]) -> subprocess.Popen:
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
 
 
-def stop(proc: subprocess.Popen) -> None:
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=60)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-
-
 def bag_counts(bag: Path) -> dict[str, int]:
     from sphere_log.bag.reader import open_bag
     return {name: t.count for name, t in open_bag(bag).topics.items()}
@@ -188,7 +180,7 @@ def bench_recorder(g: Graph, data: list[bytes], tmp: Path) -> list[dict]:
             achieved = paced(pub, data[:n], rate)
             g.spin_until(lambda: False, 1.5)
         finally:
-            stop(rec)
+            stop_processes([rec], 60.0)
             g.node.destroy_publisher(pub)
         got = bag_counts(bag).get('/odom', 0)
         size = sum(len(d) for d in data[:n])
@@ -299,7 +291,7 @@ def bench_mixed(g: Graph, tmp: Path) -> dict:
                 sent['/diagnostics'] += 1
         g.spin_until(lambda: False, 1.5)
     finally:
-        stop(rec)
+        stop_processes([rec], 60.0)
         for p in pubs.values():
             g.node.destroy_publisher(p)
     got = bag_counts(bag)

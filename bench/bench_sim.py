@@ -35,6 +35,7 @@ sys.path.insert(0, str(ROOT / 'bench'))
 
 from tests.conftest import load_robot  # noqa: E402
 from tests.pure.paper_slalom import slalom_inputs  # noqa: E402
+from bench.common import timed  # noqa: E402
 from sphere_sim.compiled import fixed_step_compiled, integrate_compiled  # noqa: E402
 from sphere_sim.dynamics import kinematics, slip  # noqa: E402
 from sphere_sim.inputs import HermiteSpeeds  # noqa: E402
@@ -46,49 +47,35 @@ QUOTED_MUJOCO = {1e-4: 0.02, 1e-7: 0.18, 1e-9: 1.9}
 DENSE = 10001
 
 
-def timed(fn, repeats: int):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
-
-
 def max_slip(robot, traj) -> float:
     return max(slip(robot, y, kinematics(robot, y)[0]) for y in traj.y)
 
 
-def compiled_runs(robot) -> list[dict]:
+def adaptive_runs(robot, integrate, knots_list, rtols, repeats: int) -> list[dict]:
+    """Time, final error and largest slip of ``integrate`` on the slalom for every (knots,
+    rtol)."""
     rows = []
-    for knots in (201, 501, 1001, 2001, 3001, 5001):
+    for knots in knots_list:
         t, w, dw, y0, end = slalom_inputs(robot, knots)
         model = Model(robot, speeds=HermiteSpeeds(t, w, dw))
-        for rtol in (1e-3, 1e-5, 1e-7, 1e-9, 1e-11):
-            run = lambda: integrate_compiled(model, y0, [0.0, 1.0], rtol=rtol,  # noqa: E731
-                                             atol=rtol * 1e-2)
-            wall, traj = timed(run, 15)
-            full = integrate_compiled(model, y0, np.linspace(0, 1, 101), rtol=rtol,
-                                      atol=rtol * 1e-2)
+        for rtol in rtols:
+            wall, traj = timed(lambda: integrate(model, y0, [0.0, 1.0], rtol=rtol,
+                                                 atol=rtol * 1e-2), repeats)
+            full = integrate(model, y0, np.linspace(0, 1, 101), rtol=rtol, atol=rtol * 1e-2)
             rows.append({'knots': knots, 'rtol': rtol, 'wall_s': wall,
                          'error_R': float(np.linalg.norm(traj.y[-1, :2] - end)) / robot.radius,
                          'slip_max': max_slip(robot, full), 'rhs_evaluations': traj.evaluations})
     return rows
 
 
+def compiled_runs(robot) -> list[dict]:
+    return adaptive_runs(robot, integrate_compiled, (201, 501, 1001, 2001, 3001, 5001),
+                         (1e-3, 1e-5, 1e-7, 1e-9, 1e-11), 15)
+
+
 def scipy_runs(robot) -> list[dict]:
-    t, w, dw, y0, end = slalom_inputs(robot, DENSE)
-    model = Model(robot, speeds=HermiteSpeeds(t, w, dw))
-    rows = []
-    for rtol in (1e-5, 1e-7, 1e-9, 1e-11, 1e-13):
-        wall, traj = timed(lambda: integrate_adaptive(model, y0, [0.0, 1.0], rtol=rtol,
-                                                      atol=rtol * 1e-2), 3)
-        full = integrate_adaptive(model, y0, np.linspace(0, 1, 101), rtol=rtol,
-                                  atol=rtol * 1e-2)
-        rows.append({'knots': DENSE, 'rtol': rtol, 'wall_s': wall,
-                     'error_R': float(np.linalg.norm(traj.y[-1, :2] - end)) / robot.radius,
-                     'slip_max': max_slip(robot, full), 'rhs_evaluations': traj.evaluations})
-    return rows
+    return adaptive_runs(robot, integrate_adaptive, (DENSE,),
+                         (1e-5, 1e-7, 1e-9, 1e-11, 1e-13), 3)
 
 
 def mujoco_runs(robot) -> list[dict]:

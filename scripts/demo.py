@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -25,6 +24,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
+sys.path.insert(0, str(ROOT))
+
+from bench.common import stop_processes  # noqa: E402
 
 
 def run(cmd: list[str]) -> None:
@@ -168,15 +170,8 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
         node.destroy_node()
         ex.shutdown()
         rclpy.try_shutdown(context=ctx)
-        for group in (procs, [recorder]):     # the recorder last: it sees everything
-            for p in group:
-                if p.poll() is None:
-                    p.send_signal(signal.SIGINT)
-            for p in group:
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+        stop_processes(procs)
+        stop_processes([recorder])       # the recorder last: it sees everything
         print('stopped sphere_sim, sphere_planner and sphere_recorder')
     if (bag / 'metadata.yaml').exists():
         info = subprocess.run([str(BIN / 'sphere_replay'), '--info', str(bag)], cwd=ROOT,
