@@ -21,6 +21,9 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 
 import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from nav_msgs.msg import Odometry, Path as PathMsg  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
@@ -103,3 +106,40 @@ def processes():
     yield start
     for p in started:
         p.kill()
+
+
+def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
+             planner_args=(), rtf=4.0, sim_params=('config/sphere.yaml',), goal_at=0.0):
+    """Start a simulator (parameter files sim_params) and a planner (namespace ns), wait for
+    both and for the simulator's clock to reach goal_at [s], publish the goal."""
+    remap = ['-r', f'__ns:={ns}'] if ns else []
+    if 'speed_source:=trajectory' in sim_args:
+        # the simulator follows the timed plan, which only the open loop publishes
+        planner_args = ('-p', 'mode:=open_loop', *planner_args)
+    sim = processes('sphere_sim', *remap, '-p', f'real_time_factor:={rtf}', *sim_args,
+                    params=sim_params)
+    planner = processes('sphere_planner', *remap, '-p', 'use_sim_time:=true', *planner_args)
+    node = rclpy.create_node('tester', namespace=ns or '/', context=context)
+    executor.add_node(node)
+    diags, odoms = [], []
+    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
+    node.create_subscription(Odometry, 'odom', odoms.append,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(PathMsg, 'goal_path',
+                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms
+                      and stamp_s(odoms[-1]) >= goal_at,
+                      timeout=60), (sim.interrupt()[1], planner.interrupt()[1])
+    spin_until(executor, lambda: False, timeout=0.5)
+    from sphere_control.goal_node import make_path
+    msg = make_path(goal, 'odom')
+    if quat is not None:
+        o = msg.poses[-1].pose.orientation
+        o.w, o.x, o.y, o.z = quat
+    pub.publish(msg)
+    return node, pub, diags, odoms, (sim, planner)
+
+
+def stamp_s(msg):
+    """Header stamp of a message [s]."""
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec

@@ -4,17 +4,12 @@ within 1 cm; open loop clearly misses it."""
 
 import numpy as np
 import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Odometry, Path
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
-from sphere_control.goal_node import make_path
 from sphere_control.planning import plan_waypoints
 from tests.conftest import load_robot
 from tests.pure.closed_loop_sim import PATH
-from tests.ros.conftest import spin_until
+from tests.ros.conftest import run_goal, spin_until, stamp_s
 
 GOAL_AT = 4.0          # sim time at which the goal is published [s]
 
@@ -46,34 +41,20 @@ def run(context, executor, processes, mode, sim_params, sim_args=(), planner_arg
         commands=None):
     """Final distance to the goal (odometry averaged over the last 0.5 s) and the planner's
     final status; ``commands`` collects the streamed rotor speeds."""
-    sim = processes('sphere_sim', '-p', 'real_time_factor:=2.0', '-p', 'speed_source:=stream',
-                    *sim_args, params=sim_params)
-    planner = processes('sphere_planner', '-p', 'use_sim_time:=true', '-p', f'mode:={mode}',
-                        *planner_args)
-    node = rclpy.create_node('tester', context=context)
-    executor.add_node(node)
-    diags, odoms = [], []
-    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
-    node.create_subscription(Odometry, 'odom', odoms.append,
-                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    pub = node.create_publisher(Path, 'goal_path',
-                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    node, _, diags, odoms, (sim, planner) = run_goal(
+        context, executor, processes, PATH, sim_args=('-p', 'speed_source:=stream', *sim_args),
+        planner_args=('-p', f'mode:={mode}', *planner_args), rtf=2.0, sim_params=sim_params,
+        goal_at=GOAL_AT)
     if commands is not None:
         node.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
                                  lambda m: commands.append(list(m.data)), 100)
     try:
-        def stamp():
-            return odoms[-1].header.stamp.sec + 1e-9 * odoms[-1].header.stamp.nanosec
-
-        assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms
-                          and stamp() >= GOAL_AT, timeout=60), sim.interrupt()[1]
-        pub.publish(make_path(PATH, 'odom'))
         assert spin_until(executor, lambda: planner_status(diags)[0].get('state') ==
                           'executing', timeout=30), planner.interrupt()[1]
         assert spin_until(executor, lambda: planner_status(diags)[0].get('state') in
                           ('succeeded', 'aborted'), timeout=120), planner_status(diags)
-        t_done = stamp()
-        spin_until(executor, lambda: stamp() > t_done + 1.0, timeout=10)
+        t_done = stamp_s(odoms[-1])
+        spin_until(executor, lambda: stamp_s(odoms[-1]) > t_done + 1.0, timeout=10)
         last = [o.pose.pose.position for o in odoms[-25:]]
         xy = np.mean([[p.x, p.y] for p in last], axis=0)
         err = float(np.hypot(*(xy - PATH[-1])))

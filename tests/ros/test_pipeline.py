@@ -2,13 +2,9 @@
 planner still serves the next one."""
 
 import numpy as np
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Odometry, Path
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from sphere_control.goal_node import make_path
-from tests.ros.conftest import spin_until
+from tests.ros.conftest import run_goal, spin_until
 
 
 def planner_state(diags):
@@ -41,34 +37,6 @@ def test_goal_reached_in_trajectory_mode_and_bad_goal_rejected(context, executor
         assert planner.interrupt()[0] == 0
     finally:
         node.destroy_node()
-
-
-def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
-             planner_args=(), rtf=4.0):
-    """Start a simulator and a planner (namespace ns), wait for both, publish the goal."""
-    remap = ['-r', f'__ns:={ns}'] if ns else []
-    if 'speed_source:=trajectory' in sim_args:
-        # the simulator follows the timed plan, which only the open loop publishes
-        planner_args = ('-p', 'mode:=open_loop', *planner_args)
-    sim = processes('sphere_sim', *remap, '-p', f'real_time_factor:={rtf}', *sim_args)
-    planner = processes('sphere_planner', *remap, '-p', 'use_sim_time:=true', *planner_args)
-    node = rclpy.create_node('tester', namespace=ns or '/', context=context)
-    executor.add_node(node)
-    diags, odoms = [], []
-    node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
-    node.create_subscription(Odometry, 'odom', odoms.append,
-                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    pub = node.create_publisher(Path, 'goal_path',
-                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-    assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms,
-                      timeout=60), (sim.interrupt()[1], planner.interrupt()[1])
-    spin_until(executor, lambda: False, timeout=0.5)
-    msg = make_path(goal, 'odom')
-    if quat is not None:
-        o = msg.poses[-1].pose.orientation
-        o.w, o.x, o.y, o.z = quat
-    pub.publish(msg)
-    return node, pub, diags, odoms, (sim, planner)
 
 
 def final_pose(executor, odoms):
