@@ -185,16 +185,15 @@ def render(kind: str, s: Series, out: str, title: str = '') -> None:
         draw_health(axes[2], s)
     elif kind == 'trace3d':
         draw_trace3d(fig.add_subplot(projection='3d'), s)
+    elif kind == 'momentum' and s.plan_xy is not None:
+        # the paper's Figure 3/4 layout: K(t) and the path side by side
+        ax_k, ax_p = fig.subplots(1, 2)
+        draw_momentum(ax_k, s)
+        draw_path(ax_p, s)
     else:
         ax = fig.add_subplot()
         {'path': draw_path, 'error': draw_error, 'momentum': draw_momentum,
          'health': draw_health}[kind](ax, s)
-        if kind == 'momentum' and s.plan_xy is not None:
-            # the paper's Figure 3/4 layout: K(t) and the path side by side
-            fig.clear()
-            ax_k, ax_p = fig.subplots(1, 2)
-            draw_momentum(ax_k, s)
-            draw_path(ax_p, s)
     for ax in fig.axes:
         if ax.name != '3d':
             ax.grid(alpha=0.3)

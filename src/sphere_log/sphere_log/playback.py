@@ -44,7 +44,8 @@ class Schedule:
         return self.bag_start_ns + int((wall_ns - self.wall0 - self.paused_ns) * self.rate)
 
 
-def _absolute(name: str) -> str:
+def absolute_topic(name: str) -> str:
+    """A topic name made absolute (relative names are taken from the root namespace)."""
     return name if name.startswith('/') else '/' + name
 
 
@@ -52,13 +53,13 @@ def select_topics(bag: Bag, include: Sequence[str], exclude: Sequence[str],
                   clock: bool) -> list[str]:
     """Topics to play: ``include`` (all when empty) minus ``exclude``; with ``clock`` a recorded
     /clock is never replayed (the replay publishes its own). BagError for unknown topics."""
-    inc = [_absolute(t) for t in include]
+    inc = [absolute_topic(t) for t in include]
     unknown = [t for t in inc if t not in bag.topics]
     if unknown:
         raise BagError(f'the bag has no topic {", ".join(unknown)} (it has '
                        f'{", ".join(sorted(bag.topics))})')
     names = inc or sorted(bag.topics)
-    drop = {_absolute(t) for t in exclude}
+    drop = {absolute_topic(t) for t in exclude}
     if clock:
         drop.add('/clock')
     return [n for n in names if n not in drop]
@@ -73,7 +74,7 @@ def parse_remaps(items: Sequence[str]) -> dict[str, str]:
         src, dst = item.split(':=', 1)
         if not src or not dst:
             raise BagError(f'remap {item!r} is not FROM:=TO')
-        out[_absolute(src)] = _absolute(dst)
+        out[absolute_topic(src)] = absolute_topic(dst)
     return out
 
 

@@ -35,6 +35,7 @@ from sphere_log.bag import qos
 from sphere_log.bag.recover import recover
 from sphere_log.bag.writer import BagWriter, Topic
 from sphere_log.log_params import RECORDER_TABLE
+from sphere_log.playback import absolute_topic
 from sphere_log.schema import definition
 
 try:  # batch take through rcl (C); without it, rclpy's take (slower per message)
@@ -79,7 +80,7 @@ class RecorderNode(Node):
         super().__init__('sphere_recorder', **kwargs)
         self.values = declare_table(self, RECORDER_TABLE)
         v = self.values
-        self.wanted = {self._absolute(t) for t in v['topics']}
+        self.wanted = {absolute_topic(t) for t in v['topics']}
         self.include = re.compile(v['include_regex']) if v['include_regex'] else None
         self.exclude = re.compile(v['exclude_regex']) if v['exclude_regex'] else None
         self.recorded: dict[str, Recorded] = {}
@@ -104,9 +105,6 @@ class RecorderNode(Node):
         self.discover()
         self.reader = threading.Thread(target=self._read_loop, daemon=True)
         self.reader.start()
-
-    def _absolute(self, name: str) -> str:
-        return name if name.startswith('/') else '/' + name
 
     def selected(self, name: str) -> bool:
         if self.exclude is not None and self.exclude.search(name):

@@ -30,6 +30,8 @@ class FileSummary:
     message_count: int
     #: topic -> (type name, offered QoS YAML text, type hash, message count)
     topics: dict[str, tuple[str, str, str, int]] = field(default_factory=dict)
+    #: the file's MCAP summary (schemas, channels, statistics)
+    summary: Any = None
 
 
 def summarise(path: Path) -> FileSummary:
@@ -45,7 +47,7 @@ def summarise(path: Path) -> FileSummary:
                        f'--recover on its directory')
     stats = summary.statistics
     out = FileSummary(path, stats.message_start_time, stats.message_end_time,
-                      stats.message_count)
+                      stats.message_count, summary=summary)
     for cid, channel in summary.channels.items():
         schema = summary.schemas.get(channel.schema_id)
         type_name = schema.name if schema is not None else ''

@@ -88,8 +88,7 @@ def open_bag(path: str | Path) -> Bag:
             raise BagError(f'{f} listed in metadata.yaml is missing')
         summ = metadata.summarise(f)
         size += f.stat().st_size
-        with open(f, 'rb') as handle:
-            summary = make_reader(handle).get_summary()
+        summary = summ.summary
         for cid, ch in summary.channels.items():
             schema = summary.schemas.get(ch.schema_id)
             entry = topics.setdefault(ch.topic, TopicEntry(ch.topic,
