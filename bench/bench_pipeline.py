@@ -1,8 +1,10 @@
 """The planner over ROS: goal-to-first-command latency, command jitter, highest real-time factor.
 
 1. Latency: ``sphere_planner`` with a fake robot at rest (this script publishes /clock and
-   odom); a figure-eight goal of N poses is published and the wall time to the first non-zero
-   rotor command is measured (planning, sampling, the 1 kHz JointTrajectory and DDS included).
+   odom); a figure-eight goal of N poses is published and the wall time to the first rotor
+   command is measured (planning and DDS included), open and closed loop. Then, beside the
+   simulator, the planner's CPU idle and while holding a reached goal, and how far the held
+   ball moves while a 100,000-pose goal is planned.
 2. Jitter: ``sphere_sim`` (real time) and ``sphere_planner`` on sim time; the sim time at which
    each streamed command arrives here, against the 10 ms command period.
 3. Real-time factor: the same pair in trajectory mode at increasing ``real_time_factor``; the
@@ -35,6 +37,54 @@ def start(exe: str, *args: str) -> subprocess.Popen:
     return subprocess.Popen([str(BIN / exe), '--ros-args', '--params-file',
                              str(ROOT / 'config/sphere.yaml'), *args], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far [s]."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def cpu_share(pid: int, spin, seconds: float) -> float:
+    """Cores a process uses over ``seconds`` of wall time (the caller keeps spinning)."""
+    c0, t0 = cpu_seconds(pid), time.monotonic()
+    spin(seconds)
+    return (cpu_seconds(pid) - c0) / (time.monotonic() - t0)
+
+
+def hold_while_planning(start, spin, state, goal_pub, make_path, planner_state) -> dict:
+    """Simulator (real time) + closed-loop planner: CPU idle, a short goal, CPU while holding
+    it, then a 100,000-pose goal: the ball's largest displacement until that plan starts."""
+    procs = [start('sphere_sim', '-p', 'speed_source:=stream'),
+             start('sphere_planner', '-p', 'use_sim_time:=true')]
+    try:
+        spin(60, lambda: goal_pub.get_subscription_count() > 0 and state['odom'] is not None
+             and state['diag'].get('/sphere_planner', ('', {}))[1].get(
+                 'odometry_received') == 'True')
+        idle = cpu_share(procs[1].pid, spin, 10.0)
+        goal_pub.publish(make_path(np.array([[0.0, 0.0], [0.2, 0.0]]), 'odom'))
+        spin(120, lambda: planner_state() == 'succeeded')
+        held = cpu_share(procs[1].pid, spin, 10.0)
+        p = state['odom'].pose.pose.position
+        start_xy = np.array([p.x, p.y])
+        n = 100000
+        u = np.linspace(0, 2 * np.pi, n)
+        pts = start_xy + np.stack([0.5 * np.sin(u), 0.25 * np.sin(2 * u)], 1)
+        moved = [0.0]
+
+        def watch() -> bool:
+            q = state['odom'].pose.pose.position
+            moved[0] = max(moved[0], float(np.hypot(q.x - start_xy[0], q.y - start_xy[1])))
+            return planner_state() == 'executing'
+        t0 = time.monotonic()
+        goal_pub.publish(make_path(pts, 'odom'))
+        spin(120, lambda: planner_state() == 'planning')
+        spin(300, watch)
+        planning = time.monotonic() - t0
+        return {'planner_cpu_idle': idle, 'planner_cpu_holding': held,
+                'planning_100k_s': planning, 'ball_moved_while_planning_m': moved[0]}
+    finally:
+        stop_processes(procs)
 
 
 def main() -> int:
@@ -108,33 +158,41 @@ def main() -> int:
         def planner_state() -> str:
             return state['diag'].get('/sphere_planner', ('', {}))[1].get('state', '')
 
-        # 1. latency against path size
+        # 1. latency against path size: the first rotor command after the goal (an idle
+        # planner sends none), open loop (which also builds the 1 kHz JointTrajectory, after
+        # the first command) and closed loop
         latency = []
         state['fake'] = True
-        planner = start('sphere_planner', '-p', 'use_sim_time:=true', '-p', 'odom_timeout:=0.0',
-                        '-p', 'mode:=open_loop')
-        spin(60, lambda: goal_pub.get_subscription_count() > 0)
-        spin(1.0)
-        for n in (10, 100, 1000, 10000, 100000):
-            times = []
-            for _ in range(3):
-                u = np.linspace(0, 2 * np.pi, n)
-                pts = np.stack([0.5 * np.sin(u), 0.25 * np.sin(2 * u)], 1)
-                state['cmds'].clear()
-                msg = make_path(pts, 'odom')
-                t0 = time.monotonic()
-                goal_pub.publish(msg)
-                ok = spin(120, lambda: any(any(c[2]) for c in state['cmds']))
-                first = next(c[0] for c in state['cmds'] if any(c[2])) if ok else float('nan')
-                times.append(first - t0)
-                goal_pub.publish(make_path([], 'odom'))   # cancel, ramp down
-                spin(15, lambda: planner_state() in ('rejected', 'idle') and
-                     state['cmds'] and not any(state['cmds'][-1][2]))
-                spin(0.5)
-            latency.append({'waypoints': n, 'latency_s': float(np.median(times))})
-            print(latency[-1], flush=True)
-        stop_processes([planner])
+        for mode in ('open_loop', 'closed_loop'):
+            planner = start('sphere_planner', '-p', 'use_sim_time:=true', '-p',
+                            'odom_timeout:=0.0', '-p', f'mode:={mode}')
+            spin(60, lambda: goal_pub.get_subscription_count() > 0 and state['diag'].get(
+                '/sphere_planner', ('', {}))[1].get('odometry_received') == 'True')
+            for n in (10, 100, 1000, 10000, 100000):
+                times = []
+                for _ in range(3):
+                    u = np.linspace(0, 2 * np.pi, n)
+                    pts = np.stack([0.5 * np.sin(u), 0.25 * np.sin(2 * u)], 1)
+                    state['cmds'].clear()
+                    msg = make_path(pts, 'odom')
+                    t0 = time.monotonic()
+                    goal_pub.publish(msg)
+                    ok = spin(120, lambda: bool(state['cmds']))
+                    times.append(state['cmds'][0][0] - t0 if ok else float('nan'))
+                    spin(120, lambda: planner_state() == 'executing')
+                    goal_pub.publish(make_path([], 'odom'))   # cancel, ramp down
+                    spin(15, lambda: planner_state() == 'rejected' and
+                         state['cmds'] and not any(state['cmds'][-1][2]))
+                latency.append({'mode': mode, 'waypoints': n,
+                                'latency_s': float(np.median(times))})
+                print(latency[-1], flush=True)
+            stop_processes([planner])
         state['fake'] = False
+
+        # 1b. a 100,000-pose goal planned while the planner holds the ball at a reached goal:
+        # how far the ball moves meanwhile, and the planner's CPU idle and holding
+        holding = hold_while_planning(start, spin, state, goal_pub, make_path, planner_state)
+        print(holding, flush=True)
 
         # 2. jitter on sim time and 3. real-time factor
         goal = np.array([[0.0, 0.0], [0.2, 0.0], [0.3, 0.1]])
@@ -149,8 +207,9 @@ def main() -> int:
                            f'speed_source:={source}'),
                      start('sphere_planner', '-p', 'use_sim_time:=true', '-p',
                            'mode:=open_loop')]
-            spin(60, lambda: goal_pub.get_subscription_count() > 0 and state['odom'] is not None)
-            spin(1.0)
+            spin(60, lambda: goal_pub.get_subscription_count() > 0 and state['odom'] is not None
+                 and state['diag'].get('/sphere_planner', ('', {}))[1].get(
+                     'odometry_received') == 'True')
             goal_pub.publish(make_path(goal, 'odom'))
             spin(120, lambda: planner_state() == 'executing')
             spin(300, lambda: planner_state() in ('succeeded', 'aborted', 'rejected'))
@@ -173,7 +232,7 @@ def main() -> int:
         rclpy.try_shutdown()
     ok = [r['real_time_factor'] for r in runs
           if r['source'] == 'trajectory' and r['relative_error'] < 1e-6]
-    out = {'benchmark': 'pipeline', 'latency': latency, 'runs': runs,
+    out = {'benchmark': 'pipeline', 'latency': latency, 'holding': holding, 'runs': runs,
            'highest_rtf_meeting_1e-6': max(ok) if ok else None}
     (ROOT / 'bench/results').mkdir(exist_ok=True)
     (ROOT / 'bench/results/pipeline.json').write_text(json.dumps(out, indent=2) + '\n')
@@ -182,8 +241,17 @@ def main() -> int:
 
 def markdown(data: dict) -> str:
     """README tables of a pipeline.json."""
-    lines = ['| goal poses | goal to first command [ms] |', '|---:|---:|']
-    lines += [f"| {r['waypoints']:,} | {1e3 * r['latency_s']:.0f} |" for r in data['latency']]
+    lines = ['| goal poses | goal to first command, open loop [ms] | closed loop [ms] |',
+             '|---:|---:|---:|']
+    by = {(r['mode'], r['waypoints']): r['latency_s'] for r in data['latency']}
+    for n in sorted({r['waypoints'] for r in data['latency']}):
+        lines.append(f"| {n:,} | {1e3 * by[('open_loop', n)]:.0f} | "
+                     f"{1e3 * by[('closed_loop', n)]:.0f} |")
+    h = data['holding']
+    lines += ['', f"Planner CPU: {h['planner_cpu_idle']:.3f} of a core idle, "
+              f"{h['planner_cpu_holding']:.3f} while holding a reached goal at 100 Hz. "
+              f"While a 100,000-pose goal was planned ({h['planning_100k_s']:.1f} s) the held "
+              f"ball moved {1e3 * h['ball_moved_while_planning_m']:.4f} mm."]
     lines += ['', '| real_time_factor asked | achieved | commands | final error [m] | '
               'relative | command gap median / p99 / max [ms sim time] |',
               '|---:|---:|---|---:|---:|---|']

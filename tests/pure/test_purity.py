@@ -11,6 +11,7 @@ PURE = [
     'sphere_control.curves.waypoints', 'sphere_control.execution', 'sphere_control.goals',
     'sphere_control.maneuver', 'sphere_control.motor', 'sphere_control.plan_io',
     'sphere_control.planner_params', 'sphere_control.planning', 'sphere_control.timing',
+    'sphere_control.plan_worker', 'sphere_control.time_base',
     'sphere_control.cli.plan',
     'sphere_sim.dynamics', 'sphere_sim.inputs', 'sphere_sim.integrators', 'sphere_sim.plan_csv',
     'sphere_sim.realtime', 'sphere_sim.sim_params', 'sphere_sim.cli.simulate',

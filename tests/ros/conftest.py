@@ -108,17 +108,42 @@ def processes():
         p.kill()
 
 
+def planner_values(diags):
+    """The latest sphere_planner status values and message on /diagnostics."""
+    for d in reversed(diags):
+        for s in d.status:
+            if s.name.endswith('sphere_planner'):
+                return {k.key: k.value for k in s.values}, s.message
+    return {}, ''
+
+
+def set_remote_parameters(node, executor, target, values, timeout=30.0):
+    """Set parameters of another node (fully qualified name ``target``) and wait for the
+    answer; returns the SetParametersResult list."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    client = AsyncParameterClient(node, target)
+    assert spin_until(executor, lambda: client.services_are_ready(), timeout=timeout), target
+    future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+    assert spin_until(executor, future.done, timeout=timeout), target
+    return future.result().results
+
+
 def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
-             planner_args=(), rtf=4.0, sim_params=('config/sphere.yaml',), goal_at=0.0):
-    """Start a simulator (parameter files sim_params) and a planner (namespace ns), wait for
-    both and for the simulator's clock to reach goal_at [s], publish the goal."""
+             planner_args=(), rtf=4.0, sim_params=('config/sphere.yaml',), goal_at=0.0,
+             planner_sim_time=True):
+    """Start a simulator (parameter files sim_params) and a planner (namespace ns; with
+    use_sim_time:=true unless planner_sim_time is false, as a user who forgets it starts it),
+    wait for both, for the simulator's clock to reach goal_at [s] and for the planner to have
+    heard the odometry, publish the goal."""
     remap = ['-r', f'__ns:={ns}'] if ns else []
     if 'speed_source:=trajectory' in sim_args:
         # the simulator follows the timed plan, which only the open loop publishes
         planner_args = ('-p', 'mode:=open_loop', *planner_args)
     sim = processes('sphere_sim', *remap, '-p', f'real_time_factor:={rtf}', *sim_args,
                     params=sim_params)
-    planner = processes('sphere_planner', *remap, '-p', 'use_sim_time:=true', *planner_args)
+    sim_time = ('-p', 'use_sim_time:=true') if planner_sim_time else ()
+    planner = processes('sphere_planner', *remap, *sim_time, *planner_args)
     node = rclpy.create_node('tester', namespace=ns or '/', context=context)
     executor.add_node(node)
     diags, odoms = [], []
@@ -128,9 +153,9 @@ def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
     pub = node.create_publisher(PathMsg, 'goal_path',
                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
     assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms
-                      and stamp_s(odoms[-1]) >= goal_at,
+                      and stamp_s(odoms[-1]) >= goal_at
+                      and planner_values(diags)[0].get('odometry_received') == 'True',
                       timeout=60), (sim.interrupt()[1], planner.interrupt()[1])
-    spin_until(executor, lambda: False, timeout=0.5)
     from sphere_control.goal_node import make_path
     msg = make_path(goal, 'odom')
     if quat is not None:

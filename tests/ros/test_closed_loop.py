@@ -9,38 +9,60 @@ from std_msgs.msg import Float64MultiArray
 from sphere_control.planning import plan_waypoints
 from tests.conftest import load_robot
 from tests.pure.closed_loop_sim import PATH
-from tests.ros.conftest import run_goal, spin_until, stamp_s
+from tests.ros.conftest import planner_values, run_goal, set_remote_parameters, spin_until
+from tests.ros.conftest import stamp_s
 
-GOAL_AT = 4.0          # sim time at which the goal is published [s]
+GOAL_AT = 1.0          # sim time at which the goal is published [s]
 
 
 def planner_status(diags):
-    for d in reversed(diags):
-        for s in d.status:
-            if s.name.endswith('sphere_planner'):
-                return {k.key: k.value for k in s.values}, s.message
-    return {}, ''
+    return planner_values(diags)
 
 
-def push_args():
-    """A push on the path whose impulse would change the centre speed by 20 % of the speed at
-    mid-path. It comes 3 s (sim time) after the goal: planning takes 0.1 to 1.5 s of sim time
-    depending on the load, so it lands between a quarter and two fifths of the 6.8 s plan."""
+def push_impulse():
+    """A push whose impulse would change the centre speed by 20 % of the speed at mid-path,
+    sideways."""
     robot = load_robot('sphere')
     plan = plan_waypoints(PATH, robot)
     t_mid = 0.5 * plan.duration
     tab = plan.sample(np.array([t_mid - 1e-3, t_mid]))
     v = (tab.position[1] - tab.position[0]) / 1e-3
     m_eff = robot.mass + np.mean(robot.inertia) / robot.radius ** 2
-    j = 0.2 * np.linalg.norm(v) * m_eff * np.array([-v[1], v[0]]) / np.linalg.norm(v)
-    t_push = GOAL_AT + 3.0
-    return ('-p', f'pushes:=[{t_push:.3f},{j[0]:.5f},{j[1]:.5f}]')
+    return 0.2 * np.linalg.norm(v) * m_eff * np.array([-v[1], v[0]]) / np.linalg.norm(v)
+
+
+def saturating_impulse():
+    """A push sized from the limits so that no command within them can absorb it: the momentum
+    about the contact point it adds (R |J|) is twice the largest gyrostatic momentum the rotors
+    can hold plus A(gamma) times the largest angular velocity the tracker can ask for."""
+    robot = load_robot('sphere')
+    k_max = robot.rotor_inertia * robot.rotor_speed_limit * np.sqrt(3) * np.linalg.norm(
+        robot.N, 2)
+    a_max = np.linalg.norm(np.diag(robot.inertia), 2) + robot.mass * robot.radius ** 2
+    plan = plan_waypoints(PATH, robot)
+    om_max = np.abs(plan.sample(plan.times(0.01)).omega).max() * np.sqrt(3) \
+        + 5.0 / robot.radius + 2.0 * np.pi
+    return np.array([2.0 * (k_max + a_max * om_max) / robot.radius, 0.0])
+
+
+def push_when_executing(node, executor, diags, odoms, impulse, fraction=0.4):
+    """Once the planner executes, schedule a push ``fraction`` of the plan's duration later
+    (sim time), through the simulator's pushes parameter: wherever planning ended, the push
+    lands at that fraction of the plan."""
+    assert spin_until(executor, lambda: planner_status(diags)[0].get('state') == 'executing',
+                      timeout=60), planner_status(diags)
+    duration = float(planner_status(diags)[0]['plan_duration'])
+    t_push = stamp_s(odoms[-1]) + fraction * duration
+    result = set_remote_parameters(node, executor, '/sphere_sim',
+                                   {'pushes': [t_push, float(impulse[0]), float(impulse[1])]})
+    assert result[0].successful, result[0].reason
 
 
 def run(context, executor, processes, mode, sim_params, sim_args=(), planner_args=(),
-        commands=None):
+        commands=None, impulse=None):
     """Final distance to the goal (odometry averaged over the last 0.5 s) and the planner's
-    final status; ``commands`` collects the streamed rotor speeds."""
+    final status; ``commands`` collects the streamed rotor speeds; ``impulse`` pushes the ball
+    at 40 % of the plan."""
     node, _, diags, odoms, (sim, planner) = run_goal(
         context, executor, processes, PATH, sim_args=('-p', 'speed_source:=stream', *sim_args),
         planner_args=('-p', f'mode:={mode}', *planner_args), rtf=2.0, sim_params=sim_params,
@@ -49,12 +71,15 @@ def run(context, executor, processes, mode, sim_params, sim_args=(), planner_arg
         node.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
                                  lambda m: commands.append(list(m.data)), 100)
     try:
-        assert spin_until(executor, lambda: planner_status(diags)[0].get('state') ==
-                          'executing', timeout=30), planner.interrupt()[1]
+        if impulse is not None:
+            push_when_executing(node, executor, diags, odoms, impulse)
+        assert spin_until(executor, lambda: planner_status(diags)[0].get('state') in
+                          ('executing', 'succeeded', 'aborted'), timeout=60), \
+            planner.interrupt()[1]
         assert spin_until(executor, lambda: planner_status(diags)[0].get('state') in
                           ('succeeded', 'aborted'), timeout=120), planner_status(diags)
         t_done = stamp_s(odoms[-1])
-        spin_until(executor, lambda: stamp_s(odoms[-1]) > t_done + 1.0, timeout=10)
+        assert spin_until(executor, lambda: stamp_s(odoms[-1]) > t_done + 1.0, timeout=60)
         last = [o.pose.pose.position for o in odoms[-25:]]
         xy = np.mean([[p.x, p.y] for p in last], axis=0)
         err = float(np.hypot(*(xy - PATH[-1])))
@@ -71,12 +96,15 @@ def test_closed_loop_reaches_the_goal_open_loop_misses(scenario, context, execut
     if scenario == 'model':
         params, args = ('config/sphere.yaml', 'config/truth_heavier.yaml'), ()
     else:
-        params, args = ('config/sphere.yaml',), push_args()
-    closed, status = run(context, executor, processes, 'closed_loop', params, args)
+        params, args = ('config/sphere.yaml',), ()
+    impulse = push_impulse() if scenario == 'push' else None
+    closed, status = run(context, executor, processes, 'closed_loop', params, args,
+                         impulse=impulse)
     print(f'{scenario}: closed loop {closed * 1000:.2f} mm ({status[1]})')
     assert status[0]['state'] == 'succeeded' and closed < 0.01, (closed, status)
     assert status[0]['mode'] == 'closed_loop'
-    opened, status = run(context, executor, processes, 'open_loop', params, args)
+    opened, status = run(context, executor, processes, 'open_loop', params, args,
+                         impulse=impulse)
     print(f'{scenario}: open loop {opened * 1000:.2f} mm')
     assert opened > 0.05, opened
 
@@ -93,12 +121,12 @@ def test_closed_loop_with_odometry_noise_fixed_seed(context, executor, processes
 
 
 def test_saturation_is_clipped_and_reported_over_ros(context, executor, processes):
-    """Gains far too high for the rotors and a push: the streamed commands never exceed the
-    rotor speed limit, the planner reports the saturated commands, and it still ends."""
+    """A push no command within the limits can absorb (sized from the limits, landing at 40 %
+    of the plan whatever the machine's speed): the streamed commands never exceed the rotor
+    speed limit, the planner reports the saturated commands, and it still ends."""
     commands = []
-    greedy = ('-p', 'feedback.position_gain:=60.0', '-p', 'feedback.max_correction:=5.0')
     err, status = run(context, executor, processes, 'closed_loop', ('config/sphere.yaml',),
-                      push_args(), greedy, commands)
+                      commands=commands, impulse=saturating_impulse())
     limit = load_robot('sphere').rotor_speed_limit
     peak = float(np.abs(np.array(commands)).max())
     print(f'saturation: peak command {peak:.1f} of {limit}, {status[0]["saturated"]} '

@@ -4,7 +4,7 @@ planner still serves the next one."""
 import numpy as np
 
 from sphere_control.goal_node import make_path
-from tests.ros.conftest import run_goal, spin_until
+from tests.ros.conftest import run_goal, spin_until, stamp_s
 
 
 def planner_state(diags):
@@ -40,14 +40,17 @@ def test_goal_reached_in_trajectory_mode_and_bad_goal_rejected(context, executor
 
 
 def final_pose(executor, odoms):
-    """Pose once the simulated ball is at rest (the simulator may lag the planner's clock)."""
+    """Pose once the simulated ball is at rest, spin included (the simulator may lag the
+    planner's clock: it starts a JointTrajectory when the message arrives)."""
     def at_rest():
-        v = odoms[-1].twist.twist.linear
-        return np.linalg.norm([v.x, v.y, v.z]) < 1e-7
+        v, w = odoms[-1].twist.twist.linear, odoms[-1].twist.twist.angular
+        return np.linalg.norm([v.x, v.y, v.z]) < 1e-7 and np.linalg.norm([w.x, w.y, w.z]) < 1e-6
 
-    spin_until(executor, lambda: False, timeout=0.5)
+    t0 = stamp_s(odoms[-1])
+    assert spin_until(executor, lambda: stamp_s(odoms[-1]) > t0 + 0.5, timeout=60)
     assert spin_until(executor, at_rest, timeout=60), 'the ball did not come to rest'
-    spin_until(executor, lambda: False, timeout=0.5)
+    t1 = stamp_s(odoms[-1])
+    assert spin_until(executor, lambda: stamp_s(odoms[-1]) > t1 + 0.5, timeout=60)
     p, o = odoms[-1].pose.pose.position, odoms[-1].pose.pose.orientation
     return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z])
 
@@ -76,6 +79,26 @@ def test_required_orientation_over_ros(context, executor, processes):
         node.destroy_node()
 
 
+def test_streamed_open_loop_polyline(context, executor, processes):
+    """Open loop, streamed at 100 Hz on sim time (rtf 0.5), on the 0.34 m polyline with a
+    corner: the ball ends within 2 mm of the goal (the plan starts when it is ready, so
+    planning time does not offset the stream; a streamed setpoint held for a period costs
+    well under a millimetre here)."""
+    goal = np.array([[0.0, 0.0], [0.2, 0.0], [0.3, 0.1]])
+    node, pub, diags, odoms, (sim, planner) = run_goal(
+        context, executor, processes, goal, rtf=0.5, sim_args=('-p', 'speed_source:=stream'),
+        planner_args=('-p', 'mode:=open_loop'))
+    try:
+        assert spin_until(executor, lambda: planner_state(diags)[0] == 'succeeded',
+                          timeout=180), planner_state(diags)
+        xy, _ = final_pose(executor, odoms)
+        err = float(np.linalg.norm(xy - goal[-1]))
+        print(f'streamed open loop polyline: final error {err * 1000:.3f} mm of 0.341 m')
+        assert err < 2e-3, err
+    finally:
+        node.destroy_node()
+
+
 def test_streamed_polyline_and_preemption(context, executor, processes):
     """Streamed 100 Hz speeds on a square with corners; a second goal preempts the first:
     the ball stops smoothly and the second goal is reached."""
@@ -90,7 +113,8 @@ def test_streamed_polyline_and_preemption(context, executor, processes):
         long_goal = np.array([xy, xy + [1.0, 0.0]])
         pub.publish(make_path(long_goal, 'odom'))
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'executing', timeout=30)
-        spin_until(executor, lambda: False, timeout=1.5)
+        t_exec = stamp_s(odoms[-1])
+        assert spin_until(executor, lambda: stamp_s(odoms[-1]) > t_exec + 1.5, timeout=60)
         target = xy + np.array([0.0, -0.2])
         pub.publish(make_path(np.array([odoms[-1].pose.pose.position.x,
                                         odoms[-1].pose.pose.position.y])[None].repeat(1, 0)
@@ -105,7 +129,8 @@ def test_streamed_polyline_and_preemption(context, executor, processes):
         # an empty path while executing cancels: the ball is brought to rest
         pub.publish(make_path(np.array([xy2, xy2 + [0.8, 0.0]]), 'odom'))
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'executing', timeout=30)
-        spin_until(executor, lambda: False, timeout=1.0)
+        t_exec = stamp_s(odoms[-1])
+        assert spin_until(executor, lambda: stamp_s(odoms[-1]) > t_exec + 1.0, timeout=60)
         pub.publish(make_path([], 'odom'))
         assert spin_until(executor, lambda: 'cancelled' in planner_state(diags)[1], timeout=30)
         assert spin_until(executor, lambda: np.hypot(odoms[-1].twist.twist.angular.x,

@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from sphere_control.goal_node import make_path
-from tests.ros.conftest import spin_until
+from tests.ros.conftest import set_remote_parameters, spin_until
 
 
 class FakeRobot:
@@ -46,6 +46,17 @@ class FakeRobot:
             msg.child_frame_id = 'base_link'
             msg.pose.pose.orientation.w = 1.0
             self.odom.publish(msg)
+
+    def values(self):
+        for d in reversed(self.diags):
+            for s in d.status:
+                if s.name.endswith('sphere_planner'):
+                    return {k.key: k.value for k in s.values}
+        return {}
+
+    def messages(self):
+        return [s.message for d in self.diags for s in d.status
+                if s.name.endswith('sphere_planner')]
 
     def state(self):
         for d in reversed(self.diags):
@@ -86,8 +97,8 @@ def fake(context, executor, processes):
     assert spin_until(executor, lambda: robot.goal.get_subscription_count() > 0
                       and robot.state()[0] == 'idle', timeout=60), planner.interrupt()[1]
     # the planner must have heard the odometry before a goal can be planned
-    assert spin_until(executor, lambda: robot.odom.get_subscription_count() > 0, timeout=30)
-    spin_until(executor, lambda: False, timeout=1.0)
+    assert spin_until(executor, lambda: robot.values().get('odometry_received') == 'True',
+                      timeout=30), planner.interrupt()[1]
     yield robot
     node.destroy_node()
     assert planner.interrupt()[0] == 0
@@ -124,3 +135,31 @@ def test_odometry_loss_aborts_and_ramps_to_zero(fake, executor):
     w = np.array(fake.commands)
     steps = np.abs(np.diff(w, axis=0)).max(axis=1)
     assert steps.max() < 0.1 * np.abs(w).max(), 'a step in rotor speed'
+
+
+def test_first_command_samples_the_plan_at_its_start(fake, executor):
+    """A 20,000-pose goal takes a while to plan; the plan starts when it is ready, so the
+    first streamed command is the plan's start (rest: zero rotor speeds), not a point as far
+    into the plan as planning took (open loop: the commands are the plan's samples)."""
+    result = set_remote_parameters(fake.node, executor, '/sphere_planner',
+                                   {'mode': 'open_loop'})
+    assert result[0].successful, result[0].reason
+    s = np.linspace(0.0, 1.0, 20000)
+    fake.goal.publish(path_msg(np.stack([s, 0.2 * np.sin(3 * s)], 1)))
+    assert spin_until(executor, lambda: len(fake.commands) >= 3, timeout=120), fake.state()
+    first = np.abs(fake.commands[0]).max()
+    assert first < 1e-9, fake.commands[:3]
+    assert np.abs(fake.commands[2]).max() > first
+
+
+def test_newer_goal_supersedes_the_one_being_planned(fake, executor):
+    """A 100,000-pose goal, then at once a 0.5 m goal: the short goal is executed and the long
+    one never is; the planner reports 'planning' meanwhile."""
+    s = np.linspace(0.0, 1.0, 100000)
+    fake.goal.publish(path_msg(np.stack([2.0 * s, 0.3 * np.sin(5 * s)], 1)))
+    fake.goal.publish(path_msg([[0.0, 0.0], [0.5, 0.0]], quat=(1.0, 0.0, 0.0, 0.0)))
+    assert spin_until(executor, lambda: fake.state()[0] == 'executing', timeout=120), \
+        fake.state()
+    executing = [m for m in fake.messages() if m.startswith('executing')]
+    assert executing and all('0.500 m plan' in m for m in executing), executing
+    assert any(m.startswith('planning a goal of 2 poses') for m in fake.messages())

@@ -434,3 +434,46 @@ def test_replay_options_and_info(context, executor, processes, tmp_path):
     bad = subprocess.run([str(BIN / 'sphere_replay'), str(tmp_path / 'nothing')], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode != 0 and 'no bag at' in bad.stderr
+
+
+def test_running_recorder_receives_every_replayed_message(context, executor, processes,
+                                                          tmp_path):
+    """A recorder already subscribed to /odom, and a plain subscriber, both running before a
+    replay starts: every message of the bag reaches both (the replay waits until their
+    subscriptions have matched its publisher before it plays)."""
+    from sphere_log.bag import qos
+    from sphere_log.bag.writer import BagWriter, Topic
+    from sphere_log.schema import definition
+    from rclpy.serialization import serialize_message
+    bag, out = tmp_path / 'source', tmp_path / 'rerecorded'
+    writer = BagWriter(bag)
+    writer.add_topic(Topic('/odom', 'nav_msgs/msg/Odometry', definition('nav_msgs/msg/Odometry'),
+                           qos.to_yaml([qos.profile()])))
+    t0 = 1_700_000_000_000_000_000
+    for k in range(200):
+        t = t0 + k * 10_000_000                    # 2 s at 100 Hz
+        writer.write('/odom', serialize_message(odom(k)), t, t)
+    writer.close()
+
+    probe = Probe(context, executor)
+    got = []
+    probe.node.create_subscription(Odometry, 'odom', got.append,
+                                   QoSProfile(depth=1000,
+                                              reliability=ReliabilityPolicy.RELIABLE))
+    # the recorder subscribes to /odom once it has seen a publisher of it
+    first = probe.node.create_publisher(Odometry, 'odom', 10)
+    rec = recorder(processes, out, ['/odom'])
+    assert probe.spin(lambda: first.get_subscription_count() >= 2, 60), rec.output()
+    probe.node.destroy_publisher(first)
+    play = processes('sphere_replay', params=(), extra=[str(bag)])
+    try:
+        assert probe.spin(lambda: play.proc.poll() is not None, 60), play.output()
+        assert play.proc.returncode == 0, play.output()
+        assert probe.spin(lambda: len(got) >= 200 and probe.recorded('/odom') >= 200, 30), \
+            (len(got), probe.recorded('/odom'), play.output())
+        assert rec.interrupt()[0] == 0
+    finally:
+        probe.destroy()
+    assert [m.pose.pose.position.x for m in got] == [0.01 * k for k in range(200)]
+    recorded, _ = read_rosbags(out)
+    assert len(recorded['/odom']) == 200

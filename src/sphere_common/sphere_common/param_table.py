@@ -164,5 +164,7 @@ def markdown_table(table: Sequence[ParamSpec]) -> str:
         if isinstance(default, tuple):
             default = '[' + ', '.join(f'{v:g}' if isinstance(v, float) else str(v)
                                       for v in default) + ']'
-        rows.append(f'| `{spec.name}` | `{default}` | {spec.range_text} | {spec.description} |')
+        note = ' Read-only: set at start-up.' if spec.read_only else ''
+        rows.append(f'| `{spec.name}` | `{default}` | {spec.range_text} | {spec.description}'
+                    f'{note} |')
     return '\n'.join(rows)

@@ -52,7 +52,7 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return desc
 
 
-def _plain(value: Any) -> Any:
+def plain_value(value: Any) -> Any:
     """ROS arrays arrive as array.array or lists; compare them as tuples."""
     if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
         return tuple(value)
@@ -74,7 +74,7 @@ def declare_table(node: Node, table: Sequence[ParamSpec],
     by_name = {spec.name: spec for spec in table}
 
     def current() -> dict[str, Any]:
-        return {name: _plain(node.get_parameter(name).value) for name in by_name}
+        return {name: plain_value(node.get_parameter(name).value) for name in by_name}
 
     def on_set(params: list[Parameter]) -> SetParametersResult:
         values = current()
@@ -82,7 +82,7 @@ def declare_table(node: Node, table: Sequence[ParamSpec],
             spec = by_name.get(param.name)
             if spec is None:
                 continue
-            value = _plain(param.value)
+            value = plain_value(param.value)
             problem = validate_value(spec, value)
             if problem is not None:
                 return SetParametersResult(successful=False, reason=problem)

@@ -1,6 +1,7 @@
 """Execution of plans on a clock: the planner node's state machine (pure, no ROS).
 
-States reported: ``idle``, ``executing``, ``succeeded``, ``rejected``, ``aborted``.
+States reported: ``idle``, ``planning``, ``executing``, ``succeeded``, ``rejected``,
+``aborted``.
 
 - While executing, :meth:`Execution.command` gives the rotor speeds and voltages at the current
   time; after the plan's end it gives zeros once and the state becomes ``succeeded``.
@@ -89,6 +90,36 @@ def stop_duration(robot: RobotParams, w0: Vec) -> float:
     return max(MIN_STOP, 1.5 * 2 * robot.rotor_inertia * peak / spare)
 
 
+def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
+            options: PlanOptions, feedback: Feedback | None = None) -> tuple[Plan, Vec]:
+    """Plan a goal from the ball's state (no execution state is touched: safe to run on a
+    worker thread while the node keeps commanding).
+
+    :param points: goal waypoints (n, 2) [m]; the ball's position ``xy`` becomes the first.
+    :param q0: the ball's orientation (w, x, y, z); :param qf: required final one, or None.
+    :param feedback: closed-loop settings; the plan is then made with ``feedback.reserve`` of
+        the rotor-speed and voltage limits kept free, and executed with the real ones.
+    :returns: (plan, goal point).
+    :raises PlanningError: when the goal cannot be planned.
+    """
+    # The goal itself must be a valid path (two distinct finite points at least) before
+    # the ball's own position joins it.
+    pts = clean_points(points)
+    if np.linalg.norm(pts[0] - xy) > START_SNAP:
+        pts = np.vstack([xy, pts])
+    else:
+        pts = np.vstack([xy, pts[1:]])
+    planning_robot = robot
+    if feedback is not None and feedback.reserve > 0:
+        planning_robot = robot.replace(
+            rotor_speed_limit=robot.rotor_speed_limit * (1 - feedback.reserve),
+            voltage_limit=robot.voltage_limit * (1 - feedback.reserve))
+    plan = plan_waypoints(pts, planning_robot, q0 / np.linalg.norm(q0), qf, options)
+    if planning_robot is not robot:
+        plan = replace(plan, robot=robot)   # executed (and clipped) with the real limits
+    return plan, pts[-1].copy()
+
+
 class Execution:
     """Plan execution state."""
 
@@ -121,23 +152,16 @@ class Execution:
     def start(self, points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
               options: PlanOptions, now: float, feedback: Feedback | None = None) -> Plan:
         """Plan from the ball's state and start executing at ``now`` (closed loop with
-        ``feedback``)."""
-        # The goal itself must be a valid path (two distinct finite points at least) before
-        # the ball's own position joins it.
-        pts = clean_points(points)
-        if np.linalg.norm(pts[0] - xy) > START_SNAP:
-            pts = np.vstack([xy, pts])
-        else:
-            pts = np.vstack([xy, pts[1:]])
-        planning_robot = robot
-        if feedback is not None and feedback.reserve > 0:
-            planning_robot = robot.replace(
-                rotor_speed_limit=robot.rotor_speed_limit * (1 - feedback.reserve),
-                voltage_limit=robot.voltage_limit * (1 - feedback.reserve))
-        plan = plan_waypoints(pts, planning_robot, q0 / np.linalg.norm(q0), qf, options)
-        if planning_robot is not robot:
-            plan = replace(plan, robot=robot)   # executed (and clipped) with the real limits
-        self.plan, self.robot, self.t0, self.goal = plan, robot, now, pts[-1].copy()
+        ``feedback``): :func:`prepare` then :meth:`begin`."""
+        plan, goal = prepare(points, xy, q0, qf, robot, options, feedback)
+        self.begin(plan, goal, now, feedback)
+        return plan
+
+    def begin(self, plan: Plan, goal: Vec, now: float, feedback: Feedback | None = None
+              ) -> None:
+        """Start executing a prepared plan at ``now``: the time the plan is ready, so the
+        first command samples the plan at its start however long planning took."""
+        self.plan, self.robot, self.t0, self.goal = plan, plan.robot, now, goal.copy()
         self.ramp = None
         self.feedback = feedback
         self.tracker = Tracker(plan, now, feedback.dt, feedback.gains) if feedback else None
@@ -147,11 +171,17 @@ class Execution:
         self.message = (f'executing a {plan.path_length:.3f} m plan of {plan.duration:.3f} s '
                         f'({loop})')
         self._finished = False
-        return plan
+
+    def planning(self, message: str) -> None:
+        """A goal is being planned (only when nothing is moving; a goal reached in closed loop
+        is held meanwhile)."""
+        self.state, self.message = 'planning', message
 
     def reject(self, reason: str) -> None:
-        """A goal could not be planned (only when nothing is moving)."""
-        self.plan = None
+        """A goal could not be planned (only when nothing is moving; a goal reached in closed
+        loop is still held)."""
+        if not self.holding:
+            self.plan = None
         self.state = 'rejected'
         self.message = f'goal rejected: {reason}'
 
@@ -198,22 +228,23 @@ class Execution:
         return w, u
 
     def _closed_loop_command(self, now: float, m: Measurement | None) -> tuple[Vec, Vec]:
-        assert self.tracker is not None and self.plan is not None and self.feedback is not None
+        assert self.tracker is not None and self.feedback is not None
         if m is None:
             return self.last.copy(), np.zeros(3)
         w, u, saturated = self.tracker.command(now, m)
-        robot = self.plan.robot
+        plan = self.tracker.plan
+        robot = plan.robot
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
             self.stop(now, 'aborted', 'aborted: the feedback produced a non-finite command '
                       '(bad odometry?)')
             return self._ramp_command(now) if self.ramp is not None else (np.zeros(3),
                                                                           np.zeros(3))
         self.last = w.copy()
-        if self.state == 'executing' and now - self.t0 >= self.plan.duration:
+        if self.state == 'executing' and now - self.t0 >= plan.duration:
             fb = self.feedback
             err = float(np.hypot(*(m.xy - self.goal)))
             at_rest = float(np.linalg.norm(m.omega)) * robot.radius < fb.rest
-            over = now - self.t0 >= self.plan.duration + fb.settle_time
+            over = now - self.t0 >= plan.duration + fb.settle_time
             if (err <= fb.tolerance and at_rest) or over:
                 ok = err <= fb.tolerance
                 self.state = 'succeeded' if ok else 'aborted'
@@ -223,6 +254,9 @@ class Execution:
                 if self.tracker.saturated:
                     self.message += (f'; rotor speeds saturated in {self.tracker.saturated} '
                                      'commands')
+                if self.tracker.voltage_saturated:
+                    self.message += (f'; voltages saturated in '
+                                     f'{self.tracker.voltage_saturated} commands')
                 self.holding = True
                 self._finished = True
         return w, u
@@ -231,6 +265,11 @@ class Execution:
     def saturated(self) -> int:
         """Closed-loop commands clipped to the rotor speed limit so far."""
         return self.tracker.saturated if self.tracker is not None else 0
+
+    @property
+    def voltage_saturated(self) -> int:
+        """Closed-loop commands whose voltages were clipped to the voltage limit so far."""
+        return self.tracker.voltage_saturated if self.tracker is not None else 0
 
     def _ramp_command(self, now: float) -> tuple[Vec, Vec]:
         assert self.ramp is not None and self.robot is not None

@@ -82,27 +82,40 @@ class Tracker:
         self.robot = plan.robot
         self.integral = np.zeros(2)
         self.last_w = np.zeros(3)
+        #: commands clipped to the rotor speed limit / to the voltage limit so far
         self.saturated = 0
+        self.voltage_saturated = 0
+        self._end = None
         self.ticks = 0
         self.max_error = 0.0
 
     def reference(self, t: float) -> tuple[Vec, Vec, Vec]:
         """Plan position, orientation and fixed-axes angular velocity at node time t (held at
         the ends)."""
-        tab = self._sample(t)
+        tab = self._sample(np.array([t]))
         rq = quat_to_matrix(tab.quat[0])
         return tab.position[0], tab.quat[0], rq @ tab.omega[0]
 
-    def _sample(self, t: float):
-        s = float(np.clip(t - self.t0, 0.0, self.plan.duration))
-        return self.plan.sample(np.array([s]))
+    def _sample(self, t: Vec):
+        """The plan at node times t, clipped to the plan; after its end the (constant) final
+        sample is reused, so holding a goal costs no plan evaluation."""
+        s = np.clip(np.asarray(t, dtype=float) - self.t0, 0.0, self.plan.duration)
+        if s.min() >= self.plan.duration:
+            if self._end is None:
+                self._end = self.plan.sample(np.array([self.plan.duration]))
+            return self._end
+        return self.plan.sample(s)
 
     def command(self, now: float, m: Measurement) -> tuple[Vec, Vec, bool]:
-        """(rotor speeds, voltages, saturated) to send now."""
+        """(rotor speeds, voltages, saturated) to send now (one plan sample per call)."""
         robot, g = self.robot, self.gains
         r = robot.radius
-        ref_xy, ref_q, _ = self.reference(m.t)
-        _, _, om_ref = self.reference(now + 0.5 * self.dt)
+        # row 0: the reference at the measurement's time (position, orientation); row 1: half
+        # a period ahead (angular velocity and its rate, held for the period)
+        tab = self._sample(np.array([m.t, now + 0.5 * self.dt]))
+        row = min(1, tab.t.size - 1)
+        ref_xy, ref_q = tab.position[0], tab.quat[0]
+        om_ref = quat_to_matrix(tab.quat[row]) @ tab.omega[row]
         err = ref_xy - m.xy
         self.max_error = max(self.max_error, float(np.hypot(*err)))
         v_c = g.position * err + g.integral * self.integral
@@ -130,9 +143,11 @@ class Tracker:
         # exact motor law i (omega' + N Omega') + c_v omega = c_u u, with omega' from the change
         # of the command and Omega' the plan's (smooth; the measured one is noisy)
         dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
-        dom = self._sample(now + 0.5 * self.dt).domega[0]
+        dom = tab.domega[row]
         u = (robot.rotor_inertia * (dw + n @ dom) + robot.c_v * w) / robot.c_u
-        u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
+        if np.abs(u).max() > robot.voltage_limit:
+            u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
+            self.voltage_saturated += 1
         self.last_w = w
         self.ticks += 1
         return w, u, saturated

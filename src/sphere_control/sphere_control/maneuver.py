@@ -35,8 +35,13 @@ PHASES = ('spin_start', 'roll', 'spin_end')
 
 #: Spins smaller than this [rad] are left out.
 MIN_SPIN = 1e-12
-#: Samples per phase used to find the shortest feasible duration.
-LIMIT_SAMPLES = 2001
+#: Samples per phase used to find the shortest feasible duration (refined near the peaks,
+#: see :func:`phase_bound`).
+LIMIT_SAMPLES = 801
+#: Samples whose load is at least this fraction of the largest are refined.
+REFINE_LOAD = 0.5
+#: Subdivisions of each refined sample interval.
+REFINE_FACTOR = 16
 
 
 @dataclass(frozen=True)
@@ -213,14 +218,45 @@ class Plan:
         return last.state(self.robot, np.array([last.duration])).rotation[0]
 
 
-def phase_bound(robot: RobotParams, phase: Phase, law: str) -> DurationBound:
-    """Shortest duration of one phase under the robot's limits (fixed-shape time scaling)."""
-    unit = replace(phase, duration=1.0)
-    t = np.linspace(0.0, 1.0, LIMIT_SAMPLES)
+def _bound_at(robot: RobotParams, unit: Phase, t: Vec, law: str
+              ) -> tuple[DurationBound, Vec, Vec, Vec, Vec]:
+    """Duration bound from unit-duration samples at t, with the samples' rotor speeds,
+    voltage terms a (~1/T^2) and b (~1/T), and ball speeds."""
     st = unit.state(robot, t)
     a, b = voltage_terms(robot, st.momentum, st.dmomentum, st.domega, law)
-    return min_duration(rotor_speeds(robot, st.momentum), a, b, st.speed,
-                        robot.rotor_speed_limit, robot.voltage_limit, robot.speed_limit)
+    w = rotor_speeds(robot, st.momentum)
+    return (min_duration(w, a, b, st.speed, robot.rotor_speed_limit, robot.voltage_limit,
+                         robot.speed_limit), w, a, b, st.speed)
+
+
+def phase_bound(robot: RobotParams, phase: Phase, law: str) -> DurationBound:
+    """Shortest duration of one phase under the robot's limits (fixed-shape time scaling).
+
+    The unit-duration phase is sampled at LIMIT_SAMPLES points; around every local maximum of
+    the load (the largest ratio of a quantity to its limit at the resulting duration) that
+    reaches REFINE_LOAD of the largest, the two neighbouring intervals are sampled
+    REFINE_FACTOR times finer, and the bound is taken over all samples. Near the peaks this is
+    as fine as REFINE_FACTOR x LIMIT_SAMPLES uniform samples, at a fraction of their cost.
+    """
+    unit = replace(phase, duration=1.0)
+    t = np.linspace(0.0, 1.0, LIMIT_SAMPLES)
+    bound, w, a, b, v = _bound_at(robot, unit, t, law)
+    x = 1.0 / bound.duration if bound.duration > 0 else 0.0
+    load = np.max(np.abs(w), axis=1, initial=0.0) * x / robot.rotor_speed_limit
+    load = np.maximum(load, np.max(np.abs(a * x * x + b * x), axis=1, initial=0.0)
+                      / robot.voltage_limit)
+    if robot.speed_limit > 0:
+        load = np.maximum(load, np.abs(v) * x / robot.speed_limit)
+    peak = np.r_[load[0] >= load[1], (load[1:-1] >= load[:-2]) & (load[1:-1] >= load[2:]),
+                 load[-1] >= load[-2]]
+    near = np.flatnonzero(peak & (load >= REFINE_LOAD * load.max(initial=0.0)))
+    if near.size == 0 or bound.duration <= 0:
+        return bound
+    starts = np.unique(np.clip(np.concatenate([near - 1, near]), 0, t.size - 2))
+    frac = np.linspace(0.0, 1.0, REFINE_FACTOR + 1)[1:-1]
+    fine = (t[starts, None] + (t[starts + 1] - t[starts])[:, None] * frac[None]).ravel()
+    fine_bound = _bound_at(robot, unit, fine, law)[0]
+    return max(bound, fine_bound, key=lambda item: item.duration)
 
 
 def schedule(robot: RobotParams, phases: Sequence[Phase], law: str,

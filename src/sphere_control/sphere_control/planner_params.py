@@ -36,8 +36,9 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               choices=PROFILES),
     ParamSpec('motor_law', 'exact', "voltage law: exact (with i N Omega') or paper [-]",
               kind='string', choices=MOTOR_LAWS),
-    ParamSpec('command_rate_hz', 100.0, 'rate of streamed rotor commands [Hz]', low=1.0,
-              high=10000.0),
+    ParamSpec('command_rate_hz', 100.0, 'rate of streamed rotor commands (fixed at start-up: '
+              'the closed loop is tuned to its period) [Hz]', low=1.0, high=10000.0,
+              read_only=True),
     ParamSpec('trajectory_rate_hz', 1000.0, 'sample rate of the published JointTrajectory '
               '(cubic Hermite between samples: 1 kHz keeps tracking error near 1e-7 of the '
               'path length) [Hz]', low=1.0, high=100000.0),
@@ -46,6 +47,11 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               kind='string_array', length=3, read_only=True),
     ParamSpec('frame_id', 'odom', 'fixed frame of goal paths and odometry [-]', kind='string',
               read_only=True),
+    ParamSpec('follow_odometry_clock', True, 'switch use_sim_time to the time base the '
+              'odometry is stamped in (/clock or wall time) when they disagree; false: refuse '
+              'goals until they agree [-]', kind='bool'),
+    ParamSpec('clock_tolerance', 1.0, 'largest difference between an odometry stamp and the '
+              'node clock that counts as the same time base [s]', low=1e-3),
     ParamSpec('odom_timeout', 0.5, 'odometry older than this while executing aborts [s]',
               low=0.0),
     ParamSpec('max_waypoints', 100000, 'longest goal path accepted [-]', kind='integer',

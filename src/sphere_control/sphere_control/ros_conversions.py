@@ -66,12 +66,17 @@ def rotor_speeds(msg, joints: Sequence[str]) -> Vec | None:
     return speeds if np.all(np.isfinite(speeds)) else None
 
 
+def stamp_seconds(stamp) -> float:
+    """A builtin_interfaces/Time as seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 def measurement(msg: Odometry, rotor_speed: Vec, now: float):
     """The closed loop's measurement from odometry (twist.angular is Omega in body axes)."""
     from sphere_control.feedback import Measurement
     xy, q, _ = odom_state(msg)
     w = msg.twist.twist.angular
-    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    stamp = stamp_seconds(msg.header.stamp)
     t = stamp if stamp > 0 else now
     return Measurement(t, xy, q / np.linalg.norm(q), np.array([w.x, w.y, w.z]),
                        np.asarray(rotor_speed, dtype=float))

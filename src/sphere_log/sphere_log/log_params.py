@@ -36,6 +36,10 @@ REPLAY_TABLE: tuple[ParamSpec, ...] = (
               read_only=True),
     ParamSpec('loop', False, 'play again from the start when done (--loop) [-]', kind='bool',
               read_only=True),
+    ParamSpec('wait_for_subscribers', 5.0, 'before playing, watch the graph for up to this long '
+              '(3.2 s at least, one discovery announcement period) until every subscription '
+              'on a replayed topic has matched its publisher (--wait-for-subscribers), 0 to '
+              'play at once [s]', low=0.0, read_only=True),
     ParamSpec('clock', False, 'publish /clock from bag time (--clock) [-]', kind='bool',
               read_only=True),
     ParamSpec('clock_rate_hz', 100.0, 'rate of /clock between messages with clock [Hz]',

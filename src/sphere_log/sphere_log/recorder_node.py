@@ -79,6 +79,7 @@ class RecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('sphere_recorder', **kwargs)
         self.values = declare_table(self, RECORDER_TABLE)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
         v = self.values
         self.wanted = {absolute_topic(t) for t in v['topics']}
         self.include = re.compile(v['include_regex']) if v['include_regex'] else None
@@ -274,6 +275,17 @@ class RecorderNode(Node):
                 values[name] = f'{s.messages} messages, {s.bytes} bytes, {rec.drops} dropped'
         for name, why in self.skipped.items():
             values[name] = f'not recorded: {why}'
+
+    def on_parameters_set(self, params) -> None:
+        """Splitting limits apply to the file being written from the next message on."""
+        with self.lock:
+            if self.writer is None:
+                return
+            for p in params:
+                if p.name == 'max_bag_size':
+                    self.writer.max_bag_size = int(p.value)
+                elif p.name == 'max_bag_duration':
+                    self.writer.max_bag_duration_ns = int(p.value * 1e9)
 
     def on_shutdown(self) -> None:
         """SIGINT/SIGTERM: take what has arrived, close the bag (summary, metadata.yaml)."""

@@ -38,12 +38,21 @@ with its original timing scaled by --rate, from --start seconds in, once or --lo
 each topic's recorded QoS (a latched topic stays latched). Messages are published raw.
 
   sphere_replay BAG [--rate R] [--start SECONDS] [--delay SECONDS] [--loop] [--clock]
+                [--wait-for-subscribers SECONDS]
                 [--topics T ...] [--exclude T ...] [--remap FROM:=TO ...] [--ros-args ...]
   sphere_replay --info BAG        what ros2 bag info would print
 
 With --clock, /clock is published from bag time (and a recorded /clock is not replayed).
 Pause and resume: the space bar on a terminal, or the services ~/pause, ~/resume and
 ~/toggle_pause (std_srvs/Trigger); a one-line progress display runs on a terminal."""
+
+
+#: Shortest time the replay gives discovery to show the subscriptions that exist [s]: a
+#: participant that missed the new one's first announcements is found at its own next
+#: periodic announcement (every 3 s with Fast DDS's defaults), so a little over one period.
+DISCOVERY_GRACE = 3.2
+#: How long the subscriptions in the graph must stay the same before playing [s].
+GRAPH_SETTLE = 0.3
 
 
 class ReplayNode(Node):
@@ -55,7 +64,7 @@ class ReplayNode(Node):
         v = dict(self.values)
         if cli is not None:
             for key, attr in (('bag', 'bag'), ('rate', 'rate'), ('start_offset', 'start'),
-                              ('delay', 'delay'),
+                              ('delay', 'delay'), ('wait_for_subscribers', 'wait_for_subscribers'),
                               ('topics', 'topics'), ('exclude_topics', 'exclude'),
                               ('remap', 'remap')):
                 if getattr(cli, attr) not in (None, []):
@@ -97,7 +106,13 @@ class ReplayNode(Node):
         self.tty = sys.stdin.isatty() and sys.stderr.isatty()
         sys.setswitchinterval(0.0005)   # the player thread must not wait 5 ms for the GIL
         self.thread = threading.Thread(target=self._play, daemon=True)
-        self.thread.start()
+        self._wait_start = time.monotonic()
+        self._graph: dict[str, int] | None = None
+        self._graph_changed = self._wait_start
+        if v['wait_for_subscribers'] > 0:
+            self.wait_timer = self.create_timer(0.01, self._check_subscribers)
+        else:
+            self.thread.start()
         self.get_logger().info(f'playing {len(self.topics)} topics of {self.bag.path} at rate '
                                f'{v["rate"]:g}')
 
@@ -183,6 +198,37 @@ class ReplayNode(Node):
                 raise item
             yield item
 
+    def _check_subscribers(self) -> None:
+        """Executor thread, every 10 ms until playing: start the player once every
+        subscription on a replayed topic has matched (or the wait is over).
+
+        A subscription the graph already shows but whose publisher has not matched yet would
+        miss the first messages. Discovery of the participants that exist has no end signal,
+        so the graph is watched for DISCOVERY_GRACE at least (measured from the node's start)
+        and until it has not changed for
+        GRAPH_SETTLE, with every subscription in it matched. (Graph queries run here, not on
+        the player thread: they need the node, which the executor holds while it waits.)
+        """
+        limit = float(self.settings['wait_for_subscribers'])
+        now = time.monotonic()
+        graph = {name: self.count_subscribers(pub.topic_name)
+                 for name, pub in self.publishers_by_topic.items()}
+        if graph != self._graph:
+            self._graph, self._graph_changed = graph, now
+        waiting = sorted(name for name, pub in self.publishers_by_topic.items()
+                         if pub.get_subscription_count() < graph[name])
+        elapsed = now - self._wait_start
+        ready = not waiting and elapsed >= min(limit, DISCOVERY_GRACE) \
+            and now - self._graph_changed >= min(limit, GRAPH_SETTLE)
+        if not ready and elapsed < limit:
+            return
+        if waiting:
+            self.get_logger().warning(f'playing after {limit:g} s although subscriptions on '
+                                      f'{", ".join(waiting)} have not matched (incompatible '
+                                      'QoS?)')
+        self.wait_timer.cancel()
+        self.thread.start()
+
     def _play(self) -> None:
         try:
             if self.stop.wait(self.settings['delay']):
@@ -244,7 +290,8 @@ class ReplayNode(Node):
 
     def on_shutdown(self) -> None:
         self.stop.set()
-        self.thread.join(timeout=2.0)
+        if self.thread.is_alive():
+            self.thread.join(timeout=2.0)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -255,6 +302,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--start', type=float, help='start this many seconds into the bag')
     parser.add_argument('--delay', type=float, help='wait this long before playing [s] '
                         '(lets recorders and other late joiners discover the publishers)')
+    parser.add_argument('--wait-for-subscribers', type=float, metavar='SECONDS',
+                        help='watch the graph up to this long (at least 3.2 s) until every '
+                        'subscription on a replayed topic has matched (default 5, 0: play at '
+                        'once)')
     parser.add_argument('--loop', action='store_true', help='play again when done')
     parser.add_argument('--clock', action='store_true', help='publish /clock from bag time')
     parser.add_argument('--topics', nargs='+', default=[], help='play only these topics')

@@ -57,7 +57,31 @@ class RealTimeSim:
 
     def __init__(self, robot: RobotParams, floor: Floor, settings: SimSettings) -> None:
         self.robot, self.floor, self.settings = robot, floor, settings
+        #: pushes applied so far, (t, J_x, J_y), for the node to log
+        self.applied_pushes: list[tuple[float, float, float]] = []
         self.reset()
+
+    def update(self, settings: SimSettings | None = None, floor: Floor | None = None) -> None:
+        """New settings or floor while running: the state and time are kept. The input kind,
+        the servo and the physics rate must not change (they shape the model; the node
+        declares them read-only); new pushes replace the ones still to come (those whose time
+        has passed are applied at the next step); the initial state applies at the next
+        :meth:`reset`."""
+        old = self.settings
+        if settings is not None:
+            for name in ('input', 'stream_follow', 'servo_time_constant', 'physics_rate_hz',
+                         'compiled'):
+                if getattr(settings, name) != getattr(old, name):
+                    raise SimulationError(f'{name} cannot change while running')
+            self.settings = settings
+            if settings.pushes != old.pushes:
+                triples = np.asarray(settings.pushes, dtype=float).reshape(-1, 3)
+                self.pending_pushes = sorted(map(tuple, triples))
+        if floor is not None:
+            self.floor = floor
+        self.model = self._model()
+        self._input_key = None
+        self.stepper.model = self.model
 
     def reset(self) -> None:
         """Back to the initial state, at rest, with no command."""
@@ -74,12 +98,16 @@ class RealTimeSim:
         self.trajectory: tuple[float, HermiteSpeeds] | None = None
         triples = np.asarray(s.pushes, dtype=float).reshape(-1, 3)
         self.pending_pushes = sorted(map(tuple, triples))
+        self.model = self._model()
+        self.stepper = FixedStep(self.model, self.y, 0.0, 1.0 / s.physics_rate_hz)
+
+    def _model(self) -> Model:
+        s = self.settings
         mode = 'voltage' if s.input == 'voltage' else (
             'servo' if s.stream_follow == 'servo' else 'speed')
-        self.model = Model(self.robot, self.floor, mode, speeds=self._speeds,
-                           setpoints=self._setpoint, servo_tau=s.servo_time_constant,
-                           voltages=self._voltage)
-        self.stepper = FixedStep(self.model, self.y, 0.0, 1.0 / s.physics_rate_hz)
+        return Model(self.robot, self.floor, mode, speeds=self._speeds,
+                     setpoints=self._setpoint, servo_tau=s.servo_time_constant,
+                     voltages=self._voltage)
 
     # -- inputs -------------------------------------------------------------------------------
     def _ramp(self, t: float) -> tuple[Vec, Vec]:
@@ -171,6 +199,7 @@ class RealTimeSim:
         while self.pending_pushes and self.pending_pushes[0][0] <= self.t:
             _, jx, jy = self.pending_pushes.pop(0)
             self.y = push_jump(self.robot, self.y, np.array([jx, jy]))
+            self.applied_pushes.append((self.t, jx, jy))
         if not np.all(np.isfinite(self.y)):
             raise SimulationError(f'the state became non-finite at t = {self.t:.6g} s')
 

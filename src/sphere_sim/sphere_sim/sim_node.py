@@ -14,10 +14,12 @@ import time
 from typing import Any, Sequence
 
 import numpy as np
+import rclpy.clock
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -43,6 +45,23 @@ rotor trajectories; publishes odometry, joint states, markers, /clock and its he
 /diagnostics."""
 
 WALL_TICK = 0.002
+#: Writable parameters held in the simulator's settings and floor (applied on set).
+SETTINGS_PARAMS = {'command_timeout', 'stop_ramp_time', 'initial_x', 'initial_y',
+                   'initial_orientation', 'pushes'}
+FLOOR_PARAMS = {'rolling_resistance', 'spin_resistance', 'bearing_friction'}
+
+
+def settings_from(v: dict) -> SimSettings:
+    """The real-time settings from parameter values."""
+    return SimSettings(v['input'], v['stream_follow'], v['servo_time_constant'],
+                       v['physics_rate_hz'], v['command_timeout'], v['stop_ramp_time'],
+                       v['initial_x'], v['initial_y'], tuple(v['initial_orientation']),
+                       tuple(v['pushes']), v['stepper'] == 'compiled')
+
+
+def floor_from(v: dict) -> Floor:
+    """The floor's dissipation from parameter values."""
+    return Floor(v['rolling_resistance'], v['spin_resistance'], v['bearing_friction'])
 
 
 class SimNode(Node):
@@ -53,12 +72,7 @@ class SimNode(Node):
         self.values = declare_table(self, SIM_TABLE, check_sim)
         v = self.values
         self.robot = robot_from_flat(v)
-        floor = Floor(v['rolling_resistance'], v['spin_resistance'], v['bearing_friction'])
-        settings = SimSettings(v['input'], v['stream_follow'], v['servo_time_constant'],
-                               v['physics_rate_hz'], v['command_timeout'], v['stop_ramp_time'],
-                               v['initial_x'], v['initial_y'], tuple(v['initial_orientation']),
-                               tuple(v['pushes']), v['stepper'] == 'compiled')
-        self.sim = RealTimeSim(self.robot, floor, settings)
+        self.sim = RealTimeSim(self.robot, floor_from(v), settings_from(v))
         self.joints: Sequence[str] = list(v['joints'])
         self.rng = np.random.default_rng(v['noise_seed'])
         self.paused = False
@@ -84,10 +98,29 @@ class SimNode(Node):
         self.next_publish = 0.0
         self.next_marker = 0.0
         self.next_diag = 0.0
+        self.next_clock = 0.0
         self.wall = time.monotonic()
         self.tick_sim = 0.0
         self.achieved = 0.0
-        self.create_timer(WALL_TICK, self.on_tick)
+        # Without /clock of its own the simulator is a robot on the node clock: it steps by
+        # the node clock's progress and stamps with it (sim time 0 is the node clock at start).
+        self.follow_clock = not v['publish_clock']
+        self.node_clock_last = self.get_clock().now().nanoseconds
+        self.stamp_offset = self.node_clock_last * 1e-9 if self.follow_clock else 0.0
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+        # The stepping timer runs on the steady clock: on its own sim time (use_sim_time) a
+        # timer on the node clock would wait for the /clock that only this timer publishes.
+        self.create_timer(WALL_TICK, self.on_tick, clock=rclpy.clock.Clock(
+            clock_type=rclpy.clock.ClockType.STEADY_TIME))
+
+    def on_parameters_set(self, params: list[Parameter]) -> None:
+        """Apply the writable parameters the simulator does not read on every use."""
+        names = {p.name for p in params}
+        v = {n: self.get_parameter(n).value for n in self.values}
+        if names & SETTINGS_PARAMS or names & FLOOR_PARAMS:
+            self.sim.update(settings_from(v), floor_from(v))
+        if 'noise_seed' in names:
+            self.rng = np.random.default_rng(v['noise_seed'])
 
     # -- commands -----------------------------------------------------------------------------
     def _reject(self, exc: SphereError) -> None:
@@ -128,7 +161,7 @@ class SimNode(Node):
         self.sim.reset()
         self.trail.clear()
         self.contact.clear()
-        self.next_publish = self.next_marker = self.next_diag = 0.0
+        self.next_publish = self.next_marker = self.next_diag = self.next_clock = 0.0
         response.success, response.message = True, 'reset to the initial state'
         return response
 
@@ -152,24 +185,43 @@ class SimNode(Node):
         self.achieved = 0.9 * self.achieved + 0.1 * (self.tick_sim / max(now - self.wall, 1e-6))
         self.wall = now
         self.tick_sim = 0.0
+        clock_ns = self.get_clock().now().nanoseconds
+        elapsed = (clock_ns - self.node_clock_last) * 1e-9
+        self.node_clock_last = clock_ns
         if not self.paused:
-            rtf = self.get_parameter('real_time_factor').value
+            if self.follow_clock:
+                # (a clock that jumps back or far ahead is not followed into the past or
+                # through a hole: at most 50 ms per tick)
+                self.tick_sim = min(max(elapsed, 0.0), 0.05)
+            else:
+                self.tick_sim = WALL_TICK * self.get_parameter('real_time_factor').value
             try:
-                self.tick_sim = WALL_TICK * rtf
                 self.sim.advance(self.tick_sim)
             except SphereError as exc:
                 self.problem = f'{exc}; simulation reset'
                 self.get_logger().error(self.problem)
                 self.sim.reset()
+        if self.follow_clock:
+            # stamps are the node clock at the state's time (a tick longer than 50 ms, or a
+            # pause, is skipped rather than replayed late)
+            self.stamp_offset = clock_ns * 1e-9 - self.sim.carry - self.sim.t
+        self.log_pushes()
         self.publish()
 
+    def log_pushes(self) -> None:
+        for t, jx, jy in self.sim.applied_pushes:
+            self.get_logger().info(f'push applied at t = {t:.4f} s: impulse ({jx:.4g}, '
+                                   f'{jy:.4g}) N s in {self.values["odom_frame"]}')
+        self.sim.applied_pushes.clear()
+
     def publish(self) -> None:
-        t = self.sim.t
-        if self.clock_pub is not None:
+        t = self.sim.t + self.stamp_offset
+        if self.clock_pub is not None and self.sim.t >= self.next_clock:
+            self.next_clock = self.sim.t + 1.0 / self.get_parameter('clock_rate_hz').value
             self.clock_pub.publish(Clock(clock=conv.stamp_from_seconds(t)))
         v = self.values
-        if t >= self.next_publish:
-            self.next_publish = t + 1.0 / self.get_parameter('publish_rate_hz').value
+        if self.sim.t >= self.next_publish:
+            self.next_publish = self.sim.t + 1.0 / self.get_parameter('publish_rate_hz').value
             std = (self.get_parameter('odom_noise_position').value,
                    self.get_parameter('odom_noise_angle').value,
                    self.get_parameter('odom_noise_twist').value)
@@ -187,16 +239,16 @@ class SimNode(Node):
             self.contact.append(rotation(self.sim.y[2:6])[2].copy())
             del self.contact[:-2000]
         rate = self.get_parameter('marker_rate_hz').value
-        if rate > 0 and t >= self.next_marker:
-            self.next_marker = t + 1.0 / rate
+        if rate > 0 and self.sim.t >= self.next_marker:
+            self.next_marker = self.sim.t + 1.0 / rate
             rq = rotation(self.sim.y[2:6])
             centre = np.array([self.sim.y[0], self.sim.y[1], self.robot.radius])
             on_shell = centre + (-self.robot.radius * 1.01) * np.array(self.contact) @ rq.T \
                 if self.contact else np.zeros((0, 3))
             self.marker_pub.publish(conv.markers(self.robot, self.sim.y, np.array(self.trail),
                                                  on_shell, t, v['odom_frame']))
-        if t >= self.next_diag or self.problem:
-            self.next_diag = t + 1.0
+        if self.sim.t >= self.next_diag or self.problem:
+            self.next_diag = self.sim.t + 1.0
             self.publish_diagnostics(t)
 
     def publish_diagnostics(self, t: float) -> None:

@@ -19,17 +19,17 @@ NODE_NAME = 'sphere_sim'
 
 SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('input', 'speed', 'what the rotors receive: speed (setpoints or timed plans) '
-              'or voltage [-]', kind='string', choices=('speed', 'voltage')),
+              'or voltage [-]', kind='string', choices=('speed', 'voltage'), read_only=True),
     ParamSpec('speed_source', 'stream', 'which speed commands drive the rotors: stream '
               '(Float64MultiArray setpoints) or trajectory (JointTrajectory plans); the other '
-              'is ignored [-]', kind='string', choices=('stream', 'trajectory')),
+              'is ignored [-]', kind='string', choices=('stream', 'trajectory'), read_only=True),
     ParamSpec('stream_follow', 'ideal', 'streamed speed setpoints: ideal (step, momentum '
               'conserved) or servo (first order) [-]', kind='string',
-              choices=('ideal', 'servo')),
+              choices=('ideal', 'servo'), read_only=True),
     ParamSpec('servo_time_constant', 0.02, 'time constant of the rotor speed servo [s]',
-              low=1e-5, high=10.0),
+              low=1e-5, high=10.0, read_only=True),
     ParamSpec('physics_rate_hz', 1000.0, 'fixed integration rate [Hz]', low=10.0,
-              high=100000.0),
+              high=100000.0, read_only=True),
     ParamSpec('stepper', 'compiled', 'fixed-step RK4 between events: compiled (numba) or '
               'python (the reference; the servo always uses it) [-]', kind='string',
               choices=('compiled', 'python'), read_only=True),
@@ -37,18 +37,26 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               high=10000.0),
     ParamSpec('marker_rate_hz', 5.0, 'rate of visualisation markers, 0 for none [Hz]',
               low=0.0, high=100.0),
-    ParamSpec('real_time_factor', 1.0, 'simulated seconds per wall second [-]', low=0.01,
-              high=1000.0),
-    ParamSpec('publish_clock', True, 'own sim time and publish /clock [-]', kind='bool',
+    ParamSpec('real_time_factor', 1.0, 'simulated seconds per wall second (with '
+              'publish_clock) [-]', low=0.01, high=1000.0),
+    ParamSpec('clock_rate_hz', 100.0, 'rate of /clock in sim time (nodes on sim time see the '
+              'clock move in these steps; each message costs every listener CPU) [Hz]',
+              low=1.0, high=10000.0),
+    ParamSpec('publish_clock', True, 'own sim time and publish /clock; false: follow the node '
+              'clock (wall time, or /clock from elsewhere with use_sim_time) and stamp with '
+              'it, like a robot [-]', kind='bool',
               read_only=True),
     ParamSpec('command_timeout', 0.5, 'streamed commands older than this are stale; the '
               'rotors are then ramped to zero [s]', low=0.0),
     ParamSpec('stop_ramp_time', 1.0, 'time to ramp the rotors to zero on stale commands [s]',
               low=1e-3),
-    ParamSpec('initial_x', 0.0, 'initial contact point x [m]'),
-    ParamSpec('initial_y', 0.0, 'initial contact point y [m]'),
+    ParamSpec('initial_x', 0.0, 'initial contact point x (a change applies at the next '
+              '~/reset) [m]'),
+    ParamSpec('initial_y', 0.0, 'initial contact point y (a change applies at the next '
+              '~/reset) [m]'),
     ParamSpec('initial_orientation', (1.0, 0.0, 0.0, 0.0),
-              'initial orientation quaternion w, x, y, z (body -> odom) [-]',
+              'initial orientation quaternion w, x, y, z, body -> odom (a change applies at '
+              'the next ~/reset) [-]',
               kind='double_array', length=4, low=-1.0, high=1.0),
     ParamSpec('rolling_resistance', 0.0, 'viscous rolling resistance torque coefficient '
               '[N m s]', low=0.0),
@@ -62,10 +70,11 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               'as a rotation angle [rad]', low=0.0),
     ParamSpec('odom_noise_twist', 0.0, 'std of Gaussian noise on the odometry twist '
               '[m/s and rad/s]', low=0.0),
-    ParamSpec('noise_seed', 0, 'seed of the odometry noise generator [-]', kind='integer',
-              low=0),
+    ParamSpec('noise_seed', 0, 'seed of the odometry noise generator (a set restarts the '
+              'generator) [-]', kind='integer', low=0),
     ParamSpec('pushes', (), 'impulsive pushes as triples t, J_x, J_y (sim time [s], impulse '
-              'in odom [N s]) [-]', kind='double_array'),
+              'in odom [N s]); set while running, it replaces the pushes still to come and '
+              'those whose time has passed are applied at once [-]', kind='double_array'),
     ParamSpec('joints', ('rotor_1', 'rotor_2', 'rotor_3'),
               'rotor joint names, in the order of command arrays [-]', kind='string_array',
               length=3, read_only=True),
