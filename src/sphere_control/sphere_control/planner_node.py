@@ -256,8 +256,12 @@ class PlannerNode(Node):
             self.reject(str(exc))
             return
         self.execution.planning(f'planning a goal of {len(msg.poses)} poses')
-        self.plan_token = self.worker.submit(
-            lambda: (prepare(*args), feedback, values['trajectory_rate_hz']))
+
+        def job():
+            start = time.perf_counter()
+            prepared = prepare(*args)
+            return prepared, feedback, values['trajectory_rate_hz'], time.perf_counter() - start
+        self.plan_token = self.worker.submit(job)
         self.publish_diagnostics()
 
     def goal_settings(self) -> tuple[dict[str, Any], RobotParams, PlanOptions,
@@ -292,7 +296,7 @@ class PlannerNode(Node):
         if isinstance(result, Exception):
             self.reject(f'planning failed: {type(result).__name__}: {result}')
             return
-        (plan, goal), feedback, trajectory_rate = result
+        (plan, goal), feedback, trajectory_rate, planning_time = result
         if self.clock_problem:
             self.reject(self.clock_problem)
             return
@@ -301,7 +305,8 @@ class PlannerNode(Node):
         self.tick_timer.reset()
         self.on_tick()
         self.get_logger().info(f'executing: {len(plan.phases)} phases, '
-                               f'{plan.path_length:.3f} m in {plan.duration:.3f} s')
+                               f'{plan.path_length:.3f} m in {plan.duration:.3f} s (planned '
+                               f'in {planning_time * 1e3:.0f} ms)')
         self.publish_diagnostics()
         stamp = self.get_clock().now().to_msg()
         threading.Thread(target=self.publish_plan, daemon=True,

@@ -45,6 +45,9 @@ rotor trajectories; publishes odometry, joint states, markers, /clock and its he
 /diagnostics."""
 
 WALL_TICK = 0.002
+#: Round-off allowance of the publishing schedules [s]: sim time grows in physics steps, so
+#: t + 1 / rate is met after exactly rate-many steps, not one step late.
+SCHEDULE_SLACK = 1e-9
 #: Writable parameters held in the simulator's settings and floor (applied on set).
 SETTINGS_PARAMS = {'command_timeout', 'stop_ramp_time', 'initial_x', 'initial_y',
                    'initial_orientation', 'pushes'}
@@ -216,11 +219,11 @@ class SimNode(Node):
 
     def publish(self) -> None:
         t = self.sim.t + self.stamp_offset
-        if self.clock_pub is not None and self.sim.t >= self.next_clock:
+        if self.clock_pub is not None and self.sim.t + SCHEDULE_SLACK >= self.next_clock:
             self.next_clock = self.sim.t + 1.0 / self.get_parameter('clock_rate_hz').value
             self.clock_pub.publish(Clock(clock=conv.stamp_from_seconds(t)))
         v = self.values
-        if self.sim.t >= self.next_publish:
+        if self.sim.t + SCHEDULE_SLACK >= self.next_publish:
             self.next_publish = self.sim.t + 1.0 / self.get_parameter('publish_rate_hz').value
             std = (self.get_parameter('odom_noise_position').value,
                    self.get_parameter('odom_noise_angle').value,
@@ -239,7 +242,7 @@ class SimNode(Node):
             self.contact.append(rotation(self.sim.y[2:6])[2].copy())
             del self.contact[:-2000]
         rate = self.get_parameter('marker_rate_hz').value
-        if rate > 0 and self.sim.t >= self.next_marker:
+        if rate > 0 and self.sim.t + SCHEDULE_SLACK >= self.next_marker:
             self.next_marker = self.sim.t + 1.0 / rate
             rq = rotation(self.sim.y[2:6])
             centre = np.array([self.sim.y[0], self.sim.y[1], self.robot.radius])
@@ -247,7 +250,7 @@ class SimNode(Node):
                 if self.contact else np.zeros((0, 3))
             self.marker_pub.publish(conv.markers(self.robot, self.sim.y, np.array(self.trail),
                                                  on_shell, t, v['odom_frame']))
-        if self.sim.t >= self.next_diag or self.problem:
+        if self.sim.t + SCHEDULE_SLACK >= self.next_diag or self.problem:
             self.next_diag = self.sim.t + 1.0
             self.publish_diagnostics(t)
 
