@@ -1,8 +1,9 @@
 """The planner over ROS: goal-to-first-command latency, command jitter, highest real-time factor.
 
-1. Latency: ``sphere_planner`` with a fake robot at rest (this script publishes /clock and
-   odom); a figure-eight goal of N poses is published and the wall time to the first rotor
-   command is measured (planning and DDS included), open and closed loop. Then, beside the
+1. Latency: ``sphere_planner`` with a fake robot at rest (this script publishes /clock at
+   100 Hz and odom at 50 Hz, the simulator's default rates); a figure-eight goal of N poses
+   is published and the wall time to the first rotor command is measured (planning and DDS
+   included), open and closed loop. Then, beside the
    simulator, the planner's CPU idle and while holding a reached goal, and how far the held
    ball moves while a 100,000-pose goal is planned.
 2. Jitter: ``sphere_sim`` (real time) and ``sphere_planner`` on sim time; the sim time at which
@@ -125,12 +126,15 @@ def main() -> int:
         fake_t = [0.0]
 
         def fake_tick() -> None:
+            # the simulator's default rates: /clock at 100 Hz, odometry at 50 Hz
             if not state['fake']:
                 return
-            fake_t[0] += 0.005
+            fake_t[0] += 0.01
             sec = int(fake_t[0])
             stamp = Time(sec=sec, nanosec=int((fake_t[0] - sec) * 1e9))
             clock_pub.publish(Clock(clock=stamp))
+            if round(fake_t[0] * 100) % 2:
+                return
             msg = Odometry()
             msg.header.stamp, msg.header.frame_id = stamp, 'odom'
             msg.pose.pose.orientation.w = 1.0
@@ -146,7 +150,7 @@ def main() -> int:
             for s in m.status:
                 state['diag'][s.name] = (s.message, {k.key: k.value for k in s.values})
 
-        node.create_timer(0.005, fake_tick)
+        node.create_timer(0.01, fake_tick)
         node.create_subscription(Clock, '/clock', on_clock, QoSProfile(
             depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         node.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands', on_cmd,

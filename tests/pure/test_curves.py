@@ -121,3 +121,12 @@ def test_short_splines_have_all_jets(n):
     spline = SplinePath(pts)
     j = spline.jet(np.linspace(0, spline.length, 7))
     assert j.shape == (4, 7, 2) and np.all(np.isfinite(j))
+
+
+def test_cross_matches_numpy_with_broadcasting():
+    """rotations.cross equals np.cross for (n, 3) x (n, 3), (n, 3) x (3,) and (3,) x (3,)."""
+    from sphere_common.rotations import cross
+    rng = np.random.default_rng(3)
+    a, b, c = rng.normal(size=(7, 3)), rng.normal(size=(7, 3)), rng.normal(size=3)
+    for x, y in ((a, b), (a, c), (c, b), (c, c)):
+        np.testing.assert_allclose(cross(x, y), np.cross(x, y), rtol=0, atol=1e-15)

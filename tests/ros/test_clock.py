@@ -76,9 +76,11 @@ def test_mismatch_reported_before_any_goal_and_goals_refused(context, executor, 
         values, message = planner_values(diags)
         assert 'clock mismatch' in message and 'use_sim_time:=true' in message
         assert planner.proc.poll() is None
-        speeds = [s for d in diags for s in d.status if s.name.endswith('sphere_sim')]
-        assert speeds, 'simulator status expected'
-        assert all(abs(float(k.value)) < 1e-12 for k in speeds[-1].values
+
+        def sim_statuses():
+            return [s for d in diags for s in d.status if s.name.endswith('sphere_sim')]
+        assert spin_until(executor, sim_statuses, timeout=60), 'simulator status expected'
+        assert all(abs(float(k.value)) < 1e-12 for k in sim_statuses()[-1].values
                    if k.key in ('M_x', 'M_y', 'M_z')), 'the ball was moved'
     finally:
         node.destroy_node()

@@ -68,8 +68,9 @@ PLANNER_CHECKS = {
 
 def _rejected_long_goal(node):
     from sphere_control.goal_node import make_path
+    from sphere_control.ros_conversions import goal_from_msg
     node.odom = OdomSample(PATH[0], np.array([1.0, 0, 0, 0]), 0.0, 0.0, time.monotonic())
-    node.plan_goal(make_path(PATH, 'odom'))
+    node.plan_goal(goal_from_msg(make_path(PATH, 'odom')))
     return node.execution.state == 'rejected' and 'max_waypoints = 3' in node.execution.message
 
 

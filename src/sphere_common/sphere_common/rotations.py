@@ -28,6 +28,15 @@ def skew(v: ArrayLike) -> Vec:
     return out
 
 
+def cross(a: Vec, b: Vec) -> Vec:
+    """a x b for arrays of shape (..., 3) (broadcast): np.cross without its per-call overhead,
+    which dominated planning many short phases."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack(np.broadcast_arrays(a1 * b2 - a2 * b1, a2 * b0 - a0 * b2,
+                                        a0 * b1 - a1 * b0), axis=-1)
+
+
 def quat_to_matrix(q: ArrayLike) -> Vec:
     """Rotation matrix of unit quaternion(s) ``(w, x, y, z)``, shape (..., 3, 3)."""
     q = np.asarray(q, dtype=float)

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from sphere_common.rotations import cross
+
 Vec = NDArray[np.float64]
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -59,8 +61,8 @@ class RollJets:
         cp = r1[:, 0] * r2[:, 1] - r1[:, 1] * r2[:, 0]
         dcp = r1[:, 0] * r3[:, 1] - r1[:, 1] * r3[:, 0]
         rr = self.radius ** 2
-        cb = rr * _dot(g0, np.cross(g1, g2))
-        dcb = rr * _dot(g0, np.cross(g1, g3))
+        cb = rr * _dot(g0, cross(g1, g2))
+        dcb = rr * _dot(g0, cross(g1, g3))
         k = (cp - cb) / sig2
         dk = (dcp - dcb) / sig2 - (cp - cb) * dsig2 / sig2 ** 2
         return k, dk
@@ -80,8 +82,8 @@ def roll_momentum(inertia: Vec, d_mass: float, jets: RollJets, tau_dot: Vec,
     g0, g1, g2, _ = jets.g
     k, dk = jets.curvature_gap
     a = inertia + d_mass * np.eye(3)
-    f = np.cross(g1, g0) @ a.T + k[:, None] * (g0 @ inertia.T)
-    df = np.cross(g2, g0) @ a.T + dk[:, None] * (g0 @ inertia.T) \
+    f = cross(g1, g0) @ a.T + k[:, None] * (g0 @ inertia.T)
+    df = cross(g2, g0) @ a.T + dk[:, None] * (g0 @ inertia.T) \
         + k[:, None] * (g1 @ inertia.T)
     momentum = -tau_dot[:, None] * f
     rate = -tau_ddot[:, None] * f - (tau_dot ** 2)[:, None] * df
@@ -95,8 +97,8 @@ def roll_angular_velocity(jets: RollJets, tau_dot: Vec, tau_ddot: Vec) -> tuple[
     """
     g0, g1, g2, _ = jets.g
     k, dk = jets.curvature_gap
-    gvec = np.cross(g1, g0) + k[:, None] * g0
-    dgvec = np.cross(g2, g0) + dk[:, None] * g0 + k[:, None] * g1
+    gvec = cross(g1, g0) + k[:, None] * g0
+    dgvec = cross(g2, g0) + dk[:, None] * g0 + k[:, None] * g1
     omega = tau_dot[:, None] * gvec
     domega = tau_ddot[:, None] * gvec + (tau_dot ** 2)[:, None] * dgvec
     return omega, domega
@@ -115,8 +117,8 @@ def aligned_rotation(r1: Vec, gamma: Vec, gamma1: Vec) -> Vec:
     tp = np.zeros((n, 3))
     tp[:, :2] = r1 / np.linalg.norm(r1, axis=1, keepdims=True)
     tb = -gamma1 / np.linalg.norm(gamma1, axis=1, keepdims=True)
-    fixed = np.stack([tp, np.cross(_Z, tp), np.broadcast_to(_Z, (n, 3))], axis=2)
-    body = np.stack([tb, np.cross(gamma, tb), gamma], axis=2)
+    fixed = np.stack([tp, cross(_Z, tp), np.broadcast_to(_Z, (n, 3))], axis=2)
+    body = np.stack([tb, cross(gamma, tb), gamma], axis=2)
     return fixed @ np.swapaxes(body, 1, 2)
 
 

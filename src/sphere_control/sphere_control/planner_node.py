@@ -91,7 +91,7 @@ class PlannerNode(Node):
         self.odom: OdomSample | None = None
         self.odom_meas: Measurement | None = None
         self.rotor_speeds: np.ndarray | None = None
-        self.pending: Path | None = None
+        self.pending: conv.GoalPath | None = None
         self.started_wall = 0.0
         self.pending_since = 0.0
         self.clock_problem = ''
@@ -121,7 +121,8 @@ class PlannerNode(Node):
                                                event_callbacks=quiet)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10,
                                               event_callbacks=quiet)
-        self.create_subscription(Path, 'goal_path', self.on_goal, reliable)
+        # raw: a 100,000-pose Path read from its bytes costs milliseconds, not seconds
+        self.create_subscription(Path, 'goal_path', self.on_goal_bytes, reliable, raw=True)
         self.create_subscription(Odometry, 'odom', self.on_odom, reliable)
         self.create_subscription(JointState, 'joint_states', self.on_joints, reliable)
         self.plan_ready = self.create_guard_condition(self.on_plan_ready)
@@ -213,10 +214,18 @@ class PlannerNode(Node):
             self.publish_diagnostics()
 
     # -- goals --------------------------------------------------------------------------------
-    def on_goal(self, msg: Path) -> None:
+    def on_goal_bytes(self, data: bytes) -> None:
+        try:
+            goal = conv.goal_from_cdr(data)
+        except SphereError as exc:
+            self.reject(str(exc))
+            return
+        self.on_goal(goal)
+
+    def on_goal(self, msg: conv.GoalPath) -> None:
         if self.execution.moving:
             # Preempt (or cancel, for an empty path): stop smoothly, then plan from rest.
-            empty = len(msg.poses) == 0
+            empty = msg.size == 0
             self.pending = None if empty else msg
             self.pending_since = self.now_s()
             if self.execution.ramp is None:
@@ -228,12 +237,13 @@ class PlannerNode(Node):
             return
         self.plan_goal(msg)
 
-    def plan_goal(self, msg: Path) -> None:
+    def plan_goal(self, msg: conv.GoalPath) -> None:
         """Check a goal and hand it to the planning thread (a newer goal supersedes it)."""
         self.worker.cancel()
         try:
             values, robot, options, feedback = self.goal_settings()
-            pts, q_last = conv.path_points(msg, values['frame_id'], values['max_waypoints'])
+            conv.check_goal(msg, values['frame_id'], values['max_waypoints'])
+            pts, q_last = msg.points, msg.last_quat
             clean_points(pts)
             if values['final_orientation'] == 'path':
                 parse_quaternion(q_last, 'final orientation (last pose)')
@@ -255,7 +265,7 @@ class PlannerNode(Node):
             # is rejected and the node keeps serving.
             self.reject(str(exc))
             return
-        self.execution.planning(f'planning a goal of {len(msg.poses)} poses')
+        self.execution.planning(f'planning a goal of {msg.size} poses')
 
         def job():
             start = time.perf_counter()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+import struct
 from typing import Sequence
 
 import numpy as np
@@ -21,24 +23,106 @@ from sphere_control.maneuver import PlanTable
 Vec = NDArray[np.float64]
 
 
-def path_points(msg: Path, frame: str, max_points: int) -> tuple[Vec, Vec | None]:
-    """Waypoints (n, 2) and the last pose's quaternion (w, x, y, z) of a nav_msgs/Path.
+@dataclass(frozen=True)
+class GoalPath:
+    """A goal path as the planner uses it.
 
-    :raises PlanningError: on a wrong frame or too many poses (validity of the points is checked
-        by the planner).
+    :param frame_id: the path's header frame.
+    :param points: waypoints (n, 2) [m].
+    :param last_quat: the last pose's orientation (w, x, y, z), None for an empty path.
     """
-    if msg.header.frame_id and msg.header.frame_id != frame:
-        raise PlanningError(f'goal path is in frame {msg.header.frame_id!r}, but the odometry '
-                            f'frame is {frame!r} (no tf here): publish it in {frame!r}')
-    n = len(msg.poses)
-    if n > max_points:
-        raise PlanningError(f'goal path has {n} poses, more than max_waypoints = {max_points}')
+
+    frame_id: str
+    points: Vec
+    last_quat: Vec | None
+
+    @property
+    def size(self) -> int:
+        return int(self.points.shape[0])
+
+
+def goal_from_msg(msg: Path) -> GoalPath:
+    """The goal of a nav_msgs/Path message."""
     pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses],
                    dtype=float).reshape(-1, 2)
-    if n == 0:
-        return pts, None
-    o = msg.poses[-1].pose.orientation
-    return pts, np.array([o.w, o.x, o.y, o.z], dtype=float)
+    q = None
+    if msg.poses:
+        o = msg.poses[-1].pose.orientation
+        q = np.array([o.w, o.x, o.y, o.z], dtype=float)
+    return GoalPath(msg.header.frame_id, pts, q)
+
+
+_POSE_MIN_BYTES = 8 + 4 + 1 + 56    # stamp, string length, NUL, position and orientation
+
+
+def goal_from_cdr(data: bytes) -> GoalPath:
+    """The goal of a serialized nav_msgs/Path (CDR, as a raw subscription delivers it).
+
+    Reading the bytes directly costs a fraction of building 100,000 PoseStamped objects: after
+    the first pose every pose starts 8-byte aligned, so when their frame_id strings have one
+    length the poses lie at one stride and numpy reads them in one view (else pose by pose).
+
+    :raises PlanningError: when the bytes are not a whole nav_msgs/Path.
+    """
+    buf = bytes(data)
+    try:
+        if len(buf) < 4 or buf[0] != 0 or buf[1] not in (0, 1):
+            raise PlanningError('goal_path: not a CDR-encoded message')
+        e = '<' if buf[1] == 1 else '>'
+
+        def align(pos: int, n: int) -> int:     # CDR aligns relative to the payload start
+            return 4 + -(-(pos - 4) // n) * n
+
+        def string(pos: int) -> tuple[str, int]:
+            (size,) = struct.unpack_from(e + 'I', buf, pos)
+            if size > len(buf) - pos - 4:
+                raise PlanningError('goal_path: truncated string')
+            return buf[pos + 4:pos + 4 + max(size - 1, 0)].decode('utf-8', 'replace'), \
+                pos + 4 + size
+
+        frame, pos = string(align(4, 4) + 8)
+        pos = align(pos, 4)
+        (count,) = struct.unpack_from(e + 'I', buf, pos)
+        pos += 4
+        if count * _POSE_MIN_BYTES > len(buf) - pos:
+            raise PlanningError(f'goal_path: {count} poses do not fit in {len(buf)} bytes')
+        pts = np.empty((count, 2))
+        last = np.empty(7)
+        k = 0
+        while k < count:
+            start = align(pos, 4)
+            (size,) = struct.unpack_from(e + 'I', buf, start + 8)
+            body = align(start + 12 + size, 8)
+            stride, n = body + 56 - start, count - k
+            if k == 1 and n > 8 and start + n * stride <= len(buf):     # (tried once)
+                sizes = np.ndarray((n,), e + 'u4', buf, start + 8, (stride,))
+                if np.all(sizes == size):
+                    values = np.ndarray((n, 7), e + 'f8', buf, body, (stride, 8))
+                    pts[k:] = values[:, :2]
+                    last = values[-1].copy()
+                    break
+            values = struct.unpack_from(e + '7d', buf, body)
+            pts[k] = values[:2]
+            last = np.array(values)
+            pos = body + 56
+            k += 1
+    except struct.error as exc:
+        raise PlanningError(f'goal_path: truncated message ({exc})') from exc
+    quat = np.array([last[6], last[3], last[4], last[5]]) if count else None
+    return GoalPath(frame, pts, quat)
+
+
+def check_goal(goal: GoalPath, frame: str, max_points: int) -> None:
+    """Frame and size of a goal (validity of the points is checked by the planner).
+
+    :raises PlanningError: on a wrong frame or too many poses.
+    """
+    if goal.frame_id and goal.frame_id != frame:
+        raise PlanningError(f'goal path is in frame {goal.frame_id!r}, but the odometry '
+                            f'frame is {frame!r} (no tf here): publish it in {frame!r}')
+    if goal.size > max_points:
+        raise PlanningError(f'goal path has {goal.size} poses, more than max_waypoints = '
+                            f'{max_points}')
 
 
 def odom_state(msg: Odometry) -> tuple[Vec, Vec, float]:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sphere_common.rotations import quat_multiply, quat_to_matrix, rotvec_to_quat
+from sphere_common.rotations import cross, quat_multiply, quat_to_matrix, rotvec_to_quat
 from sphere_control.curves.jets import ArcLength, compose
 from sphere_control.curves.plane import PlanePath
 
@@ -69,11 +69,11 @@ class CircleOnBall(BallCurve):
                  end: float) -> None:
         g0 = _unit(start)
         d = _unit(np.asarray(direction, float) - np.dot(direction, g0) * g0)
-        n = np.cross(g0, d)
+        n = cross(g0, d)
         self.pole = _unit(np.cos(rho) * g0 + np.sin(rho) * n)
         self.rho = float(rho)
         a = _unit(g0 - np.cos(rho) * self.pole)
-        b = np.cross(self.pole, a)
+        b = cross(self.pole, a)
         if np.dot(b, d) < 0:
             b = -b
         self.a, self.b = a, b
@@ -113,7 +113,7 @@ class WavyArc(BallCurve):
     def __init__(self, e1: ArrayLike, e2: ArrayLike, span: float, amplitude: float,
                  bumps: int, radius: float) -> None:
         self.e1, self.e2 = _unit(e1), _unit(e2)
-        self.e3 = np.cross(self.e1, self.e2)
+        self.e3 = cross(self.e1, self.e2)
         self.span, self.amplitude, self.bumps = float(span), float(amplitude), int(bumps)
         breaks = np.linspace(0.0, self.span, 8 * self.bumps + 8)
         self._arc = ArcLength(self._jet_u, breaks, scale=radius)
@@ -193,7 +193,7 @@ class NoSpinTrace(BallCurve):
         w = self._w(np.concatenate([t1, t2]))
         w1, w2 = w[:a.size], w[a.size:]
         theta = 0.5 * h[:, None] * (w1 + w2) + (np.sqrt(3.0) / 12.0) * (h ** 2)[:, None] \
-            * np.cross(w2, w1)
+            * cross(w2, w1)
         return rotvec_to_quat(theta)
 
     def rotation(self, tau: ArrayLike) -> Vec:
@@ -214,11 +214,11 @@ class NoSpinTrace(BallCurve):
             return np.einsum('nij,nj->ni', rt, v)
 
         om, om1 = body(r[1]), body(r[2])
-        om2 = body(r[3]) - np.cross(om, om1)
+        om2 = body(r[3]) - cross(om, om1)
         g0 = rt[:, :, 2]
-        g1 = np.cross(g0, om)
-        g2 = np.cross(g1, om) + np.cross(g0, om1)
-        g3 = np.cross(g2, om) + 2 * np.cross(g1, om1) + np.cross(g0, om2)
+        g1 = cross(g0, om)
+        g2 = cross(g1, om) + cross(g0, om1)
+        g3 = cross(g2, om) + 2 * cross(g1, om1) + cross(g0, om2)
         return np.stack([g0, g1, g2, g3])
 
 
