@@ -77,15 +77,32 @@ class ReplayNode(Node):
             raise BagError(f'--rate must be positive, got {v["rate"]}')
         self.settings = v
         self.bag: Bag = open_bag(v['bag'])
-        self.topics = select_topics(self.bag, v['topics'], v['exclude_topics'], v['clock'])
+        selected = select_topics(self.bag, v['topics'], v['exclude_topics'], v['clock'])
+        classes, missing = {}, []
+        for name in selected:
+            try:
+                classes[name] = conv.message_class(self.bag.topics[name].type_name)
+            except BagError:
+                missing.append(f'{name} ({self.bag.topics[name].type_name or "no type"})')
+        if missing:
+            self.get_logger().warning(f'skipping {len(missing)} topic(s) whose types are not '
+                                      f'installed here: {", ".join(missing)}')
+        if selected and not classes:
+            raise BagError(f'nothing to play in {self.bag.path}: no topic has a type '
+                           f'installed here ({", ".join(missing)})')
+        self.topics = [name for name in selected if name in classes]
         remaps = parse_remaps(v['remap'])
         self.publishers_by_topic = {}
         for name in self.topics:
             entry = self.bag.topics[name]
-            profile = conv.dict_to_profile(qos.replay_profile(entry.qos_profiles))
+            profile = qos.replay_profile(entry.qos_profiles)
+            fallback = qos.unknown_policies(entry.qos_profiles)
+            if fallback:
+                self.get_logger().warning(f'{name}: recorded QoS {", ".join(fallback)} unknown; '
+                                          'the ROS default is used')
             out_name = remaps.get(name, name)
             self.publishers_by_topic[name] = self.create_publisher(
-                conv.message_class(entry.type_name), out_name, profile)
+                classes[name], out_name, conv.dict_to_profile(profile))
         self.clock_pub = None
         if v['clock']:
             self.clock_pub = self.create_publisher(

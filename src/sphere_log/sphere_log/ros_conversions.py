@@ -17,12 +17,15 @@ _POLICIES = {'history': HistoryPolicy, 'reliability': ReliabilityPolicy,
 
 
 def message_class(type_name: str) -> Any:
-    """The Python class of 'pkg/msg/Type'; BagError if it is not installed."""
+    """The Python class of 'pkg/msg/Type' (or a service event or action message type);
+    BagError if it is not installed."""
     parts = type_name.split('/')
-    if len(parts) != 3 or parts[1] != 'msg':
+    # pkg/srv/Name_Event (Jazzy's service events) and pkg/action/Name_FeedbackMessage are
+    # messages too
+    if len(parts) != 3 or parts[1] not in ('msg', 'srv', 'action'):
         raise BagError(f'not a message type: {type_name!r}')
     try:
-        return getattr(importlib.import_module(f'{parts[0]}.msg'), parts[2])
+        return getattr(importlib.import_module(f'{parts[0]}.{parts[1]}'), parts[2])
     except (ImportError, AttributeError) as exc:
         raise BagError(f'message type {type_name} is not installed here') from exc
 

@@ -3,7 +3,14 @@
 A profile is a plain dict with the keys rosbag2 writes: history, depth, reliability,
 durability, deadline, lifespan, liveliness, liveliness_lease_duration,
 avoid_ros_namespace_conventions; policies as lowercase strings, durations as
-``{sec, nsec}`` with ``{sec: 9223372036, nsec: 854775807}`` for infinite.
+``{sec, nsec}`` with ``{sec: 9223372036, nsec: 854775807}`` for infinite (Jazzy's form, which
+we write).
+
+:func:`normalise` reads every form rosbag2 has written: Humble and Iron write the policies as
+the rmw enum integers (history 3 = unknown, reliability 1 = reliable, durability 2 = volatile,
+liveliness 1 = automatic, ...) and infinite durations as ``{sec: 2147483647, nsec:
+4294967295}``; Jazzy writes strings and its own sentinel. Keys a profile lacks get the ROS
+default.
 """
 
 from __future__ import annotations
@@ -27,6 +34,85 @@ CHOICES = {
     'liveliness': ('system_default', 'automatic', 'manual_by_topic', 'unknown',
                    'best_available'),
 }
+
+
+#: rmw enum values as rosbag2 before Jazzy writes them (rmw/types.h order).
+ENUMS = {
+    'history': ('system_default', 'keep_last', 'keep_all', 'unknown'),
+    'reliability': ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available'),
+    'durability': ('system_default', 'transient_local', 'volatile', 'unknown',
+                   'best_available'),
+    # 2 was manual_by_node (deprecated since Galactic): read as manual_by_topic, the manual
+    # policy that remains
+    'liveliness': ('system_default', 'automatic', 'manual_by_node', 'manual_by_topic',
+                   'unknown', 'best_available'),
+}
+#: Humble's and Iron's infinite duration (RMW_DURATION_INFINITE as {int32 sec, uint32 nsec}).
+INFINITE_OLD = {'sec': 2147483647, 'nsec': 4294967295}
+DEFAULTS = {'history': 'keep_last', 'depth': 0, 'reliability': 'reliable',
+            'durability': 'volatile', 'deadline': {'sec': 0, 'nsec': 0},
+            'lifespan': {'sec': 0, 'nsec': 0}, 'liveliness': 'system_default',
+            'liveliness_lease_duration': {'sec': 0, 'nsec': 0},
+            'avoid_ros_namespace_conventions': False}
+
+
+def _policy(key: str, value: Any, where: str) -> str:
+    if isinstance(value, bool):
+        raise BagError(f'{where}: QoS {key} {value!r} is not a policy')
+    if isinstance(value, int):
+        names = ENUMS[key]
+        if not 0 <= value < len(names):
+            raise BagError(f'{where}: QoS {key} {value} is not one of the rmw values 0 to '
+                           f'{len(names) - 1}')
+        value = names[value]
+    if not isinstance(value, str) or value.lower() not in CHOICES[key] + ('manual_by_node',):
+        raise BagError(f'{where}: QoS {key} {value!r} is not one of '
+                       f'{", ".join(CHOICES[key])}')
+    value = value.lower()
+    return 'manual_by_topic' if value == 'manual_by_node' else value
+
+
+def _duration(key: str, value: Any, where: str) -> dict[str, int]:
+    if isinstance(value, dict) and {'sec', 'nsec'} <= set(value):
+        sec, nsec = value['sec'], value['nsec']
+    elif isinstance(value, dict) and 'nanoseconds' in value:
+        sec, nsec = divmod(value['nanoseconds'], 1_000_000_000)
+    else:
+        raise BagError(f'{where}: QoS {key} {value!r} is not a duration {{sec, nsec}}')
+    if not all(isinstance(v, int) and not isinstance(v, bool) for v in (sec, nsec)) \
+            or sec < 0 or nsec < 0:
+        raise BagError(f'{where}: QoS {key} {value!r} is not a duration {{sec, nsec}}')
+    if (sec, nsec) == (INFINITE_OLD['sec'], INFINITE_OLD['nsec']) or sec >= INFINITE['sec']:
+        return dict(INFINITE)
+    return duration(sec * 1_000_000_000 + nsec)
+
+
+def normalise(raw: Any, where: str = 'offered_qos_profiles') -> dict[str, Any]:
+    """One recorded profile, in any form rosbag2 has written, as a canonical profile dict.
+
+    :param raw: the mapping read from YAML.
+    :param where: what the profile belongs to (file and topic), for the error message.
+    :raises BagError: naming ``where`` and the field, for a value no rosbag2 writes.
+    """
+    if not isinstance(raw, dict):
+        raise BagError(f'{where}: a QoS profile is not a mapping but {raw!r}')
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in DEFAULTS.items()}
+    for key, value in raw.items():
+        if key in CHOICES:
+            out[key] = _policy(key, value, where)
+        elif key in DURATION_KEYS:
+            out[key] = _duration(key, value, where)
+        elif key == 'depth':
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise BagError(f'{where}: QoS depth {value!r} is not a whole number')
+            out[key] = value
+        elif key == 'avoid_ros_namespace_conventions':
+            if not isinstance(value, bool):
+                raise BagError(f'{where}: QoS {key} {value!r} is not true or false')
+            out[key] = value
+    for key in DURATION_KEYS:
+        out[key] = _duration(key, out[key], where)
+    return out
 
 
 def duration(ns: int) -> dict[str, int]:
@@ -76,21 +162,26 @@ def to_yaml(profiles: Iterable[dict[str, Any]]) -> str:
     return yaml.safe_dump(items, sort_keys=False)
 
 
-def from_yaml(text: str) -> list[dict[str, Any]]:
-    """Profiles from the channel metadata text; an empty text gives no profiles."""
-    if not text or not text.strip():
+def from_yaml(text: Any, where: str = 'offered_qos_profiles') -> list[dict[str, Any]]:
+    """Profiles from channel or metadata.yaml text (or the list metadata.yaml version 9
+    holds), in any form rosbag2 has written; an empty text or list gives no profiles.
+
+    :raises BagError: naming ``where`` and the field, for text that is not a profile list.
+    """
+    if isinstance(text, list):
+        items = text
+    elif not text or not str(text).strip():
         return []
-    try:
-        items = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise BagError(f'offered_qos_profiles is not YAML: {exc}') from exc
+    else:
+        try:
+            items = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise BagError(f'{where}: offered_qos_profiles is not YAML: {exc}') from exc
+    if items is None:
+        return []
     if not isinstance(items, list):
-        raise BagError('offered_qos_profiles is not a list')
-    for p in items:
-        if not isinstance(p, dict):
-            raise BagError('offered_qos_profiles holds a non-mapping entry')
-        check(p)
-    return items
+        raise BagError(f'{where}: offered_qos_profiles is not a list')
+    return [normalise(p, where) for p in items]
 
 
 def subscription_profile(offered: list[dict[str, Any]], depth: int = 100) -> dict[str, Any]:
@@ -109,8 +200,17 @@ def replay_profile(offered: list[dict[str, Any]]) -> dict[str, Any]:
     publishers report depth 0 and a depth of 1 would drop samples of a fast topic)."""
     if not offered:
         return profile()
-    reliable = all(p['reliability'] in ('reliable', 'system_default') for p in offered)
+    # (an unknown reliability counts as the ROS default, reliable; see unknown_policies)
+    reliable = all(p['reliability'] in ('reliable', 'system_default', 'unknown')
+                   for p in offered)
     latched = all(p['durability'] == 'transient_local' for p in offered)
     depth = max(1 if latched else 10, max(int(p['depth']) for p in offered))
     return profile('keep_last', depth, 'reliable' if reliable else 'best_effort',
                    'transient_local' if latched else 'volatile')
+
+
+def unknown_policies(offered: list[dict[str, Any]]) -> list[str]:
+    """The policies that decide a replay (reliability, durability) recorded as unknown: the
+    replay then uses the ROS default (reliable, volatile), and says so."""
+    return [key for key in ('reliability', 'durability')
+            if any(p[key] == 'unknown' for p in offered)]

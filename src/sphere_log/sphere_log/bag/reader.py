@@ -2,6 +2,13 @@
 
 :func:`open_bag` gives the topics (type, count, recorded QoS, schema) and the time span;
 :meth:`Bag.messages` yields raw messages in log-time order across the bag's files.
+
+Every form rosbag2 has written is read: ``metadata.yaml`` versions 4 to 9 (or none: the
+``.mcap`` files in the order of their index, as after a crash before ``ros2 bag reindex``),
+``offered_qos_profiles`` as Humble's and Iron's integer enums or Jazzy's strings, in the channel
+metadata or, where a channel has none, in ``metadata.yaml`` (as YAML text or, version 9, as a
+list); files with zero messages. A file without a summary (torn by a crash) is an error that
+names ``sphere_recorder --recover``. Types need not be installed: schemas come from the files.
 """
 
 from __future__ import annotations
@@ -11,6 +18,7 @@ from pathlib import Path
 from typing import Iterator
 
 from mcap.reader import make_reader
+from mcap.records import Channel, Schema
 
 from sphere_common.errors import BagError
 from sphere_log.bag import metadata, qos
@@ -65,16 +73,47 @@ class Bag:
                                      message.log_time, message.publish_time)
 
 
+@dataclass
+class _FileInfo:
+    """What open_bag needs of one file: channels with their schema and counts, times."""
+
+    channels: dict[int, tuple[Channel, Schema | None, int]]
+    start_ns: int
+    end_ns: int
+    message_count: int
+
+
+def _file_info(path: Path) -> _FileInfo:
+    """From the file's summary (BagError, with the way to recover it, when it has none)."""
+    summ = metadata.summarise(path)
+    summary = summ.summary
+    channels = {cid: (ch, summary.schemas.get(ch.schema_id),
+                      summary.statistics.channel_message_counts.get(cid, 0))
+                for cid, ch in summary.channels.items()}
+    return _FileInfo(channels, summ.start_ns, summ.end_ns, summ.message_count)
+
+
+def _metadata_qos(info: dict) -> dict[str, list]:
+    """Topic -> offered_qos_profiles (text or list) as metadata.yaml holds them."""
+    out = {}
+    for item in info.get('topics_with_message_count') or []:
+        meta = (item or {}).get('topic_metadata') or {}
+        if meta.get('name'):
+            out[meta['name']] = meta.get('offered_qos_profiles') or ''
+    return out
+
+
 def open_bag(path: str | Path) -> Bag:
-    """Open a bag directory or a single .mcap file; BagError if it cannot be read."""
+    """Open a bag directory or a single .mcap file; BagError if it cannot be read (the
+    message names the file, and the topic and field for a bad QoS profile)."""
     path = Path(path)
+    meta_qos: dict[str, list] = {}
     if path.is_dir():
-        if (path / 'metadata.yaml').is_file():
-            info = metadata.read(path)
-            files = [path / p for p in info.get('relative_file_paths', [])]
-            distro = str(info.get('ros_distro', ''))
-        else:
-            files, distro = bag_files(path), ''
+        info = metadata.read(path) if (path / 'metadata.yaml').is_file() else {}
+        listed = info.get('relative_file_paths') or []
+        files = [path / p for p in listed] if listed else bag_files(path)
+        distro = str(info.get('ros_distro') or '')
+        meta_qos = _metadata_qos(info)
         if not files:
             raise BagError(f'{path} holds no .mcap file')
     elif path.is_file():
@@ -86,16 +125,18 @@ def open_bag(path: str | Path) -> Bag:
     for f in files:
         if not f.is_file():
             raise BagError(f'{f} listed in metadata.yaml is missing')
-        summ = metadata.summarise(f)
+        summ = _file_info(f)
         size += f.stat().st_size
-        summary = summ.summary
-        for cid, ch in summary.channels.items():
-            schema = summary.schemas.get(ch.schema_id)
-            entry = topics.setdefault(ch.topic, TopicEntry(ch.topic,
-                                                           schema.name if schema else ''))
-            entry.count += summary.statistics.channel_message_counts.get(cid, 0)
+        for channel, schema, n in summ.channels.values():
+            entry = topics.setdefault(channel.topic, TopicEntry(
+                channel.topic, schema.name if schema else ''))
+            entry.count += n
             if not entry.qos_profiles:
-                entry.qos_profiles = qos.from_yaml(ch.metadata.get('offered_qos_profiles', ''))
+                text = channel.metadata.get('offered_qos_profiles', '')
+                where = f'{f.name}, topic {channel.topic}'
+                if not str(text).strip() and channel.topic in meta_qos:
+                    text, where = meta_qos[channel.topic], f'metadata.yaml, topic {channel.topic}'
+                entry.qos_profiles = qos.from_yaml(text, where)
             if schema is not None and not entry.schema_text:
                 entry.schema_text = schema.data.decode(errors='replace')
         if summ.message_count:
