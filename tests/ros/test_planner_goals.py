@@ -101,7 +101,8 @@ def fake(context, executor, processes):
                       timeout=30), planner.interrupt()[1]
     yield robot
     node.destroy_node()
-    assert planner.interrupt()[0] == 0
+    code, out = planner.interrupt()
+    assert code == 0, out[-3000:]
 
 
 def test_bad_goals_rejected_then_good_goal_served(fake, executor):

@@ -23,6 +23,10 @@ from sphere_common.errors import SphereError
 from sphere_common.param_table import ParamSpec
 
 
+#: What rclpy says when a take cannot convert the message it received.
+TAKE_FAILURE = 'Unable to convert call argument'
+
+
 def help_parser(prog: str, description: str,
                 table: Sequence[ParamSpec] = ()) -> argparse.ArgumentParser:
     """Argument parser whose ``--help`` lists the node's ROS parameters."""
@@ -67,7 +71,16 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
         # Wake up regularly: on sim time with no /clock nothing else would, and a signal is
         # only handled between waits.
         while rclpy.ok() and not getattr(node, 'finished', False):
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RuntimeError as exc:
+                # rclpy's take of a (large, raw) message can fail to hand the bytes over
+                # ("Unable to convert call argument"; seen once in many runs with 7 MB goal
+                # paths arriving back to back): that message is lost, the node goes on
+                if TAKE_FAILURE not in str(exc):
+                    raise
+                node.get_logger().error(f'a message could not be taken from the middleware '
+                                        f'and was dropped: {exc}')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SphereError as exc:

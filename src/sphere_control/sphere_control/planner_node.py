@@ -97,6 +97,7 @@ class PlannerNode(Node):
         self.clock_problem = ''
         self.clock_note = ''
         self.plan_token = 0
+        self.plan_publisher: threading.Thread | None = None
         self._ready: tuple[int, Any] | None = None
         self._ready_lock = threading.Lock()
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -319,8 +320,10 @@ class PlannerNode(Node):
                                f'in {planning_time * 1e3:.0f} ms)')
         self.publish_diagnostics()
         stamp = self.get_clock().now().to_msg()
-        threading.Thread(target=self.publish_plan, daemon=True,
-                         args=(plan, None if feedback else trajectory_rate, stamp)).start()
+        self.plan_publisher = threading.Thread(
+            target=self.publish_plan, daemon=True,
+            args=(plan, None if feedback else trajectory_rate, stamp))
+        self.plan_publisher.start()
 
     def publish_plan(self, plan: Plan, trajectory_rate: float | None, stamp: Any) -> None:
         """Helper thread: the whole timed plan (open loop), the planned path and ball trace."""
@@ -388,12 +391,14 @@ class PlannerNode(Node):
 
     def on_shutdown(self) -> None:
         """Last word to the rotors: stop."""
-        self.worker.close()
         self.speed_pub.publish(conv.float_array([0.0, 0.0, 0.0]))
         self.volt_pub.publish(conv.float_array([0.0, 0.0, 0.0]))
 
     def destroy_node(self) -> None:
+        # no thread of ours may still use the node's publishers once they are destroyed
         self.worker.close()
+        if self.plan_publisher is not None:
+            self.plan_publisher.join(timeout=10.0)
         super().destroy_node()
 
 
