@@ -61,15 +61,19 @@ def spin_until(executor, predicate, timeout=20.0):
 class NodeProcess:
     """A node executable run as a separate process with the repository's config."""
 
-    def __init__(self, exe, *ros_args, params=('config/sphere.yaml',), extra=()):
+    def __init__(self, exe, *ros_args, params=('config/sphere.yaml',), extra=(),
+                 sigint_ignored=False):
         cmd = [str(BIN / exe), *extra, '--ros-args']
         for p in params:
             cmd += ['--params-file', str(ROOT / p)]
         cmd += list(ros_args)
         # Output goes to a file, not a pipe: a pipe nobody reads fills up and blocks the node.
         self.log = tempfile.TemporaryFile(mode='w+')
+        # sigint_ignored: started as a non-interactive shell starts a background job
+        ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored \
+            else None
         self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=self.log, stderr=subprocess.STDOUT,
-                                     text=True)
+                                     text=True, preexec_fn=ignore)
 
     def output(self):
         self.log.seek(0)

@@ -28,10 +28,12 @@ def node_args(exe, tmp_path):
     return []
 
 
+@pytest.mark.parametrize('ignored', [False, True], ids=['sigint', 'sigint-inherited-ignored'])
 @pytest.mark.parametrize('exe', NODES)
-def test_node_process_starts_and_stops(exe, context, executor, processes, tmp_path):
-    """The node appears in the ROS graph and exits with code 0 on SIGINT."""
-    proc = processes(exe, *node_args(exe, tmp_path))
+def test_node_process_starts_and_stops(exe, ignored, context, executor, processes, tmp_path):
+    """The node appears in the ROS graph and exits with code 0 on SIGINT, also when it was
+    started with SIGINT ignored (a background job of a script)."""
+    proc = processes(exe, *node_args(exe, tmp_path), sigint_ignored=ignored)
     probe = rclpy.create_node('probe', context=context)
     executor.add_node(probe)
     try:

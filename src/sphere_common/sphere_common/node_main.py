@@ -62,6 +62,9 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     (parser or help_parser(prog, description, table)).parse_args(remove_ros_args(args)[1:])
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, _raise_interrupt)
+    # explicitly, too: a process started in the background by a non-interactive shell
+    # inherits SIGINT ignored, and Python then installs no handler of its own
+    signal.signal(signal.SIGINT, _raise_interrupt)
     node = None
     code = 0
     try:
