@@ -49,6 +49,24 @@ def test_saturation_is_clipped_and_reported(sphere_robot):
     assert ex.holding
 
 
+def test_voltage_saturation_is_clipped_and_counted(sphere_robot):
+    """A command that jumps the rotor speeds within one period asks for more than the voltage
+    limit: the voltages sent are clipped to it, counted, and the final message says so."""
+    ex = Execution()
+    ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,
+             Feedback(Gains(position=50.0, max_correction=10.0), 0.01, settle_time=0.05))
+    at_plan = Measurement(0.0, PATH[0], np.array([1.0, 0, 0, 0]), np.zeros(3), np.zeros(3))
+    ex.command(0.0, at_plan)
+    assert ex.voltage_saturated == 0
+    far = Measurement(0.01, PATH[0] + [0.5, -0.5], np.array([1.0, 0, 0, 0]),
+                      np.zeros(3), np.zeros(3))
+    _, u = ex.command(0.01, far)            # hundreds of rad/s within 10 ms
+    assert np.abs(u).max() == pytest.approx(sphere_robot.voltage_limit)
+    assert ex.voltage_saturated == 1
+    ex.command(ex.duration + 1.0, far)
+    assert 'voltages saturated in' in ex.message
+
+
 def test_non_finite_measurement_aborts_without_a_bad_command(sphere_robot):
     ex = Execution()
     ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,

@@ -84,7 +84,11 @@ def run(context, executor, processes, mode, sim_params, sim_args=(), planner_arg
         xy = np.mean([[p.x, p.y] for p in last], axis=0)
         err = float(np.hypot(*(xy - PATH[-1])))
         status = planner_status(diags)
-        assert sim.interrupt()[0] == 0 and planner.interrupt()[0] == 0
+        code, sim_output = sim.interrupt()
+        assert code == 0 and planner.interrupt()[0] == 0
+        if impulse is not None:       # the simulator logs the push it applied
+            assert 'push applied at t = ' in sim_output and \
+                f'impulse ({impulse[0]:.4g}, {impulse[1]:.4g}) N s' in sim_output, sim_output
         return err, status
     finally:
         node.destroy_node()

@@ -254,7 +254,9 @@ def test_sigkill_then_recover_keeps_every_flushed_message(context, executor, pro
         assert probe.spin(lambda: pub.get_subscription_count() > 0, 30)
         publish_paced(probe, pub, [odom(k) for k in range(100)], 0.002)
         assert probe.spin(lambda: probe.recorded('/odom') == 100)
-        probe.spin(lambda: False, timeout=0.8)      # several flush intervals
+        # the first flush puts a chunk of those 100 on disk
+        mcap_file = next(bag.glob('*.mcap'))
+        assert probe.spin(lambda: mcap_file.stat().st_size > 2000, 30)
         publish_paced(probe, pub, [odom(k) for k in range(100, 150)], 0.001)
         rec.proc.send_signal(signal.SIGKILL)
         rec.proc.wait(10)
@@ -314,7 +316,10 @@ def test_unwritable_output_is_reported_and_node_stays_up(context, executor, proc
         assert probe.spin(lambda: probe.status() is not None
                           and probe.status().level == b'\x02')
         assert 'cannot create bag directory' in probe.status().message
-        probe.spin(lambda: False, timeout=1.0)
+        # a second error report (1 Hz) shows the node still running after the error
+        assert probe.spin(lambda: sum(1 for d in probe.diags for st in d.status
+                                      if st.name.endswith('sphere_recorder')
+                                      and st.level == b'\x02') >= 2, 30)
         assert rec.proc.poll() is None, 'the recorder must keep running'
         code, out = rec.interrupt()
         assert code == 0 and 'cannot create bag directory' in out
@@ -332,7 +337,7 @@ def test_all_topics_include_exclude_and_late_topics(context, executor, processes
         assert probe.spin(lambda: early.get_subscription_count() > 0, 30)
         early.publish(odom(1))
         skipped.publish(odom(2))
-        probe.spin(lambda: False, timeout=1.5)
+        assert probe.spin(lambda: probe.recorded('/early') == 1, 30)
         late = probe.node.create_publisher(Odometry, 'late/odom', 10)
         assert probe.spin(lambda: late.get_subscription_count() > 0, 30)
         late.publish(odom(3))
@@ -363,8 +368,14 @@ def test_burst_at_10khz_is_counted_with_drops_reported(context, executor, proces
             t_next += 1e-4
             while time.monotonic() < t_next:
                 pass
-        probe.spin(lambda: False, timeout=2.0)
-        assert probe.spin(lambda: probe.value('/burst') is not None)
+
+        def accounted():        # recorded + dropped, as the recorder reports them
+            text = probe.value('/burst') or ''
+            try:
+                return int(text.split()[0]) + int(text.split(',')[2].split()[0])
+            except (ValueError, IndexError):
+                return 0
+        assert probe.spin(lambda: accounted() == 10000, 60), probe.value('/burst')
         text = probe.value('/burst')
         assert rec.interrupt()[0] == 0
     finally:
@@ -421,7 +432,7 @@ def test_replay_options_and_info(context, executor, processes, tmp_path):
     try:
         assert probe.spin(lambda: play.proc.poll() is not None, 30)
         assert play.proc.returncode == 0, play.output()
-        probe.spin(lambda: False, timeout=0.3)
+        assert probe.spin(lambda: len(got) >= 20, 30), len(got)
     finally:
         probe.destroy()
     assert len(got) == 20                           # from 0.5 s on

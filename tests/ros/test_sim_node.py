@@ -89,7 +89,10 @@ def test_markers_and_services(context, executor):
             assert spin_until(executor, future.done) and future.result().success
             if name == 'pause':
                 t_paused = sim.sim.t
-                spin_until(executor, lambda: False, timeout=0.3)
+                ticks = set()
+                # the simulator's own stepping timer fires 30 times while paused (each tick
+                # stamps sim.wall)
+                assert spin_until(executor, lambda: ticks.add(sim.wall) or len(ticks) > 30)
                 assert sim.sim.t == t_paused
         assert sim.sim.t < 0.5 and np.all(sim.sim.y[0:2] == 0)
     finally:
