@@ -26,16 +26,6 @@ INFINITE_NS = 9223372036854775807
 KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan', 'liveliness',
         'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
 DURATION_KEYS = ('deadline', 'lifespan', 'liveliness_lease_duration')
-CHOICES = {
-    'history': ('system_default', 'keep_last', 'keep_all', 'unknown'),
-    'reliability': ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available'),
-    'durability': ('system_default', 'transient_local', 'volatile', 'unknown',
-                   'best_available'),
-    'liveliness': ('system_default', 'automatic', 'manual_by_topic', 'unknown',
-                   'best_available'),
-}
-
-
 #: rmw enum values as rosbag2 before Jazzy writes them (rmw/types.h order).
 ENUMS = {
     'history': ('system_default', 'keep_last', 'keep_all', 'unknown'),
@@ -47,6 +37,9 @@ ENUMS = {
     'liveliness': ('system_default', 'automatic', 'manual_by_node', 'manual_by_topic',
                    'unknown', 'best_available'),
 }
+#: The policies a profile may name, in words (manual_by_node is read as manual_by_topic).
+CHOICES = {key: tuple(v for v in values if v != 'manual_by_node')
+           for key, values in ENUMS.items()}
 #: Humble's and Iron's infinite duration (RMW_DURATION_INFINITE as {int32 sec, uint32 nsec}).
 INFINITE_OLD = {'sec': 2147483647, 'nsec': 4294967295}
 DEFAULTS = {'history': 'keep_last', 'depth': 0, 'reliability': 'reliable',
