@@ -79,8 +79,9 @@ class NodeProcess:
         self.log.seek(0)
         return self.log.read()
 
-    def interrupt(self, timeout=20.0):
-        """SIGINT, wait; returns (exit code, output)."""
+    def interrupt(self, timeout=60.0):
+        """SIGINT, wait (generously: a loaded machine may be slow to let the node finish what
+        it is doing); returns (exit code, output; -9 when it had to be killed)."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
         try:

@@ -57,7 +57,8 @@ def test_namespaced_node_uses_wildcard_config(context, executor, processes):
         topics = dict(probe.get_topic_names_and_types())
         assert spin_until(executor, lambda: '/ball1/odom' in dict(
             probe.get_topic_names_and_types()), timeout=10.0), topics
-        assert proc.interrupt()[0] == 0
+        code, out = proc.interrupt()
+        assert code == 0, out[-3000:]
     finally:
         probe.destroy_node()
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import threading
 from typing import Callable, Sequence
 
 import rclpy
@@ -40,7 +41,13 @@ def help_parser(prog: str, description: str,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
+#: Set by SIGINT/SIGTERM: the spin loop ends even if the KeyboardInterrupt raised with it is
+#: swallowed by library code it lands in (seen under load during the first numba compile).
+_stop_requested = threading.Event()
+
+
 def _raise_interrupt(signum: int, frame: object) -> None:
+    _stop_requested.set()
     raise KeyboardInterrupt
 
 
@@ -61,6 +68,7 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     args = list(sys.argv if argv is None else argv)
     (parser or help_parser(prog, description, table)).parse_args(remove_ros_args(args)[1:])
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    _stop_requested.clear()
     signal.signal(signal.SIGTERM, _raise_interrupt)
     # explicitly, too: a process started in the background by a non-interactive shell
     # inherits SIGINT ignored, and Python then installs no handler of its own
@@ -73,7 +81,8 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
         executor.add_node(node)
         # Wake up regularly: on sim time with no /clock nothing else would, and a signal is
         # only handled between waits.
-        while rclpy.ok() and not getattr(node, 'finished', False):
+        while rclpy.ok() and not getattr(node, 'finished', False) \
+                and not _stop_requested.is_set():
             try:
                 executor.spin_once(timeout_sec=0.1)
             except RuntimeError as exc:
