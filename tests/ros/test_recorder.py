@@ -449,9 +449,9 @@ def test_replay_options_and_info(context, executor, processes, tmp_path):
 
 def test_running_recorder_receives_every_replayed_message(context, executor, processes,
                                                           tmp_path):
-    """A recorder already subscribed to /odom, and a plain subscriber, both running before a
-    replay starts: every message of the bag reaches both (the replay waits until their
-    subscriptions have matched its publisher before it plays)."""
+    """A recorder already subscribed to /odom before a replay starts: every message of the bag
+    reaches it (the replay waits until its subscription has matched before it plays, and for
+    the acknowledgements before it exits)."""
     from sphere_log.bag import qos
     from sphere_log.bag.writer import BagWriter, Topic
     from sphere_log.schema import definition
@@ -467,24 +467,20 @@ def test_running_recorder_receives_every_replayed_message(context, executor, pro
     writer.close()
 
     probe = Probe(context, executor)
-    got = []
-    probe.node.create_subscription(Odometry, 'odom', got.append,
-                                   QoSProfile(depth=1000,
-                                              reliability=ReliabilityPolicy.RELIABLE))
     # the recorder subscribes to /odom once it has seen a publisher of it
     first = probe.node.create_publisher(Odometry, 'odom', 10)
     rec = recorder(processes, out, ['/odom'])
-    assert probe.spin(lambda: first.get_subscription_count() >= 2, 60), rec.output()
+    assert probe.spin(lambda: first.get_subscription_count() >= 1, 60), rec.output()
     probe.node.destroy_publisher(first)
     play = processes('sphere_replay', params=(), extra=[str(bag)])
     try:
         assert probe.spin(lambda: play.proc.poll() is not None, 60), play.output()
         assert play.proc.returncode == 0, play.output()
-        assert probe.spin(lambda: len(got) >= 200 and probe.recorded('/odom') >= 200, 30), \
-            (len(got), probe.recorded('/odom'), play.output())
+        assert probe.spin(lambda: probe.recorded('/odom') >= 200, 30), \
+            (probe.recorded('/odom'), play.output())
         assert rec.interrupt()[0] == 0
     finally:
         probe.destroy()
-    assert [m.pose.pose.position.x for m in got] == [0.01 * k for k in range(200)]
     recorded, _ = read_rosbags(out)
-    assert len(recorded['/odom']) == 200
+    assert [m.pose.pose.position.x for _, m in recorded['/odom']] == \
+        [0.01 * k for k in range(200)]

@@ -17,6 +17,7 @@ import time
 from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -53,6 +54,8 @@ Pause and resume: the space bar on a terminal, or the services ~/pause, ~/resume
 DISCOVERY_GRACE = 3.2
 #: How long the subscriptions in the graph must stay the same before playing [s].
 GRAPH_SETTLE = 0.3
+#: Longest wait at the end for reliable subscribers to acknowledge what was played [s].
+ACK_WAIT = 5.0
 
 
 class ReplayNode(Node):
@@ -263,6 +266,7 @@ class ReplayNode(Node):
                     self.published += 1
                     self._progress()
                 if not self.settings['loop']:
+                    self._wait_for_acks()
                     break
                 self.stop.wait(0.01)    # a bag of one instant must not loop hot
         except BagError as exc:
@@ -272,6 +276,18 @@ class ReplayNode(Node):
             if self.tty:
                 sys.stderr.write('\n')
             self.finished = not self.settings['loop'] or bool(self.error)
+
+    def _wait_for_acks(self) -> None:
+        """Before the process ends: let every reliable subscriber acknowledge the last
+        messages (bounded by ACK_WAIT), or they would be lost with the publishers."""
+        deadline = time.monotonic() + ACK_WAIT
+        for name, pub in self.publishers_by_topic.items():
+            left = deadline - time.monotonic()
+            if left <= 0 or self.stop.is_set():
+                break
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f'{name}: not every subscriber acknowledged the '
+                                          f'last messages within {ACK_WAIT:g} s')
 
     def _progress(self) -> None:
         if not self.tty:
