@@ -69,7 +69,7 @@ PLANNER_CHECKS = {
 def _rejected_long_goal(node):
     from sphere_control.goal_node import make_path
     from sphere_control.ros_conversions import goal_from_msg
-    node.odom = OdomSample(PATH[0], np.array([1.0, 0, 0, 0]), 0.0, 0.0, time.monotonic())
+    node.odom = OdomSample(PATH[0], np.array([1.0, 0, 0, 0]), 0.0, time.monotonic())
     node.plan_goal(goal_from_msg(make_path(PATH, 'odom')))
     return node.execution.state == 'rejected' and 'max_waypoints = 3' in node.execution.message
 
@@ -78,7 +78,7 @@ def _odometry_loss_message(node, timeout):
     ex = node.execution
     ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, node.goal_settings()[1],
              node.goal_settings()[2], node.now_s())
-    node.odom = OdomSample(PATH[0], np.array([1.0, 0, 0, 0]), 0.0, 0.0, time.monotonic() - 0.3)
+    node.odom = OdomSample(PATH[0], np.array([1.0, 0, 0, 0]), 0.0, time.monotonic() - 0.3)
     node.started_wall = 0.0
     node.check_odometry()
     return ex.state == 'aborted' and f'odom_timeout {timeout:g} s' in ex.message

@@ -25,7 +25,6 @@ class PlanWorker:
         self._cond = threading.Condition()
         self._job: tuple[int, Callable[[], Any]] | None = None
         self._token = 0
-        self._busy = False
         self._closed = False
         self._thread = threading.Thread(target=self._run, name='plan_worker', daemon=True)
         self._thread.start()
@@ -49,12 +48,6 @@ class PlanWorker:
         with self._cond:
             return token == self._token
 
-    @property
-    def busy(self) -> bool:
-        """True while a job waits or runs."""
-        with self._cond:
-            return self._busy or self._job is not None
-
     def close(self, timeout: float = 5.0) -> None:
         """Stop the thread after the running job (its result is dropped)."""
         with self._cond:
@@ -73,13 +66,11 @@ class PlanWorker:
                     return
                 token, job = self._job
                 self._job = None
-                self._busy = True
             try:
                 result = job()
             except Exception as exc:  # noqa: B902 - a worker boundary: hand every failure on
                 result = exc
             with self._cond:
-                self._busy = False
                 current = token == self._token and not self._closed
             if current:
                 self._deliver(token, result)

@@ -65,12 +65,11 @@ WATCHDOG_PERIOD = 0.1
 
 @dataclass(frozen=True)
 class OdomSample:
-    """The latest odometry: contact point, orientation, motion, stamp [s], arrival (steady)."""
+    """The latest odometry: contact point, orientation, motion, arrival (steady clock)."""
 
     xy: np.ndarray
     quat: np.ndarray
     motion: float
-    stamp: float
     received: float
 
 
@@ -96,7 +95,6 @@ class PlannerNode(Node):
         self.pending_since = 0.0
         self.clock_problem = ''
         self.clock_note = ''
-        self.plan_token = 0
         self.plan_publisher: threading.Thread | None = None
         self._ready: tuple[int, Any] | None = None
         self._ready_lock = threading.Lock()
@@ -157,7 +155,7 @@ class PlannerNode(Node):
     def on_odom(self, msg: Odometry) -> None:
         xy, q, motion = conv.odom_state(msg)
         stamp = conv.stamp_seconds(msg.header.stamp)
-        self.odom = OdomSample(xy, q, motion, stamp, time.monotonic())
+        self.odom = OdomSample(xy, q, motion, time.monotonic())
         self.odom_meas = conv.measurement(msg, np.zeros(3), self.now_s())
         if self.clock_problem or abs(self.now_s() - stamp) > self.param('clock_tolerance'):
             self.check_time_base(stamp)
@@ -272,7 +270,7 @@ class PlannerNode(Node):
             start = time.perf_counter()
             prepared = prepare(*args)
             return prepared, feedback, values['trajectory_rate_hz'], time.perf_counter() - start
-        self.plan_token = self.worker.submit(job)
+        self.worker.submit(job)
         self.publish_diagnostics()
 
     def goal_settings(self) -> tuple[dict[str, Any], RobotParams, PlanOptions,
@@ -298,7 +296,7 @@ class PlannerNode(Node):
         first command at once, then publish the plan's messages from a helper thread."""
         with self._ready_lock:
             ready, self._ready = self._ready, None
-        if ready is None or ready[0] != self.plan_token or self.execution.moving:
+        if ready is None or not self.worker.is_current(ready[0]) or self.execution.moving:
             return
         result = ready[1]
         if isinstance(result, (SphereError, ValueError)):
