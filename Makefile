@@ -7,7 +7,8 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PKGS := src/sphere_common src/sphere_control src/sphere_sim src/sphere_log
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml) \
-	$(wildcard src/*/*/*.c)
+	$(wildcard src/*/*/*.c) $(wildcard src/sphere_interfaces/*.* src/sphere_interfaces/*/*.*) \
+	scripts/build_interfaces.py
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export PYTHONDONTWRITEBYTECODE := 1
 
@@ -19,6 +20,8 @@ $(STAMP): $(SETUP_FILES)
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
+	@# the message and action package (CMake + rosidl generators from the pinned wheels)
+	$(BIN)/python scripts/build_interfaces.py
 	@# setup.cfg puts the executables in lib/<pkg>/ (the ament layout that `ros2 run` uses);
 	@# link them into bin/ as well so they are ordinary console scripts of the venv.
 	@for exe in $(VENV)/lib/sphere_*/sphere_*; do ln -sf "$$(realpath $$exe)" $(BIN)/; done

@@ -30,7 +30,7 @@ import numpy as np
 
 from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat
-from sphere_common.rotations import quat_multiply, rotvec_to_quat
+from sphere_common.rotations import angle_between, quat_multiply, rotvec_to_quat
 from sphere_control.execution import Execution, Feedback
 from sphere_control.feedback import Gains, Measurement
 from sphere_control.planning import plan_waypoints, PlanOptions
@@ -71,11 +71,6 @@ def floor(scenario: str) -> Floor:
     if scenario in ('resistance', 'noise'):
         return Floor(rolling_resistance=0.02, spin_resistance=0.002)
     return Floor()
-
-
-def angle_between(q1, q2) -> float:
-    rel = quat_multiply(q1 * np.array([1.0, -1.0, -1.0, -1.0]), q2)
-    return 2.0 * float(np.arctan2(np.linalg.norm(rel[1:]), abs(rel[0])))
 
 
 def run(scenario: str, mode: str, required_orientation: bool = True, settle: float = 3.0,

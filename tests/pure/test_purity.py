@@ -1,25 +1,30 @@
-"""Pure modules import with rclpy and every message package blocked."""
+"""Pure modules (every module not named as ROS-facing) import with rclpy and every message
+package blocked."""
 
+from pathlib import Path
+import re
 import subprocess
 import sys
 
-PURE = [
-    'sphere_common.errors', 'sphere_common.param_table', 'sphere_common.params_file',
-    'sphere_common.robot', 'sphere_common.rotations',
-    'sphere_control.control_law', 'sphere_control.curves.ball', 'sphere_control.curves.connect',
-    'sphere_control.curves.jets', 'sphere_control.curves.plane',
-    'sphere_control.curves.waypoints', 'sphere_control.execution', 'sphere_control.goals',
-    'sphere_control.maneuver', 'sphere_control.motor', 'sphere_control.plan_io',
-    'sphere_control.planner_params', 'sphere_control.planning', 'sphere_control.timing',
-    'sphere_control.plan_worker', 'sphere_control.time_base',
-    'sphere_control.cli.plan',
-    'sphere_sim.dynamics', 'sphere_sim.inputs', 'sphere_sim.integrators', 'sphere_sim.plan_csv',
-    'sphere_sim.realtime', 'sphere_sim.sim_params', 'sphere_sim.cli.simulate',
-    'sphere_log.log_params', 'sphere_log.cli.plot', 'sphere_log.schema',
-]
+ROOT = Path(__file__).resolve().parents[2]
+#: The ROS-facing modules are named so: nodes (``*_node``), message conversions (``ros_*``) and
+#: the node runner. Every other module of every package is pure.
+ROS_FACING = re.compile(r'(^|_)node$|^ros_|^node_main$')
+
+
+def _modules():
+    for path in sorted(ROOT.glob('src/*/sphere_*/**/*.py')):
+        package_dir = path.relative_to(ROOT / 'src').parts[0]
+        parts = path.relative_to(ROOT / 'src' / package_dir).with_suffix('').parts
+        if parts[-1] == '__init__':
+            parts = parts[:-1]
+        yield '.'.join(parts)
+
+
+PURE = [m for m in _modules() if not ROS_FACING.search(m.rsplit('.', 1)[-1])]
 BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'sensor_msgs', 'trajectory_msgs',
            'visualization_msgs', 'diagnostic_msgs', 'rosgraph_msgs', 'builtin_interfaces',
-           'rcl_interfaces', 'std_srvs']
+           'rcl_interfaces', 'std_srvs', 'sphere_interfaces', 'action_msgs']
 
 SCRIPT = """
 import importlib, sys
@@ -36,6 +41,8 @@ print('ok')
 
 def test_pure_modules_import_without_ros():
     """Every pure module imports in a process where ROS imports raise ImportError."""
+    assert len(PURE) > 40 and 'sphere_control.goal_executor' in PURE \
+        and 'sphere_log.bag.writer' in PURE and 'sphere_control.planner_node' not in PURE
     code = SCRIPT.format(blocked=BLOCKED, modules=PURE)
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=120)

@@ -24,6 +24,18 @@ def test_colcon_build_and_run_installed_executable(tmp_path):
         assert (install / pkg / 'share/ament_index/resource_index/packages' / pkg).exists()
         for exe in exes:
             assert (install / pkg / 'lib' / pkg / exe).exists(), exe
+    # the interface package (ament_cmake + rosidl): its Python module and type support
+    iface = install / 'sphere_interfaces'
+    assert (iface / 'share/ament_index/resource_index/packages/sphere_interfaces').exists()
+    site = next(iface.glob('lib/python3*/site-packages'))
+    imported = subprocess.run(
+        [sys.executable, '-c', 'from sphere_interfaces.action import FollowPath; '
+         'from rclpy.serialization import serialize_message; '
+         'print(len(serialize_message(FollowPath.Goal())))'],
+        env=dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=os.pathsep.join(
+            [str(iface), os.environ.get('AMENT_PREFIX_PATH', '')])),
+        capture_output=True, text=True, timeout=120)
+    assert imported.returncode == 0 and int(imported.stdout) > 0, imported.stderr
     env = dict(os.environ, AMENT_PREFIX_PATH=os.pathsep.join(
         [str(install / p) for p in ('sphere_common', 'sphere_control', 'sphere_sim')]))
     out = tmp_path / 'circle.csv'

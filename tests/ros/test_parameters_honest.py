@@ -13,7 +13,8 @@ import pytest
 from rclpy.parameter import Parameter
 
 from sphere_common.param_table import ParamSpec
-from sphere_control.planner_node import OdomSample, PlannerNode
+from sphere_control.goal_executor import OdomSample
+from sphere_control.planner_node import PlannerNode
 from sphere_control.planner_params import PLANNER_TABLE
 from sphere_log.log_params import RECORDER_TABLE, REPLAY_TABLE
 from sphere_sim.sim_node import SimNode, WALL_TICK
@@ -44,22 +45,22 @@ def _goal(node):
 
 
 PLANNER_CHECKS = {
-    'final_orientation': ('path', lambda n: _goal(n)[0]['final_orientation'] == 'path'),
-    'duration': (30.0, lambda n: _goal(n)[2].duration == 30.0),
-    'ball_curve': ('great_circle', lambda n: _goal(n)[2].ball_curve == 'great_circle'),
-    'path_mode': ('corners', lambda n: _goal(n)[2].path_mode == 'corners'),
-    'corner_angle_deg': (45.0, lambda n: abs(_goal(n)[2].corner_angle - np.pi / 4) < 1e-12),
-    'profile': ('sin2', lambda n: _goal(n)[2].profile == 'sin2'),
-    'motor_law': ('paper', lambda n: _goal(n)[2].motor_law == 'paper'),
-    'trajectory_rate_hz': (250.0, lambda n: _goal(n)[0]['trajectory_rate_hz'] == 250.0),
+    'final_orientation': ('path', lambda n: _goal(n).orientation_required),
+    'duration': (30.0, lambda n: _goal(n).options.duration == 30.0),
+    'ball_curve': ('great_circle', lambda n: _goal(n).options.ball_curve == 'great_circle'),
+    'path_mode': ('corners', lambda n: _goal(n).options.path_mode == 'corners'),
+    'corner_angle_deg': (45.0, lambda n: abs(_goal(n).options.corner_angle - np.pi / 4) < 1e-12),
+    'profile': ('sin2', lambda n: _goal(n).options.profile == 'sin2'),
+    'motor_law': ('paper', lambda n: _goal(n).options.motor_law == 'paper'),
+    'trajectory_rate_hz': (250.0, lambda n: _goal(n).trajectory_rate == 250.0),
     'max_waypoints': (3, lambda n: _rejected_long_goal(n)),
-    'mode': ('open_loop', lambda n: _goal(n)[3] is None),
-    'feedback.position_gain': (5.0, lambda n: _goal(n)[3].gains.position == 5.0),
-    'feedback.integral_gain': (0.5, lambda n: _goal(n)[3].gains.integral == 0.5),
-    'feedback.heading_gain': (1.5, lambda n: _goal(n)[3].gains.heading == 1.5),
-    'feedback.max_correction': (0.1, lambda n: _goal(n)[3].gains.max_correction == 0.1),
-    'settle_time': (7.0, lambda n: _goal(n)[3].settle_time == 7.0),
-    'goal_tolerance': (0.002, lambda n: _goal(n)[3].tolerance == 0.002),
+    'mode': ('open_loop', lambda n: _goal(n).feedback is None),
+    'feedback.position_gain': (5.0, lambda n: _goal(n).feedback.gains.position == 5.0),
+    'feedback.integral_gain': (0.5, lambda n: _goal(n).feedback.gains.integral == 0.5),
+    'feedback.heading_gain': (1.5, lambda n: _goal(n).feedback.gains.heading == 1.5),
+    'feedback.max_correction': (0.1, lambda n: _goal(n).feedback.gains.max_correction == 0.1),
+    'settle_time': (7.0, lambda n: _goal(n).feedback.settle_time == 7.0),
+    'goal_tolerance': (0.002, lambda n: _goal(n).feedback.tolerance == 0.002),
     'odom_timeout': (0.25, lambda n: _odometry_loss_message(n, 0.25)),
     'follow_odometry_clock': (False, lambda n: _clock_refused(n)),
     'clock_tolerance': (1e10, lambda n: _clock_accepted(n)),
@@ -69,19 +70,31 @@ PLANNER_CHECKS = {
 def _rejected_long_goal(node):
     from sphere_control.goal_node import make_path
     from sphere_control.ros_conversions import goal_from_msg
-    node.odom = OdomSample(PATH[0], np.array([1.0, 0, 0, 0]), 0.0, time.monotonic())
-    node.plan_goal(goal_from_msg(make_path(PATH, 'odom')))
-    return node.execution.state == 'rejected' and 'max_waypoints = 3' in node.execution.message
+    node.goals.on_odometry(_at_rest(time.monotonic()))
+    record = node.on_goal(goal_from_msg(make_path(PATH, 'odom')))
+    return record.state == 'rejected' and 'max_waypoints = 3' in record.message
+
+
+def _at_rest(received):
+    return OdomSample(0.0, PATH[0], np.array([1.0, 0, 0, 0]), np.zeros(3), 0.0, received)
 
 
 def _odometry_loss_message(node, timeout):
-    ex = node.execution
-    ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, node.goal_settings()[1],
-             node.goal_settings()[2], node.now_s())
-    node.odom = OdomSample(PATH[0], np.array([1.0, 0, 0, 0]), 0.0, time.monotonic() - 0.3)
-    node.started_wall = 0.0
+    """A plan starts; no odometry arrives for longer than the timeout after its start."""
+    from sphere_control.goal_node import make_path
+    from sphere_control.goal_executor import GoalExecutor
+    from sphere_control.ros_conversions import goal_from_msg
+    node.goals = GoalExecutor(node.worker, node.goal_settings)     # (no goal of a check before)
+    node.goals.on_odometry(_at_rest(time.monotonic()))
+    record = node.on_goal(goal_from_msg(make_path(PATH, 'odom')))
+    deadline = time.monotonic() + 60
+    while record.state == 'planning' and time.monotonic() < deadline:
+        time.sleep(0.01)
+        node.on_plan_ready()
+    assert record.state == 'executing', record.message
+    time.sleep(timeout + 0.1)
     node.check_odometry()
-    return ex.state == 'aborted' and f'odom_timeout {timeout:g} s' in ex.message
+    return record.state == 'aborted' and f'odom_timeout {timeout:g} s' in record.message
 
 
 def _clock_refused(node):

@@ -153,3 +153,10 @@ def wrap_angle(angle: ArrayLike) -> Vec:
     """Wrap angles to (-pi, pi]."""
     a = np.asarray(angle, dtype=float)
     return np.pi - np.mod(np.pi - a, 2 * np.pi)
+
+
+def angle_between(p: ArrayLike, q: ArrayLike) -> float:
+    """Angle [rad] of the rotation taking orientation ``p`` to ``q`` (unit quaternions
+    (w, x, y, z); q and -q are the same orientation), in [0, pi]."""
+    rel = quat_multiply(np.asarray(p, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0]), q)
+    return 2.0 * float(np.arctan2(np.linalg.norm(rel[1:]), abs(rel[0])))

@@ -1,14 +1,18 @@
 """Execution of plans on a clock: the planner node's state machine (pure, no ROS).
 
-States reported: ``idle``, ``planning``, ``executing``, ``succeeded``, ``rejected``,
-``aborted``.
+The motion of one goal: its plan, the closed loop's tracker, the stop ramp and holding the
+ball at a reached goal. Goals themselves (ids, preemption, cancellation, waiting for odometry or
+rest, planning off-thread) are :mod:`sphere_control.goal_executor`'s.
+
+States: ``idle``, ``executing``, ``stopping`` (a stop ramp asked for by :meth:`Execution.stop`),
+``succeeded``, ``aborted``.
 
 - While executing, :meth:`Execution.command` gives the rotor speeds and voltages at the current
   time; after the plan's end it gives zeros once and the state becomes ``succeeded``.
 - :meth:`Execution.stop` brings the ball to rest smoothly from wherever it is: the rotor speeds
   ramp from their last command to zero by the cycloidal profile (speed and acceleration
   continuous), slowly enough for the voltage limit; with M = 0 the ball stops with its rotors.
-  Used for preemption by a new goal, cancellation by an empty path and aborts (odometry lost).
+  Used for preemption by a new goal, cancellation and aborts (odometry lost).
 - A command that is not finite or exceeds a limit is never returned: the execution aborts and
   ramps to zero.
 - Closed loop (``start(..., feedback=...)``): the commands come from a
@@ -125,7 +129,7 @@ class Execution:
 
     def __init__(self) -> None:
         self.state = 'idle'
-        self.message = 'waiting for a goal on goal_path'
+        self.message = ''
         self.plan: Plan | None = None
         self.robot: RobotParams | None = None
         self.ramp: Ramp | None = None
@@ -133,7 +137,6 @@ class Execution:
         self.goal = np.zeros(2)
         self.last = np.zeros(3)
         self._finished = False
-        self._after_ramp = ('idle', '')
         self.feedback: Feedback | None = None
         self.tracker: Tracker | None = None
         self.holding = False
@@ -172,29 +175,20 @@ class Execution:
                         f'({loop})')
         self._finished = False
 
-    def planning(self, message: str) -> None:
-        """A goal is being planned (only when nothing is moving; a goal reached in closed loop
-        is held meanwhile)."""
-        self.state, self.message = 'planning', message
+    def stop(self, now: float, state: str = 'stopping',
+             message: str = 'bringing the ball to rest') -> None:
+        """Ramp the rotors to zero from the last command (a ramp already running goes on).
 
-    def reject(self, reason: str) -> None:
-        """A goal could not be planned (only when nothing is moving; a goal reached in closed
-        loop is still held)."""
-        if not self.holding:
-            self.plan = None
-        self.state = 'rejected'
-        self.message = f'goal rejected: {reason}'
-
-    def stop(self, now: float, state: str, message: str) -> None:
-        """Ramp the rotors to zero from the last command; then report ``state``."""
+        ``state`` is ``stopping`` (it becomes ``idle`` when the ramp ends) or ``aborted``
+        (kept)."""
         self.plan = None
         self.tracker = None
         self.holding = False
-        if self.robot is not None and np.any(self.last != 0):
+        if self.ramp is None and self.robot is not None and np.any(self.last != 0):
             self.ramp = Ramp(now, self.last.copy(), stop_duration(self.robot, self.last))
-        self._after_ramp = (state, message)
-        self.state = 'executing' if state == 'preempted' else state
-        self.message = message
+        self.state, self.message = state, message
+        if self.ramp is None and state == 'stopping':
+            self.state = 'idle'
 
     def command(self, now: float, measurement: Measurement | None = None
                 ) -> tuple[Vec, Vec] | None:
@@ -281,9 +275,8 @@ class Execution:
         self.last = w.copy()
         if done:
             self.ramp = None
-            state, message = self._after_ramp
-            if state != 'preempted':
-                self.state, self.message = state, message
+            if self.state == 'stopping':
+                self.state = 'idle'
             self._finished = True
         return w, u
 

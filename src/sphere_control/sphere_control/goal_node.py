@@ -1,25 +1,42 @@
-"""``sphere_goal``: publish one goal path (from a CSV file or a preset) and exit."""
+"""``sphere_goal``: send one goal path (from a CSV file or a preset); optionally follow it.
+
+Without ``--wait`` the path is published on ``goal_path`` and the program exits once a
+subscriber has it. With ``--wait`` the goal goes through the planner's action
+``<planner>/follow_path`` (sphere_interfaces/action/FollowPath) when it is there, else on the
+topic, followed on ``<planner>/goal_status`` by the id the planner gave it (found by the goal's
+header stamp, which is unique to this run); the program prints the result and exits 0 only if
+the goal succeeded. Ctrl-C while waiting cancels the goal (the ball is brought to rest).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from typing import Sequence
 
+import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
 from sphere_common.errors import SphereError
+from sphere_common.rotations import parse_quaternion
 from sphere_control.cli.plan import read_path_csv
 from sphere_control.goals import preset_path, PRESETS
 
 DESCRIPTION = """\
-Publish one nav_msgs/Path on goal_path (reliable, volatile, like Nav2's planner) from a CSV of
-waypoints (header x,y) or from a preset, wait until a subscriber has it, and exit."""
+Send one nav_msgs/Path goal to sphere_planner from a CSV of waypoints (header x,y) or from a
+preset. Without --wait: publish it on goal_path (reliable, volatile, like Nav2's planner) and
+exit. With --wait: send it through the planner's follow_path action (or the topic when there is
+no action server), follow it to its end, print the result; exit code 0 only on success."""
+
+#: Exit codes of --wait.
+EXIT_SUCCEEDED, EXIT_FAILED, EXIT_ERROR, EXIT_INTERRUPTED = 0, 3, 1, 130
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,12 +50,29 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--seed', type=int, default=0, help='seed of the random preset')
     parser.add_argument('--frame', default='odom', help='frame_id of the path')
     parser.add_argument('--offset', default='0,0', help='x,y added to every point [m]')
-    parser.add_argument('--wait', type=float, default=10.0,
-                        help='how long to wait for a subscriber [s]')
+    parser.add_argument('--orientation', default='1,0,0,0',
+                        help='w,x,y,z of the last pose (the required final orientation)')
+    parser.add_argument('--require-orientation', action='store_true',
+                        help='with the action: the orientation of the last pose is required '
+                        '(on the topic, the final_orientation parameter of the planner decides)')
+    parser.add_argument('--wait', action='store_true',
+                        help='follow the goal to its end and print the result; exit 0 only '
+                        'on success')
+    parser.add_argument('--topic', action='store_true',
+                        help='with --wait: use goal_path and goal_status even if the action '
+                        'is there')
+    parser.add_argument('--planner', default='sphere_planner',
+                        help='name of the planner node (relative to the namespace)')
+    parser.add_argument('--timeout', type=float, default=0.0,
+                        help='with --wait: give up (and cancel) after this long [s]; 0: never')
+    parser.add_argument('--connect-timeout', type=float, default=10.0,
+                        help='how long to wait for the planner to be there [s]')
     return parser
 
 
-def make_path(points, frame: str) -> Path:
+def make_path(points, frame: str, quat=(1.0, 0.0, 0.0, 0.0)) -> Path:
+    """A nav_msgs/Path through ``points`` (n, 2); the last pose has orientation ``quat``
+    (w, x, y, z), the others the identity."""
     msg = Path()
     msg.header.frame_id = frame
     for x, y in points:
@@ -47,7 +81,166 @@ def make_path(points, frame: str) -> Path:
         pose.pose.position.x, pose.pose.position.y = float(x), float(y)
         pose.pose.orientation.w = 1.0
         msg.poses.append(pose)
+    if msg.poses:
+        o = msg.poses[-1].pose.orientation
+        o.w, o.x, o.y, o.z = (float(v) for v in quat)
     return msg
+
+
+def describe(state: str, message: str, position_error: float,
+             orientation_error: float) -> str:
+    """One line about an ended goal."""
+    text = message if message.startswith(f'goal {state}') else f'{state}: {message}'
+    if math.isfinite(position_error):
+        text += f'; position error {position_error * 1e3:.2f} mm'
+    if math.isfinite(orientation_error):
+        text += f', orientation error {math.degrees(orientation_error):.3f} deg'
+    return text
+
+
+class StatusFollower:
+    """Finds one goal in a stream of GoalStatus reports and notices its end.
+
+    The goal is recognised by its echoed header (stamp, frame_id); from then on its id is
+    followed. ``end`` is the report that ended it: its own final report, or the first report
+    about a newer goal (then its own final report was overwritten on the depth-1 topic).
+    """
+
+    def __init__(self, stamp: tuple[int, int], frame_id: str) -> None:
+        self.stamp, self.frame_id = stamp, frame_id
+        self.goal_id = 0
+        self.end = None
+
+    def update(self, report):
+        """Take one report; returns the ending report once there is one."""
+        if self.end is not None:
+            return self.end
+        if not self.goal_id and (report.goal_stamp.sec, report.goal_stamp.nanosec) == \
+                self.stamp and report.goal_frame_id == self.frame_id:
+            self.goal_id = report.goal_id
+            print(f'sphere_goal: goal {report.goal_id} (topic)')
+        if self.goal_id and (report.goal_id == self.goal_id and not report.active
+                             or report.goal_id > self.goal_id):
+            self.end = report
+        return self.end
+
+
+class Client:
+    """The ROS side of sphere_goal."""
+
+    def __init__(self, node, args: argparse.Namespace) -> None:
+        self.node, self.args = node, args
+        self.deadline = math.inf if args.timeout <= 0 else time.monotonic() + args.timeout
+
+    def spin_until(self, predicate, deadline: float) -> bool:
+        while not predicate() and time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+        return bool(predicate())
+
+    def publish(self, msg: Path, wait: bool) -> int:
+        """On goal_path; with ``wait``, follow the goal on goal_status by its stamp."""
+        from sphere_interfaces.msg import GoalStatus
+        node, args = self.node, self.args
+        reports: list = []
+        if wait:
+            node.create_subscription(
+                GoalStatus, f'{args.planner}/goal_status', reports.append,
+                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        pub = node.create_publisher(Path, 'goal_path',
+                                    QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        connect = time.monotonic() + args.connect_timeout
+        if not self.spin_until(lambda: pub.get_subscription_count() > 0, connect):
+            print('sphere_goal: error: nobody subscribes to goal_path', file=sys.stderr)
+            return EXIT_ERROR
+        if wait and not self.spin_until(lambda: bool(reports), connect):
+            print(f'sphere_goal: error: no report on {args.planner}/goal_status',
+                  file=sys.stderr)
+            return EXIT_ERROR
+        msg.header.stamp = node.get_clock().now().to_msg()
+        pub.publish(msg)
+        if not wait:
+            self.spin_until(lambda: False, time.monotonic() + 0.5)
+            print(f'sphere_goal: published {len(msg.poses)} poses on {pub.topic_name}')
+            return EXIT_SUCCEEDED
+        follow = StatusFollower((msg.header.stamp.sec, msg.header.stamp.nanosec),
+                                msg.header.frame_id)
+
+        def ended():
+            while reports:
+                follow.update(reports.pop(0))
+            return follow.end is not None
+
+        try:
+            self.spin_until(ended, self.deadline)
+        except KeyboardInterrupt:
+            self.cancel_topic(msg.header.frame_id)
+            print('sphere_goal: interrupted: goal cancelled', file=sys.stderr)
+            return EXIT_INTERRUPTED
+        r = follow.end
+        if r is None:
+            self.cancel_topic(msg.header.frame_id)
+            print('sphere_goal: error: timed out; goal cancelled', file=sys.stderr)
+            return EXIT_FAILED
+        if r.goal_id != follow.goal_id:
+            print(f'sphere_goal: goal {follow.goal_id} ended: superseded by goal {r.goal_id}')
+            return EXIT_FAILED
+        print(f'sphere_goal: goal {r.goal_id} ' + describe(r.state, r.message, math.nan, math.nan))
+        return EXIT_SUCCEEDED if r.state == 'succeeded' else EXIT_FAILED
+
+    def cancel_topic(self, frame: str) -> None:
+        pub = self.node.create_publisher(
+            Path, 'goal_path', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        empty = Path()
+        empty.header.frame_id = frame
+        pub.publish(empty)
+        self.spin_until(lambda: False, time.monotonic() + 0.5)
+
+    def send_action(self, client, msg: Path) -> int:
+        """Through the follow_path action: feedback while it runs, then the result."""
+        from sphere_interfaces.action import FollowPath
+        from action_msgs.msg import GoalStatus as ActionStatus
+        goal = FollowPath.Goal(path=msg, orientation_required=self.args.require_orientation)
+        goal.path.header.stamp = self.node.get_clock().now().to_msg()
+        last = ['']
+
+        def on_feedback(fb):
+            f = fb.feedback
+            if f.state != last[0]:
+                last[0] = f.state
+                print(f'sphere_goal: goal {f.goal_id} {f.state}')
+
+        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
+        handle = None
+        try:
+            if not self.spin_until(sent.done, time.monotonic() + self.args.connect_timeout):
+                print('sphere_goal: error: the planner did not answer the goal request',
+                      file=sys.stderr)
+                return EXIT_ERROR
+            handle = sent.result()
+            if not handle.accepted:
+                print('sphere_goal: goal refused by the action server', file=sys.stderr)
+                return EXIT_FAILED
+            result = handle.get_result_async()
+            if not self.spin_until(result.done, self.deadline):
+                self.cancel_action(handle)
+                print('sphere_goal: error: timed out; goal cancelled', file=sys.stderr)
+                return EXIT_FAILED
+        except KeyboardInterrupt:
+            if handle is not None:
+                self.cancel_action(handle)
+            print('sphere_goal: interrupted: goal cancelled', file=sys.stderr)
+            return EXIT_INTERRUPTED
+        answer = result.result()
+        r = answer.result
+        text = describe(r.state, r.message, r.position_error, r.orientation_error)
+        print(f'sphere_goal: goal {r.goal_id} {text}')
+        ok = answer.status == ActionStatus.STATUS_SUCCEEDED and r.state == 'succeeded'
+        return EXIT_SUCCEEDED if ok else EXIT_FAILED
+
+    def cancel_action(self, handle) -> None:
+        done = handle.cancel_goal_async()
+        self.spin_until(done.done, time.monotonic() + 5.0)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -57,29 +250,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         pts = read_path_csv(args.csv) if args.csv else preset_path(
             args.preset, args.radius, args.scale, args.seed)
         dx, dy = (float(v) for v in args.offset.split(','))
-        pts = pts + [dx, dy]
+        pts = np.asarray(pts) + [dx, dy]
+        quat = parse_quaternion([float(v) for v in args.orientation.split(',')],
+                                '--orientation')
     except (SphereError, ValueError) as exc:
         print(f'sphere_goal: error: {exc}', file=sys.stderr)
-        return 1
-    rclpy.init(args=args_all)
+        return EXIT_ERROR
+    # Ctrl-C stays a KeyboardInterrupt (the goal is cancelled before the context goes)
+    rclpy.init(args=args_all, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('sphere_goal')
     try:
-        pub = node.create_publisher(Path, 'goal_path',
-                                    QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        deadline = time.monotonic() + args.wait
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if pub.get_subscription_count() == 0:
-            print('sphere_goal: error: nobody subscribes to goal_path', file=sys.stderr)
-            return 1
-        msg = make_path(pts, args.frame)
-        msg.header.stamp = node.get_clock().now().to_msg()
-        pub.publish(msg)
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        print(f'sphere_goal: published {len(pts)} poses on {pub.topic_name}')
-        return 0
+        client = Client(node, args)
+        msg = make_path(pts, args.frame, quat)
+        if args.wait and not args.topic:
+            from rclpy.action import ActionClient
+            from sphere_interfaces.action import FollowPath
+            action = ActionClient(node, FollowPath, f'{args.planner}/follow_path')
+            if client.spin_until(action.server_is_ready,
+                                 time.monotonic() + min(args.connect_timeout, 3.0)):
+                return client.send_action(action, msg)
+            print('sphere_goal: no follow_path action server: using goal_path and '
+                  'goal_status', file=sys.stderr)
+        return client.publish(msg, args.wait)
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -6,26 +6,31 @@ On a goal it plans from the state odometry reports (the ball must be at rest) an
 plan on the node clock: rotor speeds on ``rotor_speed_controller/commands`` and voltages on
 ``rotor_voltage_controller/commands`` at ``command_rate_hz``; the whole plan once on
 ``rotor_trajectory_controller/joint_trajectory``; the planned contact path on ``planned_path``
-(transient local). Status on ``/diagnostics``.
+(transient local). Status on ``/diagnostics`` and, per goal (with its id), on
+``~/goal_status`` (sphere_interfaces/GoalStatus, reliable, transient local, depth 1). Goals also
+come through the action ``~/follow_path`` (sphere_interfaces/action/FollowPath), with the same
+semantics as the topic: see :mod:`sphere_control.goal_executor`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import threading
 import time
 from typing import Any, Sequence
 
-import numpy as np
 import rclpy.clock
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+from sphere_interfaces.action import FollowPath
+from sphere_interfaces.msg import GoalStatus
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -33,16 +38,13 @@ from visualization_msgs.msg import MarkerArray
 from sphere_common import ros_diagnostics
 from sphere_common.errors import SphereError
 from sphere_common.node_main import run_node
-from sphere_common.robot import robot_from_flat, RobotParams
+from sphere_common.robot import robot_from_flat
 from sphere_common.ros_params import declare_table, plain_value
 from sphere_control import ros_conversions as conv
-from sphere_common.rotations import parse_quaternion
-from sphere_control.curves.waypoints import clean_points
-from sphere_control.execution import Execution, Feedback, prepare
-from sphere_control.feedback import Measurement
+from sphere_control.goal_executor import GoalEnded, GoalExecutor, GoalRecord, GoalSettings
+from sphere_control.goal_executor import GoalState, Log, PlanStarted, StatusChanged
 from sphere_control.maneuver import Plan
 from sphere_control.plan_worker import PlanWorker
-from sphere_control.planning import PlanOptions
 from sphere_control.planner_params import check_planner, feedback_from, NODE_NAME
 from sphere_control.planner_params import options_from
 from sphere_control.planner_params import PLANNER_TABLE
@@ -54,27 +56,16 @@ nav_msgs/Path goals: the control law (4.7), spin in place (4.6), the algorithm o
 the motor model. Streams rotor speeds and voltages, publishes the whole timed plan as a
 JointTrajectory and reports on /diagnostics."""
 
-#: Ball motion (|v| + |Omega| from odometry) below which the ball counts as at rest.
-REST_MOTION = 1e-3
-#: How long a preempting goal waits for the ball to come to rest after the stop ramp [s]
-#: (the ramp itself is at most a few seconds, plus the time the ball takes to settle).
-PREEMPT_REST_TIMEOUT = 13.0
 #: Period of the odometry watchdog [s] (steady clock).
 WATCHDOG_PERIOD = 0.1
-
-
-@dataclass(frozen=True)
-class OdomSample:
-    """The latest odometry: contact point, orientation, motion, arrival (steady clock)."""
-
-    xy: np.ndarray
-    quat: np.ndarray
-    motion: float
-    received: float
+#: Action feedback while executing [Hz] (and at each change of the goal's state).
+FEEDBACK_RATE = 5.0
 
 
 class PlannerNode(Node):
-    """Thin node around :class:`sphere_control.execution.Execution`.
+    """Thin node around :class:`sphere_control.goal_executor.GoalExecutor`: it converts
+    messages, calls the executor, publishes the commands a tick returns and turns the
+    executor's events into log lines, statuses and action results.
 
     Planning runs on a :class:`sphere_control.plan_worker.PlanWorker` thread; its result wakes
     the executor through a guard condition, and the plan starts on the node clock when it is
@@ -86,18 +77,15 @@ class PlannerNode(Node):
         self.values = declare_table(self, PLANNER_TABLE, check_planner)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         self.joints = list(self.values['joints'])
-        self.execution = Execution()
-        self.odom: OdomSample | None = None
-        self.odom_meas: Measurement | None = None
-        self.rotor_speeds: np.ndarray | None = None
-        self.pending: conv.GoalPath | None = None
-        self.started_wall = 0.0
-        self.pending_since = 0.0
         self.clock_problem = ''
         self.clock_note = ''
         self.plan_publisher: threading.Thread | None = None
         self._ready: tuple[int, Any] | None = None
         self._ready_lock = threading.Lock()
+        #: goal id -> (action goal handle, future of the goal's end)
+        self.action_goals: dict[int, tuple[Any, Future]] = {}
+        self._feedback_every = 1
+        self._ticks = 0
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -120,22 +108,32 @@ class PlannerNode(Node):
                                                event_callbacks=quiet)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10,
                                               event_callbacks=quiet)
+        self.status_pub = self.create_publisher(GoalStatus, '~/goal_status', latched,
+                                                event_callbacks=quiet)
+        self.worker = PlanWorker(self._deliver)
+        self.goals = GoalExecutor(self.worker, self.goal_settings)
         # raw: a 100,000-pose Path read from its bytes costs milliseconds, not seconds
         self.create_subscription(Path, 'goal_path', self.on_goal_bytes, reliable, raw=True)
         self.create_subscription(Odometry, 'odom', self.on_odom, reliable)
         self.create_subscription(JointState, 'joint_states', self.on_joints, reliable)
+        self.action_server = ActionServer(
+            self, FollowPath, '~/follow_path', execute_callback=self.execute_action,
+            goal_callback=lambda request: GoalResponse.ACCEPT,
+            cancel_callback=self.cancel_action)
         self.plan_ready = self.create_guard_condition(self.on_plan_ready)
-        self.worker = PlanWorker(self._deliver)
         # The command tick runs only while there is something to command (a plan, a stop
         # ramp, a held goal, a goal waiting for rest or odometry): an idle planner costs
         # nothing but its subscriptions.
         self.tick_timer = self.create_timer(1.0 / self.values['command_rate_hz'], self.on_tick)
         self.tick_timer.cancel()
-        self.create_timer(1.0, self.publish_diagnostics)
+        self._feedback_every = max(1, round(self.values['command_rate_hz'] / FEEDBACK_RATE))
+        self.create_timer(1.0, self.on_status_timer)
         # The odometry watchdog runs on the steady wall clock: on sim time a simulator that
         # stopped would also stop the node's clock, and nothing would notice.
         self.create_timer(WATCHDOG_PERIOD, self.check_odometry, clock=rclpy.clock.Clock(
             clock_type=rclpy.clock.ClockType.STEADY_TIME))
+        self.publish_status(None)       # (latched: a client learns the planner is there)
+        self.publish_diagnostics()
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -151,12 +149,20 @@ class PlannerNode(Node):
             if p.name in self.values:
                 self.values[p.name] = plain_value(p.value)
 
+    def goal_settings(self) -> GoalSettings:
+        """What the next goal is checked and planned with: the current parameter values."""
+        values = dict(self.values)
+        return GoalSettings(robot_from_flat(values), options_from(values),
+                            feedback_from(values), values['frame_id'],
+                            int(values['max_waypoints']),
+                            values['final_orientation'] == 'path',
+                            float(values['trajectory_rate_hz']))
+
     # -- inputs -------------------------------------------------------------------------------
     def on_odom(self, msg: Odometry) -> None:
-        xy, q, motion = conv.odom_state(msg)
+        sample = conv.odometry_from_msg(msg, time.monotonic(), self.now_s())
+        self.goals.on_odometry(sample)
         stamp = conv.stamp_seconds(msg.header.stamp)
-        self.odom = OdomSample(xy, q, motion, time.monotonic())
-        self.odom_meas = conv.measurement(msg, np.zeros(3), self.now_s())
         if self.clock_problem or abs(self.now_s() - stamp) > self.param('clock_tolerance'):
             self.check_time_base(stamp)
 
@@ -170,13 +176,14 @@ class PlannerNode(Node):
             self.get_logger().warning(verdict.message)
             self.clock_note = verdict.message
             self.set_parameters([Parameter('use_sim_time', value=verdict.action == 'follow_sim')])
-            self.pending_since = self.now_s()
+            self.goals.clock_changed(self.now_s())
             return
         if verdict.action == 'wait':
             return
         problem = verdict.message if verdict.action == 'mismatch' else ''
         changed = bool(problem) != bool(self.clock_problem)
         self.clock_problem = problem        # (the message's figures follow every odometry)
+        self.goals.set_clock_problem(problem)
         if changed:
             if problem:
                 self.get_logger().error(problem)
@@ -187,103 +194,54 @@ class PlannerNode(Node):
     def on_joints(self, msg: JointState) -> None:
         speeds = conv.rotor_speeds(msg, self.joints)
         if speeds is not None:
-            self.rotor_speeds = speeds
-
-    def measurement(self) -> Measurement | None:
-        """The latest measured state for the closed loop (rotor speeds: joint_states, or the
-        last command while none has arrived)."""
-        if self.odom_meas is None:
-            return None
-        m = self.odom_meas
-        speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
-        return Measurement(m.t, m.xy, m.quat, m.omega, speeds)
+            self.goals.on_rotor_speeds(speeds)
 
     def check_odometry(self) -> None:
-        timeout = self.param('odom_timeout')
-        if timeout <= 0 or not self.execution.moving or self.odom is None:
-            return
-        # Count from the later of the last odometry and the start of the execution.
-        age = time.monotonic() - max(self.odom.received, self.started_wall)
-        if age > timeout and self.execution.state == 'executing':
-            self.pending = None
-            self.execution.stop(self.now_s(), 'aborted',
-                                f'aborted: no odometry for {age:.2f} s (odom_timeout '
-                                f'{timeout:g} s); rotors ramped to zero')
-            self.get_logger().error(self.execution.message)
-            self.publish_diagnostics()
+        self.goals.watchdog(self.now_s(), time.monotonic(), self.param('odom_timeout'))
+        self.handle_events()
 
     # -- goals --------------------------------------------------------------------------------
     def on_goal_bytes(self, data: bytes) -> None:
         try:
             goal = conv.goal_from_cdr(data)
         except SphereError as exc:
-            self.reject(str(exc))
+            self.goals.on_unreadable_goal(str(exc))
+            self.handle_events()
             return
         self.on_goal(goal)
 
-    def on_goal(self, msg: conv.GoalPath) -> None:
-        if self.execution.moving:
-            # Preempt (or cancel, for an empty path): stop smoothly, then plan from rest.
-            empty = msg.size == 0
-            self.pending = None if empty else msg
-            self.pending_since = self.now_s()
-            if self.execution.ramp is None:
-                self.execution.stop(self.now_s(), 'rejected' if empty else 'preempted',
-                                    'goal cancelled by an empty path: ball brought to rest'
-                                    if empty else 'preempted by a new goal: bringing the '
-                                    'ball to rest first')
-            self.get_logger().info(self.execution.message)
-            return
-        self.plan_goal(msg)
+    def on_goal(self, goal: conv.GoalPath, source: str = 'topic',
+                orientation_required: bool | None = None) -> GoalRecord:
+        record = self.goals.on_goal(goal, self.now_s(), source, orientation_required)
+        self.handle_events()
+        return record
 
-    def plan_goal(self, msg: conv.GoalPath) -> None:
-        """Check a goal and hand it to the planning thread (a newer goal supersedes it)."""
-        self.worker.cancel()
-        try:
-            values, robot, options, feedback = self.goal_settings()
-            conv.check_goal(msg, values['frame_id'], values['max_waypoints'])
-            pts, q_last = msg.points, msg.last_quat
-            clean_points(pts)
-            if values['final_orientation'] == 'path':
-                parse_quaternion(q_last, 'final orientation (last pose)')
-            if self.clock_problem:
-                raise SphereError(self.clock_problem)
-            if self.odom is None:
-                # A valid goal that arrives before the first odometry waits for it.
-                self.pending, self.pending_since = msg, self.now_s()
-                self.execution.message = 'goal received: waiting for odometry on odom'
-                self.tick_timer.reset()
-                return
-            if self.odom.motion > REST_MOTION:
-                raise SphereError(f'the ball is moving (|v| + |Omega| = {self.odom.motion:.3g});'
-                                  ' a plan starts at rest')
-            qf = q_last if values['final_orientation'] == 'path' else None
-            args = (pts, self.odom.xy, self.odom.quat, qf, robot, options, feedback)
-        except (SphereError, ValueError) as exc:
-            # ValueError: numerical input checks of numpy/scipy on a degenerate goal; the goal
-            # is rejected and the node keeps serving.
-            self.reject(str(exc))
-            return
-        self.execution.planning(f'planning a goal of {msg.size} poses')
+    async def execute_action(self, goal_handle: Any) -> FollowPath.Result:
+        """A FollowPath goal: the same goal executor as the topic; the coroutine waits (on a
+        future, without blocking the executor) for the goal's end."""
+        request = goal_handle.request
+        done = Future()
+        record = self.goals.on_goal(conv.goal_from_msg(request.path), self.now_s(), 'action',
+                                    bool(request.orientation_required))
+        self.action_goals[record.goal_id] = (goal_handle, done)
+        self.handle_events()
+        await done
+        self.action_goals.pop(record.goal_id, None)
+        if record.state == GoalState.SUCCEEDED:
+            goal_handle.succeed()
+        elif record.state == GoalState.CANCELED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        return conv.follow_path_result(record, FollowPath.Result())
 
-        def job():
-            start = time.perf_counter()
-            prepared = prepare(*args)
-            return prepared, feedback, values['trajectory_rate_hz'], time.perf_counter() - start
-        self.worker.submit(job)
-        self.publish_diagnostics()
-
-    def goal_settings(self) -> tuple[dict[str, Any], RobotParams, PlanOptions,
-                                     Feedback | None]:
-        """What the next goal is planned with: the current parameter values, the robot, the
-        plan options and the closed-loop settings (None in open loop)."""
-        values = dict(self.values)
-        return values, robot_from_flat(values), options_from(values), feedback_from(values)
-
-    def reject(self, reason: str) -> None:
-        self.execution.reject(reason)
-        self.get_logger().error(f'goal rejected: {reason}')
-        self.publish_diagnostics()
+    def cancel_action(self, goal_handle: Any) -> CancelResponse:
+        for goal_id, (handle, _) in self.action_goals.items():
+            if handle is goal_handle:
+                ok = self.goals.cancel(goal_id, self.now_s(), 'goal canceled by the client')
+                self.handle_events()
+                return CancelResponse.ACCEPT if ok else CancelResponse.REJECT
+        return CancelResponse.REJECT
 
     def _deliver(self, token: int, result: Any) -> None:
         """Planning thread: keep the result and wake the executor."""
@@ -293,34 +251,52 @@ class PlannerNode(Node):
 
     def on_plan_ready(self) -> None:
         """Executor thread: start the plan that is ready (now is its start time), send its
-        first command at once, then publish the plan's messages from a helper thread."""
+        first command at once."""
         with self._ready_lock:
             ready, self._ready = self._ready, None
-        if ready is None or not self.worker.is_current(ready[0]) or self.execution.moving:
+        if ready is None:
             return
-        result = ready[1]
-        if isinstance(result, (SphereError, ValueError)):
-            self.reject(str(result))
-            return
-        if isinstance(result, Exception):
-            self.reject(f'planning failed: {type(result).__name__}: {result}')
-            return
-        (plan, goal), feedback, trajectory_rate, planning_time = result
-        if self.clock_problem:
-            self.reject(self.clock_problem)
-            return
-        self.execution.begin(plan, goal, self.now_s(), feedback)
-        self.started_wall = time.monotonic()
+        self.goals.on_plan_ready(ready[0], ready[1], self.now_s(), time.monotonic())
+        self.handle_events()
+
+    def handle_events(self) -> None:
+        """Turn the executor's events into log lines, statuses, plan messages and action
+        results; run the command tick while it has work."""
+        status_changed = False
+        for event in self.goals.events():
+            if isinstance(event, Log):
+                self.log(event)
+            elif isinstance(event, StatusChanged):
+                status_changed = True
+                self.publish_status(event.record)
+            elif isinstance(event, PlanStarted):
+                self.start_plan(event)
+            elif isinstance(event, GoalEnded):
+                entry = self.action_goals.get(event.record.goal_id)
+                if entry is not None and not entry[1].done():
+                    entry[1].set_result(True)
+        if status_changed:
+            self.publish_diagnostics()
+        if self.goals.needs_tick and self.tick_timer.is_canceled():
+            self.tick_timer.reset()
+
+    def log(self, event: Log) -> None:
+        # (one call site per severity: rclpy refuses a severity change at one call site)
+        if event.level == 'error':
+            self.get_logger().error(event.text)
+        elif event.level == 'warning':
+            self.get_logger().warning(event.text)
+        else:
+            self.get_logger().info(event.text)
+
+    def start_plan(self, event: PlanStarted) -> None:
+        """The plan started: first command at once, then its messages from a helper thread."""
         self.tick_timer.reset()
         self.on_tick()
-        self.get_logger().info(f'executing: {len(plan.phases)} phases, '
-                               f'{plan.path_length:.3f} m in {plan.duration:.3f} s (planned '
-                               f'in {planning_time * 1e3:.0f} ms)')
-        self.publish_diagnostics()
         stamp = self.get_clock().now().to_msg()
         self.plan_publisher = threading.Thread(
             target=self.publish_plan, daemon=True,
-            args=(plan, None if feedback else trajectory_rate, stamp))
+            args=(event.plan, event.trajectory_rate, stamp))
         self.plan_publisher.start()
 
     def publish_plan(self, plan: Plan, trajectory_rate: float | None, stamp: Any) -> None:
@@ -337,46 +313,61 @@ class PlannerNode(Node):
 
     # -- commands -----------------------------------------------------------------------------
     def on_tick(self) -> None:
-        if self.execution.holding and self.odom is not None \
-                and time.monotonic() - self.odom.received > max(self.param('odom_timeout'),
-                                                                0.5):
-            self.execution.holding = False      # no odometry: stop holding the goal
-            self.get_logger().warning('odometry lost: no longer holding the ball at the goal')
-        command = self.execution.command(self.now_s(), self.measurement())
-        if self.pending is not None and self.execution.stopped:
-            self.start_pending()
-        if command is None:
-            if self.pending is None and not self.execution.moving:
-                self.tick_timer.cancel()
-            return
-        speeds, volts = command
-        self.speed_pub.publish(conv.float_array(speeds))
-        self.volt_pub.publish(conv.float_array(volts))
-        if self.execution.just_finished():
-            self.get_logger().info(f'goal {self.execution.state}')
-            self.publish_diagnostics()
+        command = self.goals.tick(self.now_s(), time.monotonic(), self.param('odom_timeout'))
+        if command is not None:
+            speeds, volts = command
+            self.speed_pub.publish(conv.float_array(speeds))
+            self.volt_pub.publish(conv.float_array(volts))
+        self._ticks += 1
+        if self._ticks % self._feedback_every == 0:
+            self.publish_feedback()
+        self.handle_events()
+        if not self.goals.needs_tick:
+            self.tick_timer.cancel()
 
-    def start_pending(self) -> None:
-        """Plan the preempting goal once the ball is at rest."""
-        if self.odom is not None and self.odom.motion <= REST_MOTION:
-            msg, self.pending = self.pending, None
-            self.plan_goal(msg)
-        elif self.now_s() - self.pending_since > PREEMPT_REST_TIMEOUT:
-            self.pending = None
-            self.reject('no odometry received on odom' if self.odom is None else
-                        'the ball did not come to rest after the preemption')
+    # -- status -------------------------------------------------------------------------------
+    def publish_feedback(self) -> None:
+        record = self.goals.current
+        if record is None or not record.active or record.goal_id not in self.action_goals:
+            return
+        handle = self.action_goals[record.goal_id][0]
+        if handle.is_active:
+            handle.publish_feedback(conv.follow_path_feedback(
+                record, self.goals.progress(record, self.now_s()),
+                self.goals.distance_to_goal(record), self.goals.tracking_error(self.now_s()),
+                FollowPath.Feedback()))
+
+    def publish_status(self, record: GoalRecord | None) -> None:
+        """One report on ~/goal_status about ``record``."""
+        now = self.now_s()
+        self.status_pub.publish(conv.goal_status_to_msg(
+            record, self.goals.progress(record, now), self.goals.distance_to_goal(record),
+            self.get_clock().now().to_msg(), GoalStatus()))
+        if record is not None and record.goal_id in self.action_goals:
+            self.publish_feedback()
+
+    def on_status_timer(self) -> None:
+        """1 Hz: /diagnostics, and ~/goal_status while a goal is active."""
+        record = self.goals.reported
+        if record is not None and record.active:
+            self.publish_status(record)
+        self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:
-        ex = self.execution
-        xy = self.odom.xy if self.odom is not None else None
-        level = {'rejected': 'error', 'aborted': 'error'}.get(ex.state, 'ok')
-        message = ex.message
-        values = {'state': ex.state, 'progress': ex.progress(self.now_s()),
-                  'plan_duration': ex.duration, 'distance_to_goal': ex.distance_to_goal(xy),
+        goals = self.goals
+        ex = goals.execution
+        record = goals.reported
+        state = record.state if record is not None else GoalState.IDLE
+        message = record.message if record is not None else 'waiting for a goal on goal_path'
+        level = {GoalState.REJECTED: 'error', GoalState.ABORTED: 'error'}.get(state, 'ok')
+        values = {'state': str(state), 'goal_id': record.goal_id if record else 0,
+                  'progress': goals.progress(record, self.now_s()),
+                  'plan_duration': record.plan_duration if record else 0.0,
+                  'distance_to_goal': goals.distance_to_goal(record),
                   'mode': self.param('mode'), 'saturated': ex.saturated,
                   'voltage_saturated': ex.voltage_saturated, 'holding_goal': ex.holding,
                   'use_sim_time': bool(self.param('use_sim_time')),
-                  'odometry_received': self.odom is not None}
+                  'odometry_received': goals.odom is not None}
         if self.clock_note:
             values['time_base'] = self.clock_note
         if (ex.saturated or ex.voltage_saturated) and level == 'ok':
@@ -397,6 +388,7 @@ class PlannerNode(Node):
         self.worker.close()
         if self.plan_publisher is not None:
             self.plan_publisher.join(timeout=10.0)
+        self.action_server.destroy()
         super().destroy_node()
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import struct
 from typing import Sequence
 
@@ -10,35 +9,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, Pose, PoseStamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from sphere_common.errors import PlanningError
-from sphere_common.rotations import quat_to_matrix
+from sphere_common.rotations import angle_between, quat_to_matrix
+from sphere_control.goal_executor import GoalPath, GoalRecord, OdomSample
 from sphere_control.maneuver import PlanTable
 
 Vec = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class GoalPath:
-    """A goal path as the planner uses it.
-
-    :param frame_id: the path's header frame.
-    :param points: waypoints (n, 2) [m].
-    :param last_quat: the last pose's orientation (w, x, y, z), None for an empty path.
-    """
-
-    frame_id: str
-    points: Vec
-    last_quat: Vec | None
-
-    @property
-    def size(self) -> int:
-        return int(self.points.shape[0])
 
 
 def goal_from_msg(msg: Path) -> GoalPath:
@@ -49,7 +31,8 @@ def goal_from_msg(msg: Path) -> GoalPath:
     if msg.poses:
         o = msg.poses[-1].pose.orientation
         q = np.array([o.w, o.x, o.y, o.z], dtype=float)
-    return GoalPath(msg.header.frame_id, pts, q)
+    stamp = msg.header.stamp
+    return GoalPath(msg.header.frame_id, pts, q, (stamp.sec, stamp.nanosec))
 
 
 _POSE_MIN_BYTES = 8 + 4 + 1 + 56    # stamp, string length, NUL, position and orientation
@@ -80,6 +63,7 @@ def goal_from_cdr(data: bytes) -> GoalPath:
             return buf[pos + 4:pos + 4 + max(size - 1, 0)].decode('utf-8', 'replace'), \
                 pos + 4 + size
 
+        stamp = struct.unpack_from(e + 'iI', buf, 4)
         frame, pos = string(align(4, 4) + 8)
         pos = align(pos, 4)
         (count,) = struct.unpack_from(e + 'I', buf, pos)
@@ -109,20 +93,7 @@ def goal_from_cdr(data: bytes) -> GoalPath:
     except struct.error as exc:
         raise PlanningError(f'goal_path: truncated message ({exc})') from exc
     quat = np.array([last[6], last[3], last[4], last[5]]) if count else None
-    return GoalPath(frame, pts, quat)
-
-
-def check_goal(goal: GoalPath, frame: str, max_points: int) -> None:
-    """Frame and size of a goal (validity of the points is checked by the planner).
-
-    :raises PlanningError: on a wrong frame or too many poses.
-    """
-    if goal.frame_id and goal.frame_id != frame:
-        raise PlanningError(f'goal path is in frame {goal.frame_id!r}, but the odometry '
-                            f'frame is {frame!r} (no tf here): publish it in {frame!r}')
-    if goal.size > max_points:
-        raise PlanningError(f'goal path has {goal.size} poses, more than max_waypoints = '
-                            f'{max_points}')
+    return GoalPath(frame, pts, quat, stamp)
 
 
 def odom_state(msg: Odometry) -> tuple[Vec, Vec, float]:
@@ -139,6 +110,18 @@ def odom_state(msg: Odometry) -> tuple[Vec, Vec, float]:
     return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z]), motion
 
 
+def odometry_from_msg(msg: Odometry, received: float, now: float) -> OdomSample:
+    """The planner's view of one odometry message (one conversion for planning and the closed
+    loop): contact point, orientation, Omega in body axes (twist.angular), the motion that
+    decides rest (:func:`odom_state`), its stamp (``now`` when it has none) and its arrival
+    time on the steady clock."""
+    xy, q, motion = odom_state(msg)
+    w = msg.twist.twist.angular
+    stamp = stamp_seconds(msg.header.stamp)
+    return OdomSample(stamp if stamp > 0 else now, xy, q, np.array([w.x, w.y, w.z]), motion,
+                      received)
+
+
 def rotor_speeds(msg, joints: Sequence[str]) -> Vec | None:
     """Rotor speeds of a sensor_msgs/JointState in the order of ``joints`` (None when the
     message lacks one of them or a speed is not finite)."""
@@ -153,17 +136,6 @@ def rotor_speeds(msg, joints: Sequence[str]) -> Vec | None:
 def stamp_seconds(stamp) -> float:
     """A builtin_interfaces/Time as seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec
-
-
-def measurement(msg: Odometry, rotor_speed: Vec, now: float):
-    """The closed loop's measurement from odometry (twist.angular is Omega in body axes)."""
-    from sphere_control.feedback import Measurement
-    xy, q, _ = odom_state(msg)
-    w = msg.twist.twist.angular
-    stamp = stamp_seconds(msg.header.stamp)
-    t = stamp if stamp > 0 else now
-    return Measurement(t, xy, q / np.linalg.norm(q), np.array([w.x, w.y, w.z]),
-                       np.asarray(rotor_speed, dtype=float))
 
 
 def float_array(values: Sequence[float]) -> Float64MultiArray:
@@ -226,3 +198,64 @@ def ball_trace(table: PlanTable, radius: float, stamp: object,
     marker.points = [Point(x=float(-radius * g[0]), y=float(-radius * g[1]),
                            z=float(-radius * g[2])) for g in gamma]
     return MarkerArray(markers=[marker])
+
+
+def pose_to_msg(xy: Vec, quat: Vec) -> Pose:
+    """A contact point (x, y) [m] on the floor (z = 0) and an orientation (w, x, y, z)."""
+    pose = Pose()
+    pose.position.x, pose.position.y = float(xy[0]), float(xy[1])
+    o = pose.orientation
+    o.w, o.x, o.y, o.z = (float(v) for v in quat)
+    return pose
+
+
+def pose_from_msg(pose: Pose) -> tuple[Vec, Vec]:
+    """(x, y) and (w, x, y, z) of a geometry_msgs/Pose (the inverse of :func:`pose_to_msg`
+    for poses on the floor)."""
+    o = pose.orientation
+    return np.array([pose.position.x, pose.position.y]), np.array([o.w, o.x, o.y, o.z])
+
+
+def goal_status_to_msg(record: GoalRecord | None, progress: float, distance: float,
+                       stamp: object, msg):
+    """Fill a sphere_interfaces/GoalStatus ``msg`` about ``record`` (None: no goal yet)."""
+    msg.header.stamp = stamp
+    if record is None:
+        msg.state, msg.message = 'idle', 'waiting for a goal on goal_path'
+        msg.distance_to_goal = float('nan')
+        return msg
+    msg.header.frame_id = record.path.frame_id
+    msg.goal_id = record.goal_id
+    msg.goal_stamp.sec, msg.goal_stamp.nanosec = record.path.stamp
+    msg.goal_frame_id = record.path.frame_id
+    msg.source = record.source
+    msg.state, msg.message, msg.active = str(record.state), record.message, record.active
+    msg.progress, msg.distance_to_goal = float(progress), float(distance)
+    msg.plan_duration = float(record.plan_duration)
+    return msg
+
+
+def follow_path_feedback(record: GoalRecord, progress: float, distance: float,
+                         tracking_error: float, msg):
+    """Fill a FollowPath feedback ``msg``."""
+    msg.goal_id, msg.state = record.goal_id, str(record.state)
+    msg.progress, msg.distance_to_goal = float(progress), float(distance)
+    msg.tracking_error = float(tracking_error)
+    return msg
+
+
+def follow_path_result(record: GoalRecord, msg):
+    """Fill a FollowPath result ``msg`` from an ended goal: state, message, the ball's final
+    pose and, for a goal that was executed, its position and orientation errors against the
+    goal's last pose (NaN otherwise)."""
+    msg.goal_id, msg.state, msg.message = record.goal_id, str(record.state), record.message
+    nan = float('nan')
+    msg.position_error = msg.orientation_error = nan
+    if record.final_xy is not None:
+        msg.final_pose = pose_to_msg(record.final_xy, record.final_quat)
+    if record.final_xy is not None and record.plan_duration > 0:   # (it was executed)
+        if record.path.size:
+            msg.position_error = float(np.linalg.norm(record.final_xy - record.path.points[-1]))
+        if record.quat is not None:
+            msg.orientation_error = float(angle_between(record.quat, record.final_quat))
+    return msg

@@ -1,0 +1,304 @@
+"""The planner's goal state machine on a fake clock (sphere_control.goal_executor).
+
+Every goal gets an id; preemption, cancellation, rejection, waiting for odometry and rest, the
+clock check, lost odometry and superseded planning jobs are driven here step by step, without
+ROS and without threads (a worker that runs its job when the test says so).
+"""
+
+import numpy as np
+import pytest
+
+from sphere_control.execution import Feedback
+from sphere_control.feedback import Gains
+from sphere_control.goal_executor import FakeWorker, GoalEnded, GoalExecutor, GoalPath
+from sphere_control.goal_executor import GoalSettings, GoalState, OdomSample, PlanStarted
+from sphere_control.goal_executor import PREEMPT_REST_TIMEOUT
+from sphere_control.planning import PlanOptions
+
+Q0 = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+class Harness:
+    """A goal executor with a fake clock, a fake worker and a ball that reports odometry."""
+
+    def __init__(self, robot, feedback=None, **settings):
+        self.worker = FakeWorker()
+        self.now = 0.0
+        self.settings = dict(robot=robot, options=PlanOptions(), feedback=feedback,
+                             frame_id='odom', max_waypoints=1000, orientation_required=False,
+                             trajectory_rate=100.0)
+        self.settings.update(settings)
+        self.ex = GoalExecutor(self.worker, lambda: GoalSettings(**self.settings))
+        self.events = []
+
+    def odom(self, xy=(0.0, 0.0), motion=0.0, quat=Q0):
+        self.ex.on_odometry(OdomSample(self.now, np.asarray(xy, float), np.asarray(quat, float),
+                                       np.zeros(3), motion, self.now))
+
+    def goal(self, points, source='topic', frame='odom', quat=Q0, required=None):
+        pts = np.asarray(points, float).reshape(-1, 2)
+        rec = self.ex.on_goal(GoalPath(frame, pts, quat if len(pts) else None, (7, 8)),
+                              self.now, source, required)
+        self.drain()
+        return rec
+
+    def plan(self):
+        token, result = self.worker.run()
+        self.ex.on_plan_ready(token, result, self.now, self.now)
+        self.drain()
+
+    def tick(self, dt=0.01, timeout=0.5):
+        self.now += dt
+        command = self.ex.tick(self.now, self.now, timeout)
+        self.drain()
+        return command
+
+    def run_until(self, predicate, dt=0.01, limit=60.0, **odom):
+        end = self.now + limit
+        while not predicate() and self.now < end:
+            self.odom(**odom)
+            self.tick(dt)
+        return predicate()
+
+    def drain(self):
+        self.events += self.ex.events()
+
+    def ended(self):
+        return [(e.record.goal_id, e.record.state) for e in self.events
+                if isinstance(e, GoalEnded)]
+
+
+LINE = [[0.0, 0.0], [0.2, 0.0]]
+
+
+def test_ids_in_order_and_the_goal_header_is_kept(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    first = h.goal(LINE)
+    assert first.goal_id == 1 and first.state == GoalState.PLANNING
+    assert first.path.stamp == (7, 8) and first.path.frame_id == 'odom'
+    h.plan()
+    assert first.state == GoalState.EXECUTING and first.plan_duration > 0
+    assert any(isinstance(e, PlanStarted) for e in h.events)
+    assert h.run_until(lambda: not first.active)
+    assert first.state == GoalState.SUCCEEDED and h.ex.progress(first, h.now) == 1.0
+    second = h.goal([[0.0, 0.0], [0.0, 0.1]])
+    assert second.goal_id == 2 and h.ex.reported is second
+    assert h.ended() == [(1, GoalState.SUCCEEDED)]
+
+
+def test_an_invalid_goal_is_rejected_without_disturbing_the_active_one(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    good = h.goal(LINE)
+    h.plan()
+    h.tick()
+    bad = h.goal(LINE, frame='map')
+    assert bad.state == GoalState.REJECTED and "frame 'map'" in bad.message
+    assert good.state == GoalState.EXECUTING and h.ex.reported is good
+    nan = h.goal([[0.0, 0.0], [np.nan, 1.0]])
+    assert nan.state == GoalState.REJECTED
+    quat = h.goal(LINE, quat=[2.0, 0, 0, 0], required=True)
+    assert quat.state == GoalState.REJECTED and 'unit' in quat.message
+    assert h.run_until(lambda: not good.active) and good.state == GoalState.SUCCEEDED
+    assert [i for i, _ in h.ended()] == [2, 3, 4, 1]
+
+
+def test_preemption_stops_first_then_plans_from_rest(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    old = h.goal([[0.0, 0.0], [1.0, 0.0]])
+    h.plan()
+    for _ in range(50):
+        h.odom()
+        h.tick()
+    assert np.any(h.ex.execution.last != 0)
+    new = h.goal([[0.0, 0.0], [0.0, 0.3]])
+    assert old.state == GoalState.PREEMPTED and 'goal 2' in old.message
+    assert new.state == GoalState.WAITING and 'preempted' in new.message
+    assert h.ex.execution.ramp is not None
+    # the ball rolls on while the ramp runs and a little after: the goal waits
+    h.run_until(lambda: h.ex.execution.ramp is None, motion=0.01)
+    h.odom(motion=0.01)
+    h.tick()
+    assert new.state == GoalState.WAITING
+    h.odom(motion=0.0)
+    h.tick()
+    assert new.state == GoalState.PLANNING
+    h.plan()
+    assert new.state == GoalState.EXECUTING
+
+
+def test_a_ball_that_does_not_settle_rejects_the_preempting_goal(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    h.goal([[0.0, 0.0], [1.0, 0.0]])
+    h.plan()
+    for _ in range(30):
+        h.odom()
+        h.tick()
+    new = h.goal(LINE)
+    assert h.run_until(lambda: not new.active, dt=0.1, limit=PREEMPT_REST_TIMEOUT + 5,
+                       motion=0.5)
+    assert new.state == GoalState.REJECTED and 'did not come to rest' in new.message
+
+
+def test_cancel_while_executing_ends_after_the_ramp(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    goal = h.goal([[0.0, 0.0], [1.0, 0.0]])
+    h.plan()
+    for _ in range(50):
+        h.odom()
+        h.tick()
+    assert not h.ex.cancel(goal.goal_id + 1, h.now)      # not the active goal
+    assert h.ex.cancel(goal.goal_id, h.now, 'goal canceled by the client')
+    assert goal.state == GoalState.EXECUTING and 'bringing the ball to rest' in goal.message
+    speeds = []
+    while goal.active and h.now < 20:
+        h.odom()
+        speeds.append(h.tick()[0])
+    assert goal.state == GoalState.CANCELED and 'ball brought to rest' in goal.message
+    assert np.all(speeds[-1] == 0)
+    steps = np.abs(np.diff(np.array(speeds), axis=0)).max()
+    assert steps < 0.05 * sphere_robot.rotor_speed_limit     # a ramp, not a jump
+
+
+def test_an_empty_path_cancels_the_active_goal_or_is_rejected(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    alone = h.goal([])
+    assert alone.state == GoalState.REJECTED and 'empty' in alone.message
+    goal = h.goal([[0.0, 0.0], [1.0, 0.0]])
+    h.plan()
+    for _ in range(20):
+        h.odom()
+        h.tick()
+    h.goal([])
+    assert h.run_until(lambda: not goal.active)
+    assert goal.state == GoalState.CANCELED and 'cancelled by an empty path' in goal.message
+
+
+def test_cancel_while_planning_drops_the_plan(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    goal = h.goal(LINE)
+    job = h.worker.jobs[0]
+    assert h.ex.cancel(goal.goal_id, h.now)
+    assert goal.state == GoalState.CANCELED
+    h.ex.on_plan_ready(job[0], job[1](), h.now, h.now)      # a late result: dropped
+    assert h.ex.execution.plan is None and not h.ex.needs_tick
+
+
+def test_a_newer_goal_supersedes_one_being_planned(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    first = h.goal(LINE)
+    stale = h.worker.jobs[0]
+    second = h.goal([[0.0, 0.0], [0.0, 0.2]])
+    assert first.state == GoalState.PREEMPTED and second.state == GoalState.PLANNING
+    h.ex.on_plan_ready(stale[0], stale[1](), h.now, h.now)
+    assert second.state == GoalState.PLANNING          # the stale result was dropped
+    h.plan()
+    assert second.state == GoalState.EXECUTING
+    np.testing.assert_allclose(second.point, [0.0, 0.2])
+
+
+def test_a_goal_waits_for_the_first_odometry_and_gives_up(sphere_robot):
+    h = Harness(sphere_robot)
+    goal = h.goal(LINE)
+    assert goal.state == GoalState.WAITING and 'waiting for odometry' in goal.message
+    assert h.ex.needs_tick
+    h.tick()
+    h.odom()
+    h.tick()
+    assert goal.state == GoalState.PLANNING
+    late = Harness(sphere_robot)
+    goal = late.goal(LINE)
+    while goal.active and late.now < PREEMPT_REST_TIMEOUT + 2:
+        late.tick(0.1)
+    assert goal.state == GoalState.REJECTED and 'no odometry' in goal.message
+
+
+def test_a_moving_ball_or_a_clock_problem_rejects(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom(motion=0.1)
+    moving = h.goal(LINE)
+    assert moving.state == GoalState.REJECTED and 'the ball is moving' in moving.message
+    h.odom()
+    h.ex.set_clock_problem('clock mismatch: odometry stamps 100 s ahead')
+    clock = h.goal(LINE)
+    assert clock.state == GoalState.REJECTED and 'clock mismatch' in clock.message
+
+
+def test_lost_odometry_aborts_an_executing_goal(sphere_robot):
+    h = Harness(sphere_robot)
+    h.odom()
+    goal = h.goal([[0.0, 0.0], [1.0, 0.0]])
+    h.plan()
+    for _ in range(30):
+        h.odom()
+        h.tick()
+    h.ex.watchdog(h.now, h.now + 0.4, 0.5)
+    assert goal.state == GoalState.EXECUTING
+    h.ex.watchdog(h.now, h.now + 0.6, 0.5)
+    assert goal.state == GoalState.ABORTED and 'odom_timeout 0.5 s' in goal.message
+    assert h.ex.execution.ramp is not None               # the rotors ramp down
+
+
+def test_closed_loop_success_then_holding_until_odometry_stops(sphere_robot):
+    """The fake ball follows the plan's own contact path exactly (the odometry the tracker
+    sees is the reference), so the goal is reached and then held."""
+    fb = Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005)
+    h = Harness(sphere_robot, feedback=fb)
+    h.odom()
+    goal = h.goal(LINE)
+    h.plan()
+    plan = h.ex.execution.plan
+    while goal.active and h.now < 30:
+        t = min(h.now - goal.started, plan.duration)
+        tab = plan.sample(np.array([t]))
+        h.ex.on_odometry(OdomSample(h.now, tab.position[0], tab.quat[0], tab.omega[0],
+                                    0.0, h.now))
+        h.tick()
+    assert goal.state == GoalState.SUCCEEDED, goal.message
+    assert h.ex.execution.holding and h.ex.needs_tick
+    h.now += 1.0                                         # no odometry for a second
+    h.tick()
+    assert not h.ex.execution.holding
+    assert any(e.text.startswith('odometry lost') for e in h.events if hasattr(e, 'text'))
+
+
+@pytest.mark.parametrize('required', [True, False])
+def test_the_orientation_is_required_per_goal_or_by_parameter(sphere_robot, required):
+    q = np.array([np.cos(0.3), 0.0, 0.0, np.sin(0.3)])
+    h = Harness(sphere_robot, orientation_required=not required)
+    h.odom()
+    rec = h.goal([[0.0, 0.0], [1.0, 0.0]], source='action', quat=q, required=required)
+    assert (rec.quat is not None) == required
+    topic = Harness(sphere_robot, orientation_required=required)
+    topic.odom()
+    rec = topic.goal([[0.0, 0.0], [1.0, 0.0]], quat=q)
+    assert (rec.quat is not None) == required
+
+
+def test_a_goal_right_after_a_closed_loop_success_waits_for_rest(sphere_robot):
+    """Success counts R |Omega| < Feedback.rest; a plan needs |v| + |Omega| <= REST_MOTION.
+    A goal sent the moment the first succeeded waits while the held ball settles."""
+    fb = Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005)
+    h = Harness(sphere_robot, feedback=fb)
+    h.odom()
+    first = h.goal(LINE)
+    h.plan()
+    h.ex.execution.holding = True  # as after a closed-loop success
+    h.ex.execution.plan = None
+    h.ex.execution.tracker = None
+    h.ex.execution.state = 'succeeded'
+    h.tick()
+    assert first.state == GoalState.SUCCEEDED
+    h.odom(motion=0.005)
+    second = h.goal([[0.2, 0.0], [0.2, 0.2]])
+    assert second.state == GoalState.WAITING and 'rest' in second.message
+    h.odom(motion=0.0)
+    h.tick()
+    assert second.state == GoalState.PLANNING
