@@ -1,4 +1,4 @@
-# The default robot in SI units (shared/MODEL.md, "plausible physical defaults"): a 0.15 m,
+# The default robot in SI units (docs/model.md, "The default robot"): a 0.15 m,
 # 3 kg ball with I / (m R^2) = 0.2, 0.3, 0.4 as in the paper and three reaction wheels on
 # mutually orthogonal axes tilted away from the principal axes.
 # `/**` applies to every node in any namespace, so the planner and the simulator read the same

@@ -105,7 +105,7 @@ def test_closed_form_circle_traced(paper_robot):
         k, dk = k_of_t(t)
         return k / ri, dk / ri   # identity rotor axes in paper.yaml
 
-    # start aligned: body e1 along -x, gamma = e2 (MODEL.md, circle example)
+    # start aligned: body e1 along -x, gamma = e2 (docs/model.md, circle example)
     q0 = (0.5 ** 0.5, 0.5 ** 0.5, 0.0, 0.0)
     y0 = rest_state(0.0, 0.5, q0)
     t = np.linspace(0, 1, 101)

@@ -1,6 +1,6 @@
 """Physical parameters of the ball with three rotors (pure, numpy only).
 
-Symbols follow ``shared/MODEL.md`` and Borisov, Kilin, Mamaev (2012), Sec. 2:
+Symbols follow docs/model.md and Borisov, Kilin, Mamaev (2012), Sec. 2:
 
 - ``R`` ball radius [m]; ``m`` total mass of shell and rotors [kg]; ``D = m R^2`` [kg m^2].
 - ``I = diag(I1, I2, I3)`` central inertia of the whole system in its principal body axes

@@ -1,6 +1,6 @@
 """Rotations as unit quaternions and matrices (pure numpy, vectorised over leading axes).
 
-Convention (``shared/MODEL.md``): ``Q = [alpha | beta | gamma]`` maps fixed components to body
+Convention (docs/model.md, "Frames and conventions"): ``Q = [alpha | beta | gamma]`` maps fixed components to body
 components. The quaternion ``q = (w, x, y, z)`` used in files and in ``nav_msgs/Odometry`` is the
 rotation taking body components to fixed components, so its matrix is ``Q^T``.
 """

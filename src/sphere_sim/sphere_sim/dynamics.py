@@ -1,6 +1,6 @@
 """Equations of motion of the ball with three rotors rolling without slip (pure numpy).
 
-Borisov, Kilin, Mamaev (2012), (2.6) in its corrected form and (2.7); ``shared/MODEL.md``.
+Borisov, Kilin, Mamaev (2012), (2.6) in its corrected form and (2.7); see docs/model.md.
 Written from the equations, independently of the planner's control law.
 
 State vector ``y`` (15 entries, SI units):

@@ -1,6 +1,6 @@
 """Contact traces on the ball: gamma(tau), the upward vertical in body axes.
 
-The contact point on the shell is -R gamma (MODEL.md); a ball curve of the same parameter as
+The contact point on the shell is -R gamma (docs/model.md); a ball curve of the same parameter as
 the plane path must have |d(-R gamma)/ds| = 1 by arc length s (Proposition 3: both traces have
 the same length). Every curve exposes ``end`` and ``jet(tau)`` of shape (4, n, 3).
 
