@@ -1,8 +1,9 @@
 """Rotations as unit quaternions and matrices (pure numpy, vectorised over leading axes).
 
-Convention (docs/model.md, "Frames and conventions"): ``Q = [alpha | beta | gamma]`` maps fixed components to body
-components. The quaternion ``q = (w, x, y, z)`` used in files and in ``nav_msgs/Odometry`` is the
-rotation taking body components to fixed components, so its matrix is ``Q^T``.
+Convention (docs/model.md, "Frames and conventions"): ``Q = [alpha | beta | gamma]`` maps
+fixed components to body components. The quaternion ``q = (w, x, y, z)`` used in files and in
+``nav_msgs/Odometry`` is the rotation taking body components to fixed components, so its matrix
+is ``Q^T``.
 """
 
 from __future__ import annotations
@@ -16,16 +17,6 @@ Vec = NDArray[np.float64]
 
 #: A quaternion read from a file or a message may be off unit length by this much.
 QUAT_NORM_TOL = 1e-6
-
-
-def skew(v: ArrayLike) -> Vec:
-    """Cross-product matrix [v]x with [v]x w = v x w, for v of shape (..., 3)."""
-    v = np.asarray(v, dtype=float)
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
 
 
 def cross(a: Vec, b: Vec) -> Vec:
@@ -114,11 +105,6 @@ def rotvec_to_quat(theta: ArrayLike) -> Vec:
     safe = np.where(small, 1.0, angle)
     k = np.where(small, 0.5 - angle ** 2 / 48.0 + angle ** 4 / 3840.0, np.sin(half) / safe)
     return np.concatenate([np.cos(half)[..., None], k[..., None] * theta], axis=-1)
-
-
-def rotvec_to_matrix(theta: ArrayLike) -> Vec:
-    """Rotation matrix exp([theta]x) (Rodrigues), for theta (..., 3)."""
-    return quat_to_matrix(rotvec_to_quat(theta))
 
 
 def rot_z(angle: ArrayLike) -> Vec:

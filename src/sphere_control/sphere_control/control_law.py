@@ -136,9 +136,3 @@ def spin_momentum(inertia: Vec, gamma0: Vec, mu: Vec, mu_dot: Vec) -> tuple[Vec,
 def contact_matrix(inertia: Vec, d_mass: float, gamma: Vec) -> Vec:
     """A(gamma) = I + D (E - gamma gamma^T) (2.6), for gamma (3,) or (n, 3)."""
     return inertia + d_mass * (np.eye(3) - np.einsum('...i,...j->...ij', gamma, gamma))
-
-
-def zero_momentum_velocity(inertia: Vec, d_mass: float, gamma: Vec, momentum: Vec) -> Vec:
-    """Omega = -A(gamma)^-1 K at M = 0, A = I + D (E - gamma gamma^T); (3.1) with S = A^-1."""
-    a = contact_matrix(inertia, d_mass, gamma)
-    return -np.linalg.solve(a, momentum[..., None])[..., 0]

@@ -280,11 +280,6 @@ class Execution:
             self._finished = True
         return w, u
 
-    @property
-    def stopped(self) -> bool:
-        """True when no stop ramp is running."""
-        return self.ramp is None
-
     def just_finished(self) -> bool:
         """True once, right after a plan or a stop ramp ended."""
         done, self._finished = self._finished, False

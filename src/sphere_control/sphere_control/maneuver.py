@@ -212,11 +212,6 @@ class Plan:
             t[-1] = self.duration
         return t
 
-    def end_rotation(self) -> Vec:
-        """Planned final Rq."""
-        last = self.phases[-1]
-        return last.state(self.robot, np.array([last.duration])).rotation[0]
-
 
 def _bound_at(robot: RobotParams, unit: Phase, t: Vec, law: str
               ) -> tuple[DurationBound, Vec, Vec, Vec, Vec]:

@@ -6,9 +6,6 @@ Every input is a function of time only; the simulator integrates the dynamics fo
   Hermite interpolation (C1, exact at the samples), so open-loop tracking is limited by the
   integrator rather than by the sampling.
 - :class:`CallableSpeeds`: any function t -> (omega, omega').
-- :class:`HeldSetpoints`: streamed setpoints held constant between updates (zero-order hold);
-  followed ideally (a step in speed at each update, momentum conserved across it) or through a
-  first-order servo of time constant tau.
 - :class:`SplineVoltages`: motor voltages from samples by a cubic spline.
 """
 
@@ -85,21 +82,3 @@ class SplineVoltages:
 
     def __call__(self, t: float) -> Vec:
         return self._last if t > self.t_end else self._spline(t)
-
-
-class HeldSetpoints:
-    """Streamed rotor-speed setpoints, each held until the next (zero-order hold).
-
-    :param t: times at which setpoints arrive [s], increasing.
-    :param omega: (n, 3) setpoints [rad/s].
-    """
-
-    def __init__(self, t: ArrayLike, omega: ArrayLike) -> None:
-        self.t = np.asarray(t, dtype=float)
-        self.omega = np.asarray(omega, dtype=float)
-        if self.t.ndim != 1 or self.omega.shape != (self.t.size, 3) or self.t.size == 0:
-            raise SimulationError('setpoints: need times and (n, 3) speeds')
-
-    def __call__(self, t: float) -> Vec:
-        k = int(np.searchsorted(self.t, t, side='right')) - 1
-        return np.zeros(3) if k < 0 else self.omega[k]

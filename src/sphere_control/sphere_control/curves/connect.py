@@ -140,7 +140,7 @@ def connecting_curves(gamma0: ArrayLike, gamma_f: ArrayLike, length: float, radi
         raise PlanningError(
             f'path length {length:.6g} m is too short for the required final orientation: the '
             f'contact point must travel {theta:.6g} rad on the ball, which needs at least '
-            f'{radius * theta:.6g} m of path')
+            f'{min_length(radius, g0, gf):.6g} m of path')
     hint_v = perpendicular(g0) if hint is None else np.asarray(hint, dtype=float)
     if np.linalg.norm(hint_v - np.dot(hint_v, g0) * g0) < 1e-9:
         hint_v = perpendicular(g0)
