@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PKGS := src/sphere_common src/sphere_control src/sphere_sim src/sphere_log
+PKGS := src/sphere_common src/sphere_control src/sphere_sim src/sphere_log src/sphere_harness
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml) \
 	$(wildcard src/*/*/*.c) $(wildcard src/sphere_interfaces/*.* src/sphere_interfaces/*/*.*) \
 	scripts/build_interfaces.py

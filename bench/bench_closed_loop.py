@@ -2,7 +2,7 @@
 
 Both modes run side by side in one process through the planner node's own execution logic
 (sphere_control.execution), judged by the simulator (sphere_sim.realtime, RK4 at 1 kHz, ideal
-speed streaming at 100 Hz); see tests/pure/closed_loop_sim.py for the scenarios, the path (an S,
+speed streaming at 100 Hz); see sphere_harness/closed_loop.py for the scenarios, the path (an S,
 1.58 m, with its final orientation required) and the noise levels. Writes
 bench/results/closed_loop.json.
 """
@@ -18,10 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sphere_harness.closed_loop import NOISE, run, SCENARIOS
 
-from tests.pure.closed_loop_sim import NOISE, run, SCENARIOS  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 LABELS = {'ideal': '1. ideal model', 'model': '2. inertia and mass +10 %, axes 2 deg off',
           'resistance': '3. rolling resistance 0.02 N m s, spin 0.002 N m s',

@@ -27,11 +27,10 @@ from pathlib import Path
 import domain_coordinator
 import numpy as np
 
+from sphere_harness.processes import stop_processes
+
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
-sys.path.insert(0, str(ROOT))
-
-from bench.common import stop_processes  # noqa: E402
 
 
 def start(exe: str, *args: str) -> subprocess.Popen:

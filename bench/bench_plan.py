@@ -15,12 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sphere_harness.robots import load_robot
+from sphere_control.planning import plan_waypoints
+from sphere_harness.processes import timed
 
-from tests.conftest import load_robot  # noqa: E402
-from sphere_control.planning import plan_waypoints  # noqa: E402
-from bench.common import timed  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def figure_eight(n: int) -> np.ndarray:

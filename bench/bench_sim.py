@@ -1,7 +1,7 @@
 """Simulator speed and accuracy, side by side with MuJoCo and with the scipy integrator.
 
 The paper's slalom (Sec. 5.2, duration 1, config/paper.yaml) driven by rotor speeds from the
-closed form (5.10) (tests/pure/paper_slalom.py, not the planner), sampled at n knots with their
+closed form (5.10) (sphere_harness/paper_slalom.py, not the planner), sampled at n knots with their
 derivatives and joined by cubic Hermite interpolation, as a plan's speeds are. The exact final
 contact point is (0, 4 pi). For each of three target errors (1e-4 R, 1e-7 R, 1e-9 R) each
 contender's fastest setting that reaches it is reported:
@@ -9,7 +9,7 @@ contender's fastest setting that reaches it is reported:
 - ``compiled``: sphere_sim.compiled (numba Dormand-Prince 5(4)); knobs: knots and rtol.
 - ``scipy``: sphere_sim.integrators.integrate_adaptive (scipy DOP853 on the numpy right-hand
   side), the straightforward pure-Python adaptive integrator; knob: rtol (10,001 knots).
-- ``mujoco``: bench/mujoco_ball.py, RK4, rotor torques by shooting; knob: the time step
+- ``mujoco``: sphere_harness/mujoco_ball.py, RK4, rotor torques by shooting; knob: the time step
   (10,001 knots).
 
 Also simulated seconds per wall second of fixed-step RK4 at 1 kHz (compiled, the Python
@@ -29,17 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / 'bench'))
+from sphere_harness.robots import load_robot
+from sphere_harness.paper_slalom import slalom_inputs
+from sphere_harness.processes import timed
+from sphere_sim.compiled import fixed_step_compiled, integrate_compiled
+from sphere_sim.dynamics import kinematics, slip
+from sphere_sim.inputs import HermiteSpeeds
+from sphere_sim.integrators import FixedStep, integrate_adaptive, Model
 
-from tests.conftest import load_robot  # noqa: E402
-from tests.pure.paper_slalom import slalom_inputs  # noqa: E402
-from bench.common import timed  # noqa: E402
-from sphere_sim.compiled import fixed_step_compiled, integrate_compiled  # noqa: E402
-from sphere_sim.dynamics import kinematics, slip  # noqa: E402
-from sphere_sim.inputs import HermiteSpeeds  # noqa: E402
-from sphere_sim.integrators import FixedStep, integrate_adaptive, Model  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 TARGETS = (1e-4, 1e-7, 1e-9)
 #: Wall times of tuned MuJoCo quoted by the issue (this machine, h down to 1e-5) [s].
@@ -79,7 +77,7 @@ def scipy_runs(robot) -> list[dict]:
 
 
 def mujoco_runs(robot) -> list[dict]:
-    from mujoco_ball import MujocoBall
+    from sphere_harness.mujoco_ball import MujocoBall
     import mujoco
     t, w, dw, y0, end = slalom_inputs(robot, DENSE)
     speeds = HermiteSpeeds(t, w, dw)
@@ -99,7 +97,7 @@ def mujoco_runs(robot) -> list[dict]:
 
 
 def fixed_step_rates(robot) -> dict:
-    from mujoco_ball import MujocoBall
+    from sphere_harness.mujoco_ball import MujocoBall
     t, w, dw, y0, _ = slalom_inputs(robot, 1001)
     speeds = HermiteSpeeds(t, w, dw)
     model = Model(robot, speeds=speeds)

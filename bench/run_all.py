@@ -1,8 +1,9 @@
-"""``make bench``: run every benchmark in bench/ and rewrite the README's results from JSON.
+"""``make bench``: run every benchmark in bench/ and rewrite the documented results from JSON.
 
 Each ``bench_<name>.py`` writes ``bench/results/<name>.json`` and has ``markdown(data)``; the
-README section between ``<!-- bench:<name> -->`` and ``<!-- /bench:<name> -->`` is replaced by
-it, so the figures in the README are those of the latest run.
+section between ``<!-- bench:<name> -->`` and ``<!-- /bench:<name> -->`` (in docs/benchmarks.md)
+is replaced by it, so the documented figures are those of the latest run. The parameter tables
+between ``<!-- params:<node> -->`` markers (docs/parameters.md) are generated the same way.
 """
 
 from __future__ import annotations
@@ -26,7 +27,15 @@ def load(path: Path):
 
 def update_readme(only_existing: bool = False) -> None:
     """Rewrite the marked README sections from the JSON results present."""
-    readme = ROOT / 'README.md'
+    for doc in DOCS:
+        _update(ROOT / doc, only_existing)
+
+
+#: The files with generated sections.
+DOCS = ('README.md', 'docs/benchmarks.md', 'docs/parameters.md')
+
+
+def _update(readme: Path, only_existing: bool) -> None:
     text = readme.read_text()
     for script in sorted((ROOT / 'bench').glob('bench_*.py')):
         name = script.stem[len('bench_'):]
@@ -36,15 +45,14 @@ def update_readme(only_existing: bool = False) -> None:
         table = load(script).markdown(json.loads(result.read_text()))
         pattern = re.compile(rf'(<!-- bench:{name} -->\n).*?(<!-- /bench:{name} -->)', re.S)
         text, count = pattern.subn(lambda m: m.group(1) + table + '\n' + m.group(2), text)
-        if count == 0:
-            print(f'README has no section for bench:{name}', file=sys.stderr)
+        if count == 0 and readme.name == 'benchmarks.md':
+            print(f'{readme} has no section for bench:{name}', file=sys.stderr)
     text = _param_tables(text)
     readme.write_text(text)
 
 
 def param_tables() -> dict[str, str]:
     """Markdown of every node's parameter table (the README shows them)."""
-    sys.path.insert(0, str(ROOT))
     from sphere_common.param_table import markdown_table
     from sphere_common.robot import ROBOT_TABLE
     from sphere_control.planner_params import PLANNER_TABLE

@@ -1,5 +1,7 @@
 """Closed-loop tracking (sphere_control.feedback) judged by the simulator's dynamics."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from sphere_control.feedback import Gains, Measurement, Tracker
 from sphere_control.planning import plan_waypoints, PlanOptions
 from sphere_sim.dynamics import momentum_fixed, rest_state, rotation
 from sphere_sim.integrators import rotor_step
-from tests.pure.closed_loop_sim import PATH, run
+from sphere_harness.closed_loop import PATH, run
 
 
 def test_momentum_rule_sets_omega_at_once(sphere_robot):
@@ -95,3 +97,24 @@ def test_closed_loop_against_open_loop(scenario):
         assert opened.final_position_error > 0.1
     again = run(scenario, 'closed_loop') if scenario == 'noise' else closed
     assert again.final_position_error == closed.final_position_error   # seeded: repeatable
+
+
+def test_the_tracker_uses_the_plans_motor_law(sphere_robot):
+    """motor_law is honoured in closed loop: the exact law adds i N Omega' / c_u to the
+    paper's voltages (Omega' the plan's), for the same rotor-speed commands."""
+    volts = {}
+    base = plan_waypoints(PATH, sphere_robot)
+    for law in ('exact', 'paper'):
+        plan = replace(base, motor_law=law)       # the same K(t), the two laws
+        tracker = Tracker(plan, 0.0, 0.01, Gains())
+        t = 0.3 * plan.duration
+        tab = plan.sample(np.array([t - 0.01, t]))
+        for k, s in enumerate((t - 0.01, t)):
+            m = Measurement(s, tab.position[k], tab.quat[k], tab.omega[k], tab.rotor_speed[k])
+            w, u, _ = tracker.command(s, m)
+        volts[law] = (w, u, plan.sample(np.array([t + 0.005])).domega[0])
+    (w_e, u_e, dom), (w_p, u_p, _) = volts['exact'], volts['paper']
+    np.testing.assert_allclose(w_e, w_p, rtol=1e-9)
+    expected = sphere_robot.rotor_inertia * sphere_robot.N @ dom / sphere_robot.c_u
+    assert np.linalg.norm(expected) > 1e-3
+    np.testing.assert_allclose(u_e - u_p, expected, rtol=1e-9, atol=1e-12)

@@ -8,7 +8,7 @@ from sphere_sim.compiled import fixed_step_compiled, integrate_compiled, support
 from sphere_sim.dynamics import Floor, momentum_fixed, rest_state
 from sphere_sim.inputs import CallableSpeeds, HermiteSpeeds, SplineVoltages
 from sphere_sim.integrators import integrate_adaptive, Model, push
-from tests.pure.paper_slalom import slalom_inputs
+from sphere_harness.paper_slalom import slalom_inputs
 
 Q0 = (np.cos(0.3), np.sin(0.3) * 0.48, np.sin(0.3) * 0.6, np.sin(0.3) * 0.64)
 

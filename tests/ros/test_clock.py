@@ -9,7 +9,7 @@ the mismatch as an ERROR before any goal and refuses goals with a message naming
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from tests.pure.closed_loop_sim import PATH
+from sphere_harness.closed_loop import PATH
 from tests.ros.conftest import planner_values, run_goal, spin_until, stamp_s
 
 

@@ -7,8 +7,8 @@ import pytest
 from std_msgs.msg import Float64MultiArray
 
 from sphere_control.planning import plan_waypoints
-from tests.conftest import load_robot
-from tests.pure.closed_loop_sim import PATH
+from sphere_harness.robots import load_robot
+from sphere_harness.closed_loop import PATH
 from tests.ros.conftest import planner_values, run_goal, set_remote_parameters, spin_until
 from tests.ros.conftest import stamp_s
 

@@ -9,13 +9,20 @@ ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 
 
+def _underlay():
+    """The venv as the ROS underlay (what sourcing /opt/ros/jazzy/setup.bash sets): the
+    ament index for the Python packages, the CMake prefix for the interface package."""
+    prefix = os.environ.get('AMENT_PREFIX_PATH') or sys.prefix
+    return dict(os.environ, AMENT_PREFIX_PATH=prefix, CMAKE_PREFIX_PATH=prefix)
+
+
 def test_colcon_build_and_run_installed_executable(tmp_path):
     """colcon build --symlink-install of ../src, then lib/<pkg>/<exe> as ros2 run would."""
     build = subprocess.run(
         [str(BIN / 'colcon'), '--log-base', str(tmp_path / 'log'), 'build', '--symlink-install',
          '--base-paths', '../src', '--build-base', str(tmp_path / 'build'),
          '--install-base', str(tmp_path / 'install')],
-        cwd=ROOT / 'ros2_ws', capture_output=True, text=True, timeout=600)
+        cwd=ROOT / 'ros2_ws', capture_output=True, text=True, timeout=600, env=_underlay())
     assert build.returncode == 0, build.stdout + build.stderr
     install = tmp_path / 'install'
     for pkg, exes in (('sphere_control', ('sphere_planner', 'sphere_plan', 'sphere_goal')),

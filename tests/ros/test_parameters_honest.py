@@ -19,7 +19,7 @@ from sphere_control.planner_params import PLANNER_TABLE
 from sphere_log.log_params import RECORDER_TABLE, REPLAY_TABLE
 from sphere_sim.sim_node import SimNode, WALL_TICK
 from sphere_sim.sim_params import SIM_TABLE
-from tests.pure.closed_loop_sim import PATH
+from sphere_harness.closed_loop import PATH
 
 WALL = 1.8e9
 

@@ -140,6 +140,7 @@ class Execution:
         self.feedback: Feedback | None = None
         self.tracker: Tracker | None = None
         self.holding = False
+        self.motor_law = 'exact'
 
     @property
     def duration(self) -> float:
@@ -165,6 +166,7 @@ class Execution:
         """Start executing a prepared plan at ``now``: the time the plan is ready, so the
         first command samples the plan at its start however long planning took."""
         self.plan, self.robot, self.t0, self.goal = plan, plan.robot, now, goal.copy()
+        self.motor_law = plan.motor_law
         self.ramp = None
         self.feedback = feedback
         self.tracker = Tracker(plan, now, feedback.dt, feedback.gains) if feedback else None
@@ -270,7 +272,8 @@ class Execution:
         w, dw, done = self.ramp.at(now)
         k = self.robot.rotor_inertia * (w @ self.robot.N)
         dk = self.robot.rotor_inertia * (dw @ self.robot.N)
-        u = voltages(self.robot, k[None], dk[None], np.zeros((1, 3)), 'paper')[0]
+        # (Omega' of the stop is not planned: its i N Omega' term is left to the clip)
+        u = voltages(self.robot, k[None], dk[None], np.zeros((1, 3)), self.motor_law)[0]
         u = np.clip(u, -self.robot.voltage_limit, self.robot.voltage_limit)
         self.last = w.copy()
         if done:

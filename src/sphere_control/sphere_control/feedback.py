@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from sphere_common.rotations import quat_multiply, quat_to_matrix
 from sphere_control.control_law import contact_matrix
 from sphere_control.maneuver import Plan
+from sphere_control.motor import voltages
 
 Vec = NDArray[np.float64]
 
@@ -140,11 +141,12 @@ class Tracker:
         if saturated:
             w = np.clip(w, -limit, limit)
             self.saturated += 1
-        # exact motor law i (omega' + N Omega') + c_v omega = c_u u, with omega' from the change
-        # of the command and Omega' the plan's (smooth; the measured one is noisy)
+        # the plan's motor law (sphere_control.motor), with omega' from the change of the
+        # command and Omega' the plan's (smooth; the measured one is noisy)
         dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
         dom = tab.domega[row]
-        u = (robot.rotor_inertia * (dw + n @ dom) + robot.c_v * w) / robot.c_u
+        u = voltages(robot, (robot.rotor_inertia * n.T @ w)[None],
+                     (robot.rotor_inertia * n.T @ dw)[None], dom[None], self.plan.motor_law)[0]
         if np.abs(u).max() > robot.voltage_limit:
             u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
             self.voltage_saturated += 1

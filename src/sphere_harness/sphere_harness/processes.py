@@ -1,4 +1,4 @@
-"""Helpers the benchmarks (and the demo) share: timing and stopping node processes."""
+"""Timing and stopping node processes (used by the benchmarks and the demo)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Open and closed loop on the same scenarios, without ROS (shared by tests and bench).
+"""Open and closed loop on the same scenarios, without ROS (used by tests, bench and demo).
 
 The simulator (sphere_sim.realtime, RK4 at 1 kHz, ideal speed streaming) is the judge; the
 planner's robot is config/sphere.yaml. Every command period (100 Hz) the planner node's own
@@ -38,7 +38,7 @@ from sphere_log.series import cross_track
 from sphere_sim.dynamics import Floor
 from sphere_sim.realtime import RealTimeSim, SimSettings
 from sphere_sim.sim_params import SIM_TABLE
-from tests.conftest import CONFIG, load_robot
+from sphere_harness.robots import CONFIG, load_robot
 
 SCENARIOS = ('ideal', 'model', 'resistance', 'push', 'noise')
 #: A 1.2 m path: an S through four waypoints, smooth.
