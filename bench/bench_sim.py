@@ -7,8 +7,9 @@ contact point is (0, 4 pi). For each of three target errors (1e-4 R, 1e-7 R, 1e-
 contender's fastest setting that reaches it is reported:
 
 - ``compiled``: sphere_sim.compiled (numba Dormand-Prince 5(4)); knobs: knots and rtol.
-- ``scipy``: sphere_sim.integrators.integrate_adaptive (scipy DOP853 on the numpy right-hand
-  side), the straightforward pure-Python adaptive integrator; knob: rtol (10,001 knots).
+- ``scipy``: sphere_sim.integrators.integrate_adaptive (scipy DOP853 calling the dynamics'
+  compiled right-hand side from Python once per stage), the reference integrator; knob: rtol
+  (10,001 knots).
 - ``mujoco``: sphere_harness/mujoco_ball.py, RK4, rotor torques by shooting; knob: the time step
   (10,001 knots).
 

@@ -1,4 +1,5 @@
-"""The compiled integrator (numba) against the numpy/scipy one and the paper's closed forms."""
+"""The compiled integrators (numba) against scipy's on the same right-hand side, and against
+the paper's closed forms."""
 
 import numpy as np
 import pytest
@@ -178,3 +179,29 @@ def test_real_time_stepping_compiled_equals_python_and_reference(sphere_robot):
     ref = integrate_adaptive(model, y0, [0.05, 1.05, ends[True][0]], rtol=1e-12, atol=1e-14)
     for compiled in (False, True):
         assert np.abs(ends[compiled][1][:9] - ref.y[-1][:9]).max() < 1e-8, compiled
+
+
+def test_servo_is_a_mode_of_the_one_stepping_loop(sphere_robot):
+    """Streamed setpoints followed by the first-order servo: RealTimeSim's loop with the
+    compiled and the Python RK4 agree, and both match scipy's DOP853 on the same servo
+    equation (the setpoint held from t = 0, a push at 0.3 s)."""
+    from sphere_sim.realtime import RealTimeSim, SimSettings
+    setpoint = np.array([120.0, -80.0, 40.0])
+    ends = {}
+    for compiled in (True, False):
+        sim = RealTimeSim(sphere_robot, Floor(rolling_resistance=0.01), SimSettings(
+            stream_follow='servo', servo_time_constant=0.05, command_timeout=0.0,
+            pushes=(0.3, 0.02, 0.01), compiled=compiled))
+        sim.command_speeds(setpoint)
+        for _ in range(40):
+            sim.advance(0.0125)
+        ends[compiled] = (sim.t, sim.y.copy())
+    assert abs(ends[True][0] - 0.5) < 1e-12
+    assert np.abs(ends[True][1] - ends[False][1]).max() < 1e-10
+    model = Model(sphere_robot, Floor(rolling_resistance=0.01), 'servo',
+                  setpoints=lambda t: setpoint, servo_tau=0.05)
+    ref = integrate_adaptive(model, rest_state(), [0.0, 0.5], rtol=1e-12, atol=1e-14,
+                             jumps=[push(sphere_robot, 0.3, [0.02, 0.01])])
+    assert np.abs(ends[True][1][:9] - ref.y[-1][:9]).max() < 1e-8
+    assert np.abs(ends[True][1][12:15] - ref.y[-1][12:15]).max() < 1e-6
+    assert np.linalg.norm(ends[True][1][12:15]) > 0.9 * np.linalg.norm(setpoint)

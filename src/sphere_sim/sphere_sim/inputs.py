@@ -22,6 +22,16 @@ from sphere_common.errors import SimulationError
 
 Vec = NDArray[np.float64]
 
+#: Relative round-off within which a time is at an input's knot (or kink): a fixed step that
+#: ends on the end of a plan or ramp must see the input there, a step that starts there must
+#: see the input after it. The one rule for the compiled kernels and the Python steppers.
+KNOT_ROUNDOFF = 1e-12
+
+
+def reached(t: float, knot: float) -> bool:
+    """Whether time ``t`` is at or past ``knot``, to round-off (:data:`KNOT_ROUNDOFF`)."""
+    return t >= knot - KNOT_ROUNDOFF * max(1.0, abs(knot))
+
 
 def _check_samples(t: Vec, values: Vec, what: str) -> None:
     if t.ndim != 1 or t.size < 2 or values.shape != (t.size, 3):
@@ -50,9 +60,9 @@ class HermiteSpeeds:
     def __call__(self, t: float) -> tuple[Vec, Vec]:
         # Hold outside the samples, but evaluate the end points themselves on the spline:
         # integrators evaluate the right-hand side exactly at the end of the interval.
-        if t > self.t_end:
+        if not reached(self.t_end, t):          # past the end, beyond round-off
             return self._last, np.zeros(3)
-        if t < self.t_start:
+        if not reached(t, self.t_start):
             return self._first, np.zeros(3)
         return self._spline(t), self._deriv(t)
 
@@ -81,4 +91,4 @@ class SplineVoltages:
         self._last = u[-1].copy()
 
     def __call__(self, t: float) -> Vec:
-        return self._last if t > self.t_end else self._spline(t)
+        return self._spline(t) if reached(self.t_end, t) else self._last

@@ -17,8 +17,9 @@ from scipy.integrate import solve_ivp
 
 from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
-from sphere_sim.dynamics import contact_matrix, Floor, push_jump, rhs_speed, rhs_voltage
-from sphere_sim.dynamics import rotation
+from sphere_sim.dynamics import Floor, MODE_CODES, pack, push_jump, rhs_kernel, rotor_jump
+from sphere_sim.dynamics import STATE_SIZE
+from sphere_sim.inputs import reached
 
 Vec = NDArray[np.float64]
 SpeedFn = Callable[[float], tuple[Vec, Vec]]
@@ -32,7 +33,8 @@ class Model:
 
     :param robot: the true robot (may differ from the planner's).
     :param floor: dissipation.
-    :param mode: ``speed`` (speeds prescribed by ``speeds``), ``servo`` (``setpoints``
+    :param mode: ``speed`` (speeds prescribed by ``speeds``), ``servo`` (``setpoints``, a
+        function of time or a speed table such as :class:`~sphere_sim.inputs.HermiteSpeeds`,
         followed by a first-order servo of time constant ``servo_tau``) or ``voltage``
         (``voltages``).
     """
@@ -44,6 +46,8 @@ class Model:
     setpoints: SetpointFn | None = None
     servo_tau: float = 0.01
     voltages: VoltageFn | None = None
+    #: the kernel's parameter vector (:func:`sphere_sim.dynamics.pack`), set at creation
+    params: Vec = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         needed = {'speed': self.speeds, 'servo': self.setpoints, 'voltage': self.voltages}
@@ -53,18 +57,31 @@ class Model:
             raise SimulationError(f'input mode {self.mode} needs its input function')
         if not self.servo_tau > 0:
             raise SimulationError('servo_tau must be positive')
+        object.__setattr__(self, 'params', pack(self.robot, self.floor, self.servo_tau))
+
+    @property
+    def code(self) -> int:
+        """The kernel's input mode (``sphere_sim.dynamics.MODE_*``)."""
+        return MODE_CODES[self.mode]
 
     def rhs(self, t: float, y: Vec) -> Vec:
-        """dy/dt at time t."""
+        """dy/dt at time t (:func:`sphere_sim.dynamics.rhs_kernel` with this input)."""
+        out = np.empty(STATE_SIZE)
         if self.mode == 'speed':
             w, dw = self.speeds(t)  # type: ignore[misc]
-            return rhs_speed(self.robot, self.floor, y, np.asarray(w), np.asarray(dw))
-        if self.mode == 'servo':
-            w = y[12:15]
-            dw = (np.asarray(self.setpoints(t)) - w) / self.servo_tau  # type: ignore[misc]
-            return rhs_speed(self.robot, self.floor, y, w, dw)
-        u = np.asarray(self.voltages(t))  # type: ignore[misc]
-        return rhs_voltage(self.robot, self.floor, y, u)
+            u0, u1 = np.asarray(w, dtype=float), np.asarray(dw, dtype=float)
+        elif self.mode == 'servo':
+            setpoint = self.setpoints(t)  # type: ignore[misc]
+            if isinstance(setpoint, tuple):         # a speed table: its speeds are the setpoints
+                setpoint = setpoint[0]
+            u0, u1 = np.asarray(setpoint, dtype=float), _ZERO
+        else:
+            u0, u1 = np.asarray(self.voltages(t), dtype=float), _ZERO  # type: ignore[misc]
+        rhs_kernel(np.asarray(y, dtype=float), self.params, self.code, u0, u1, out)
+        return out
+
+
+_ZERO = np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -84,16 +101,7 @@ def push(robot: RobotParams, t: float, impulse: ArrayLike) -> Jump:
 def rotor_step(robot: RobotParams, t: float, new_speeds: ArrayLike) -> Jump:
     """Rotor speeds step to ``new_speeds`` at time t with M conserved (ideal streaming)."""
     w_new = np.asarray(new_speeds, dtype=float)
-
-    def apply(y: Vec) -> Vec:
-        out = y.copy()
-        dk = robot.rotor_inertia * robot.N.T @ (w_new - y[12:15])
-        gamma = rotation(y[2:6])[2]
-        out[6:9] = y[6:9] - np.linalg.solve(contact_matrix(robot, gamma), dk)
-        out[12:15] = w_new
-        return out
-
-    return Jump(t, apply)
+    return Jump(t, lambda y: rotor_jump(robot, y, w_new))
 
 
 @dataclass(frozen=True)
@@ -204,14 +212,14 @@ class FixedStep:
         """Step to t_end (the last step shortened to land on it), applying jumps on the way."""
         pending = sorted((j for j in jumps if j.t >= self.t), key=lambda j: j.t)
         ts, ys = [self.t], [self.y.copy()]
-        while self.t < t_end - 1e-12 * max(1.0, abs(t_end)):
+        while not reached(self.t, t_end):
             h_full = self.h
             target = min(t_end, pending[0].t if pending else np.inf)
             if self.t + self.h > target:
                 self.h = target - self.t
             self.step()
             self.h = h_full
-            while pending and pending[0].t <= self.t + 1e-12:
+            while pending and reached(self.t, pending[0].t):
                 self.y = pending.pop(0).apply(self.y)
             ts.append(self.t)
             ys.append(self.y.copy())

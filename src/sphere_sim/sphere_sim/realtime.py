@@ -26,9 +26,9 @@ from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
 from sphere_sim.compiled import fixed_step_compiled
 from sphere_sim.dynamics import energy, Floor, kinematics, momentum_fixed, push_jump
-from sphere_sim.dynamics import rest_state, rotation, slip
-from sphere_sim.inputs import HermiteSpeeds, SplineVoltages
-from sphere_sim.integrators import FixedStep, Model, rotor_step
+from sphere_sim.dynamics import rest_state, rotation, rotor_jump, slip
+from sphere_sim.inputs import HermiteSpeeds, reached, SplineVoltages
+from sphere_sim.integrators import FixedStep, Model
 
 Vec = NDArray[np.float64]
 
@@ -47,8 +47,8 @@ class SimSettings:
     initial_y: float = 0.0
     initial_orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     pushes: tuple[float, ...] = ()
-    #: step with the compiled RK4 (sphere_sim.compiled) between events; the Python RK4 is the
-    #: reference and is always used for the servo (its input depends on the state)
+    #: step with the compiled RK4 (sphere_sim.compiled) between events, else with the Python
+    #: RK4 (sphere_sim.integrators.FixedStep, the reference): one loop, two steppers
     compiled: bool = True
 
 
@@ -81,7 +81,6 @@ class RealTimeSim:
             self.floor = floor
         self.model = self._model()
         self._input_key = None
-        self.stepper.model = self.model
 
     def reset(self) -> None:
         """Back to the initial state, at rest, with no command."""
@@ -99,7 +98,7 @@ class RealTimeSim:
         triples = np.asarray(s.pushes, dtype=float).reshape(-1, 3)
         self.pending_pushes = sorted(map(tuple, triples))
         self.model = self._model()
-        self.stepper = FixedStep(self.model, self.y, 0.0, 1.0 / s.physics_rate_hz)
+        self.h = 1.0 / s.physics_rate_hz
 
     def _model(self) -> Model:
         s = self.settings
@@ -114,7 +113,7 @@ class RealTimeSim:
         end = self.stale_since + self.settings.stop_ramp_time
         # A step that ends at the ramp's end evaluates the ramp at its last stage, a step that
         # starts there must not: the input has a kink, and each step sees one side of it.
-        if self.step_start >= end - 1e-12 or t > end + 1e-12:
+        if reached(self.step_start, end) or not reached(end, t):
             return np.zeros(3), np.zeros(3)
         frac = min((t - self.stale_since) / self.settings.stop_ramp_time, 1.0)
         return self.stale_from * (1.0 - frac), -self.stale_from / self.settings.stop_ramp_time
@@ -124,7 +123,7 @@ class RealTimeSim:
             t0, spline = self.trajectory
             # a step that starts at the plan's end (to round-off) is past it: the input has a
             # kink there, and each step must see one side of it only
-            if self.step_start - t0 >= spline.t_end - 1e-12 * max(1.0, spline.t_end):
+            if reached(self.step_start - t0, spline.t_end):
                 return spline(spline.t_end + 1.0)
             return spline(t - t0)
         if self.stale:
@@ -144,8 +143,7 @@ class RealTimeSim:
         self.stale = False
         self.last_command = self.t
         if self.model.mode == 'speed':
-            self.y = rotor_step(self.robot, self.t, w).apply(self.y)
-            self.stepper.y = self.y
+            self.y = rotor_jump(self.robot, self.y, np.asarray(w, dtype=float))
         self.held = np.asarray(w, dtype=float).copy()
 
     def command_voltages(self, u: Vec) -> None:
@@ -174,26 +172,39 @@ class RealTimeSim:
 
     # -- stepping -----------------------------------------------------------------------------
     def advance(self, duration: float) -> int:
-        """Step the physics by ``duration`` seconds of sim time; returns the step count."""
+        """Step the physics by ``duration`` seconds of sim time; returns the step count.
+
+        One loop for every input: between events (a command's timeout, the end of the
+        watchdog's ramp or of a timed plan, a push) the input is one smooth table, stepped in
+        one call of the RK4 (compiled, or the Python reference); the servo is a mode of the
+        same right-hand side (its rotor speeds are integrated, the others prescribed)."""
         self.carry += duration
-        steps = int(np.floor(self.carry / self.stepper.h + 1e-9))
-        self.carry -= steps * self.stepper.h
-        if self.settings.compiled and self.model.mode != 'servo':
-            self._advance_compiled(steps)
-            return steps
-        for _ in range(steps):
+        steps = int(np.floor(self.carry / self.h + 1e-9))
+        self.carry -= steps * self.h
+        done = 0
+        while done < steps:
             self._watchdog()
-            self.step_start = self.t
-            self.stepper.y = self.y
-            self.stepper.t = self.t
-            self.y = self.stepper.step()
-            self.t = self.stepper.t
+            model, offset, limit = self._segment()
+            n = min(steps - done, limit)
+            start = self.t
+            self.step_start = start + (n - 1) * self.h
+            self.y = self._rk4(model, start - offset, n)
+            self.t = start + n * self.h
             if self.model.mode == 'speed':
                 # prescribed speeds: the rotors are where the input says (the integrated copy
                 # would miss a kink of the input inside a step, such as the end of a ramp)
                 self.y[12:15] = self._speeds(self.t)[0]
             self._after_step()
+            done += n
         return steps
+
+    def _rk4(self, model: Model, t0: float, n: int) -> Vec:
+        if self.settings.compiled:
+            return fixed_step_compiled(model, self.y, t0, self.h, n)
+        stepper = FixedStep(model, self.y, t0, self.h)
+        for _ in range(n):
+            stepper.step()
+        return stepper.y
 
     def _after_step(self) -> None:
         while self.pending_pushes and self.pending_pushes[0][0] <= self.t:
@@ -203,10 +214,10 @@ class RealTimeSim:
         if not np.all(np.isfinite(self.y)):
             raise SimulationError(f'the state became non-finite at t = {self.t:.6g} s')
 
-    # -- compiled stepping --------------------------------------------------------------------
+    # -- segments between events --------------------------------------------------------------
     def _steps_to(self, t_event: float) -> int:
         """Steps from now until the first step that ends at or after t_event (at least 1)."""
-        return max(1, int(np.ceil((t_event - self.t) / self.stepper.h - 1e-9)))
+        return max(1, int(np.ceil((t_event - self.t) / self.h - 1e-9)))
 
     def _segment(self) -> tuple[Model, float, int]:
         """The input up to the next event as a compiled-friendly model: (model, time offset
@@ -226,16 +237,16 @@ class RealTimeSim:
         if self.trajectory is not None:
             t0, spline = self.trajectory
             limit = min(limit, self._steps_to(t0 + spline.t_end))
-            return Model(self.robot, self.floor, 'speed', speeds=spline), t0, limit
+            return self._table_model(spline), t0, limit
         if self.stale:
             end = self.stale_since + self.settings.stop_ramp_time
-            if t < end - 1e-12:
+            if not reached(t, end):
                 limit = min(limit, self._steps_to(end))
                 w0, tr = self.stale_from, self.settings.stop_ramp_time
                 key = ('ramp', tuple(w0), self.stale_since, tr)
                 inputs = self._cached(key, lambda: HermiteSpeeds(
                     [self.stale_since, end], [w0, np.zeros(3)], [-w0 / tr, -w0 / tr]))
-                return Model(self.robot, self.floor, 'speed', speeds=inputs), 0.0, limit
+                return self._table_model(inputs), 0.0, limit
             w = np.zeros(3)
         else:
             w = self.held
@@ -244,35 +255,25 @@ class RealTimeSim:
         key = ('w', tuple(w))
         inputs = self._cached(key, lambda: HermiteSpeeds([0.0, 1.0], [w, w],
                                                          [np.zeros(3), np.zeros(3)]))
-        return Model(self.robot, self.floor, 'speed', speeds=inputs), t, limit
+        return self._table_model(inputs), t, limit
+
+    def _table_model(self, speeds: HermiteSpeeds) -> Model:
+        """The speed table as prescribed speeds, or as the servo's setpoints."""
+        if self.model.mode == 'servo':
+            return Model(self.robot, self.floor, 'servo', setpoints=speeds,
+                         servo_tau=self.settings.servo_time_constant)
+        return Model(self.robot, self.floor, 'speed', speeds=speeds)
 
     def _cached(self, key, build):
         if getattr(self, '_input_key', None) != key:
             self._input_key, self._input = key, build()
         return self._input
 
-    def _advance_compiled(self, steps: int) -> None:
-        h = self.stepper.h
-        done = 0
-        while done < steps:
-            self._watchdog()
-            model, offset, limit = self._segment()
-            n = min(steps - done, limit)
-            start = self.t
-            self.step_start = start + (n - 1) * h
-            self.y = fixed_step_compiled(model, self.y, start - offset, h, n)
-            self.t = start + n * h
-            if self.model.mode == 'speed':
-                self.y[12:15] = self._speeds(self.t)[0]
-            self._after_step()
-            done += n
-        self.stepper.y, self.stepper.t = self.y, self.t
-
     def _watchdog(self) -> None:
         timeout = self.settings.command_timeout
         if self.trajectory is not None:
             t0, spline = self.trajectory
-            if self.t - t0 >= spline.t_end - 1e-12 * max(1.0, spline.t_end):
+            if reached(self.t - t0, spline.t_end):
                 self.trajectory = None
             return
         if timeout > 0 and not self.stale and self.t - self.last_command > timeout \
