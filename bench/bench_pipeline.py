@@ -173,7 +173,7 @@ def main() -> int:
                 '/sphere_planner', ('', {}))[1].get('odometry_received') == 'True')
             for n in (10, 100, 1000, 10000, 100000):
                 times = []
-                for _ in range(3):
+                for _ in range(9 if n <= 1000 else 3):      # (medians: the small ones vary)
                     u = np.linspace(0, 2 * np.pi, n)
                     pts = np.stack([0.5 * np.sin(u), 0.25 * np.sin(2 * u)], 1)
                     state['cmds'].clear()
@@ -184,8 +184,11 @@ def main() -> int:
                     times.append(state['cmds'][0][0] - t0 if ok else float('nan'))
                     spin(120, lambda: planner_state() == 'executing')
                     goal_pub.publish(make_path([], 'odom'))   # cancel, ramp down
-                    spin(15, lambda: planner_state() == 'rejected' and
+                    spin(15, lambda: planner_state() == 'canceled' and
                          state['cmds'] and not any(state['cmds'][-1][2]))
+                    # the next goal finds the planner idle (open loop: the helper thread that
+                    # builds the 1 kHz JointTrajectory of the cancelled plan has finished)
+                    spin(1.0)
                 latency.append({'mode': mode, 'waypoints': n,
                                 'latency_s': float(np.median(times))})
                 print(latency[-1], flush=True)

@@ -174,9 +174,10 @@ def test_an_empty_path_cancels_the_active_goal_or_is_rejected(sphere_robot):
     for _ in range(20):
         h.odom()
         h.tick()
-    h.goal([])
+    assert h.goal([]) is goal                   # a cancel request, not a goal of its own
     assert h.run_until(lambda: not goal.active)
     assert goal.state == GoalState.CANCELED and 'cancelled by an empty path' in goal.message
+    assert h.ex.reported is goal and goal.goal_id == 2
 
 
 def test_cancel_while_planning_drops_the_plan(sphere_robot):

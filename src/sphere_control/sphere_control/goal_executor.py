@@ -317,20 +317,19 @@ class GoalExecutor:
 
     def on_goal(self, path: GoalPath, now: float, source: str = 'topic',
                 orientation_required: bool | None = None) -> GoalRecord:
-        """A goal arrived. An empty path cancels the active goal (or is rejected when there
-        is none); an invalid one is rejected; a valid one preempts the active goal and is
-        planned as soon as the ball is at rest. Returns the goal's record."""
+        """A goal arrived. An empty path on the topic cancels the active goal (and returns its
+        record; it is no goal itself) or, with none active, is rejected; an invalid goal is
+        rejected; a valid one preempts the active goal and is planned as soon as the ball is
+        at rest. Returns the goal's record."""
+        active = self.current if self.current is not None and self.current.active else None
+        if path.size == 0 and active is not None and source == 'topic':
+            # a cancel request, not a goal: it gets no id of its own
+            self.cancel(active.goal_id, now, 'goal cancelled by an empty path')
+            return active
         record = GoalRecord(self._next_id, source, path, orientation_required,
                             waiting_since=now)
         self._next_id += 1
         self.latest = record
-        active = self.current if self.current is not None and self.current.active else None
-        if path.size == 0 and active is not None and source == 'topic':
-            self.cancel(active.goal_id, now, 'goal cancelled by an empty path')
-            self._end(record, GoalState.REJECTED,
-                      f'empty path: cancels goal {active.goal_id} (not a goal itself)',
-                      level='info')
-            return record
         try:
             self._check(record)
         except (SphereError, ValueError) as exc:

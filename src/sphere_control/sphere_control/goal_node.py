@@ -18,7 +18,6 @@ from typing import Sequence
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -28,6 +27,7 @@ from sphere_common.errors import SphereError
 from sphere_common.rotations import parse_quaternion
 from sphere_control.cli.plan import read_path_csv
 from sphere_control.goals import preset_path, PRESETS
+from sphere_control.ros_conversions import goal_to_msg
 
 DESCRIPTION = """\
 Send one nav_msgs/Path goal to sphere_planner from a CSV of waypoints (header x,y) or from a
@@ -71,20 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def make_path(points, frame: str, quat=(1.0, 0.0, 0.0, 0.0)) -> Path:
-    """A nav_msgs/Path through ``points`` (n, 2); the last pose has orientation ``quat``
-    (w, x, y, z), the others the identity."""
-    msg = Path()
-    msg.header.frame_id = frame
-    for x, y in points:
-        pose = PoseStamped()
-        pose.header.frame_id = frame
-        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-        pose.pose.orientation.w = 1.0
-        msg.poses.append(pose)
-    if msg.poses:
-        o = msg.poses[-1].pose.orientation
-        o.w, o.x, o.y, o.z = (float(v) for v in quat)
-    return msg
+    """A nav_msgs/Path goal (:func:`sphere_control.ros_conversions.goal_to_msg`)."""
+    return goal_to_msg(points, frame, quat)
 
 
 def describe(state: str, message: str, position_error: float,

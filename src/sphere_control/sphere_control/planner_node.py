@@ -162,7 +162,7 @@ class PlannerNode(Node):
     def on_odom(self, msg: Odometry) -> None:
         sample = conv.odometry_from_msg(msg, time.monotonic(), self.now_s())
         self.goals.on_odometry(sample)
-        stamp = conv.stamp_seconds(msg.header.stamp)
+        stamp = conv.seconds_from_stamp(msg.header.stamp)
         if self.clock_problem or abs(self.now_s() - stamp) > self.param('clock_tolerance'):
             self.check_time_base(stamp)
 
@@ -192,7 +192,7 @@ class PlannerNode(Node):
             self.publish_diagnostics()
 
     def on_joints(self, msg: JointState) -> None:
-        speeds = conv.rotor_speeds(msg, self.joints)
+        speeds = conv.rotor_speeds_from_msg(msg, self.joints)
         if speeds is not None:
             self.goals.on_rotor_speeds(speeds)
 
@@ -233,7 +233,7 @@ class PlannerNode(Node):
             goal_handle.canceled()
         else:
             goal_handle.abort()
-        return conv.follow_path_result(record, FollowPath.Result())
+        return conv.follow_path_result_to_msg(record, FollowPath.Result())
 
     def cancel_action(self, goal_handle: Any) -> CancelResponse:
         for goal_id, (handle, _) in self.action_goals.items():
@@ -304,20 +304,20 @@ class PlannerNode(Node):
         if trajectory_rate is not None:
             # (closed loop: the simulator must follow the stream, so no timed plan is sent)
             table = plan.sample(plan.times(1.0 / trajectory_rate))
-            self.traj_pub.publish(conv.joint_trajectory(table, self.joints,
-                                                        plan.robot.rotor_inertia, plan.robot.N))
+            self.traj_pub.publish(conv.joint_trajectory_to_msg(
+                table, self.joints, plan.robot.rotor_inertia, plan.robot.N))
         table = plan.sample(plan.times(1.0 / self.values['command_rate_hz']))
         frame = self.values['frame_id']
-        self.path_pub.publish(conv.planned_path(table, frame, stamp))
-        self.trace_pub.publish(conv.ball_trace(table, plan.robot.radius, stamp))
+        self.path_pub.publish(conv.planned_path_to_msg(table, frame, stamp))
+        self.trace_pub.publish(conv.ball_trace_to_msg(table, plan.robot.radius, stamp))
 
     # -- commands -----------------------------------------------------------------------------
     def on_tick(self) -> None:
         command = self.goals.tick(self.now_s(), time.monotonic(), self.param('odom_timeout'))
         if command is not None:
             speeds, volts = command
-            self.speed_pub.publish(conv.float_array(speeds))
-            self.volt_pub.publish(conv.float_array(volts))
+            self.speed_pub.publish(conv.command_to_msg(speeds))
+            self.volt_pub.publish(conv.command_to_msg(volts))
         self._ticks += 1
         if self._ticks % self._feedback_every == 0:
             self.publish_feedback()
@@ -332,7 +332,7 @@ class PlannerNode(Node):
             return
         handle = self.action_goals[record.goal_id][0]
         if handle.is_active:
-            handle.publish_feedback(conv.follow_path_feedback(
+            handle.publish_feedback(conv.follow_path_feedback_to_msg(
                 record, self.goals.progress(record, self.now_s()),
                 self.goals.distance_to_goal(record), self.goals.tracking_error(self.now_s()),
                 FollowPath.Feedback()))
@@ -380,8 +380,8 @@ class PlannerNode(Node):
 
     def on_shutdown(self) -> None:
         """Last word to the rotors: stop."""
-        self.speed_pub.publish(conv.float_array([0.0, 0.0, 0.0]))
-        self.volt_pub.publish(conv.float_array([0.0, 0.0, 0.0]))
+        self.speed_pub.publish(conv.command_to_msg([0.0, 0.0, 0.0]))
+        self.volt_pub.publish(conv.command_to_msg([0.0, 0.0, 0.0]))
 
     def destroy_node(self) -> None:
         # no thread of ours may still use the node's publishers once they are destroyed

@@ -23,6 +23,26 @@ from sphere_control.maneuver import PlanTable
 Vec = NDArray[np.float64]
 
 
+def goal_to_msg(points, frame: str, quat=(1.0, 0.0, 0.0, 0.0),
+                stamp: tuple[int, int] = (0, 0)) -> Path:
+    """A nav_msgs/Path goal through ``points`` (n, 2) in ``frame``; the last pose has
+    orientation ``quat`` (w, x, y, z), the others the identity (the inverse of
+    :func:`goal_from_msg`)."""
+    msg = Path()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
+    for x, y in points:
+        pose = PoseStamped()
+        pose.header.frame_id = frame
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    if msg.poses:
+        o = msg.poses[-1].pose.orientation
+        o.w, o.x, o.y, o.z = (float(v) for v in quat)
+    return msg
+
+
 def goal_from_msg(msg: Path) -> GoalPath:
     """The goal of a nav_msgs/Path message."""
     pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses],
@@ -96,7 +116,7 @@ def goal_from_cdr(data: bytes) -> GoalPath:
     return GoalPath(frame, pts, quat, stamp)
 
 
-def odom_state(msg: Odometry) -> tuple[Vec, Vec, float]:
+def _odometry_parts(msg: Odometry) -> tuple[Vec, Vec, float]:
     """(x, y), quaternion (w, x, y, z) and motion |v| + R-free |omega| of an odometry message,
     less what its twist covariance explains (4 sigma per component), so that a ball at rest
     with noisy odometry counts as at rest."""
@@ -113,16 +133,16 @@ def odom_state(msg: Odometry) -> tuple[Vec, Vec, float]:
 def odometry_from_msg(msg: Odometry, received: float, now: float) -> OdomSample:
     """The planner's view of one odometry message (one conversion for planning and the closed
     loop): contact point, orientation, Omega in body axes (twist.angular), the motion that
-    decides rest (:func:`odom_state`), its stamp (``now`` when it has none) and its arrival
+    decides rest (:func:`_odometry_parts`), its stamp (``now`` when it has none) and its arrival
     time on the steady clock."""
-    xy, q, motion = odom_state(msg)
+    xy, q, motion = _odometry_parts(msg)
     w = msg.twist.twist.angular
-    stamp = stamp_seconds(msg.header.stamp)
+    stamp = seconds_from_stamp(msg.header.stamp)
     return OdomSample(stamp if stamp > 0 else now, xy, q, np.array([w.x, w.y, w.z]), motion,
                       received)
 
 
-def rotor_speeds(msg, joints: Sequence[str]) -> Vec | None:
+def rotor_speeds_from_msg(msg, joints: Sequence[str]) -> Vec | None:
     """Rotor speeds of a sensor_msgs/JointState in the order of ``joints`` (None when the
     message lacks one of them or a speed is not finite)."""
     try:
@@ -133,12 +153,12 @@ def rotor_speeds(msg, joints: Sequence[str]) -> Vec | None:
     return speeds if np.all(np.isfinite(speeds)) else None
 
 
-def stamp_seconds(stamp) -> float:
+def seconds_from_stamp(stamp) -> float:
     """A builtin_interfaces/Time as seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
-def float_array(values: Sequence[float]) -> Float64MultiArray:
+def command_to_msg(values: Sequence[float]) -> Float64MultiArray:
     """A forward command; the caller guarantees finite values within limits."""
     return Float64MultiArray(data=[float(v) for v in values])
 
@@ -148,8 +168,8 @@ def _duration(t: float) -> Duration:
     return Duration(sec=sec, nanosec=min(999999999, int(round((t - sec) * 1e9))))
 
 
-def joint_trajectory(table: PlanTable, joints: Sequence[str], rotor_inertia: float,
-                     axes: Vec, angles0: Vec | None = None) -> JointTrajectory:
+def joint_trajectory_to_msg(table: PlanTable, joints: Sequence[str], rotor_inertia: float,
+                            axes: Vec, angles0: Vec | None = None) -> JointTrajectory:
     """The whole timed plan: rotor angle, speed and acceleration per point.
 
     Angles are integrated from the speeds by the trapezoidal rule (starting at ``angles0``);
@@ -170,7 +190,7 @@ def joint_trajectory(table: PlanTable, joints: Sequence[str], rotor_inertia: flo
     return msg
 
 
-def planned_path(table: PlanTable, frame: str, stamp: object) -> Path:
+def planned_path_to_msg(table: PlanTable, frame: str, stamp: object) -> Path:
     """The planned contact path as nav_msgs/Path (positions and orientations of the ball)."""
     msg = Path()
     msg.header.frame_id = frame
@@ -185,8 +205,18 @@ def planned_path(table: PlanTable, frame: str, stamp: object) -> Path:
     return msg
 
 
-def ball_trace(table: PlanTable, radius: float, stamp: object,
-               frame: str = 'base_link') -> MarkerArray:
+def planned_path_from_msg(msg: Path) -> tuple[Vec, Vec]:
+    """Positions (n, 2) and orientations (n, 4) of a planned path (the inverse of
+    :func:`planned_path_to_msg`)."""
+    xy = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses],
+                  dtype=float).reshape(-1, 2)
+    q = np.array([(p.pose.orientation.w, p.pose.orientation.x, p.pose.orientation.y,
+                   p.pose.orientation.z) for p in msg.poses], dtype=float).reshape(-1, 4)
+    return xy, q
+
+
+def ball_trace_to_msg(table: PlanTable, radius: float, stamp: object,
+                      frame: str = 'base_link') -> MarkerArray:
     """The planned contact trace on the shell, -R gamma(t), as a line in the body frame."""
     gamma = quat_to_matrix(table.quat)[:, 2, :]
     marker = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=0, ns='planned_ball_trace')
@@ -235,8 +265,8 @@ def goal_status_to_msg(record: GoalRecord | None, progress: float, distance: flo
     return msg
 
 
-def follow_path_feedback(record: GoalRecord, progress: float, distance: float,
-                         tracking_error: float, msg):
+def follow_path_feedback_to_msg(record: GoalRecord, progress: float, distance: float,
+                                tracking_error: float, msg):
     """Fill a FollowPath feedback ``msg``."""
     msg.goal_id, msg.state = record.goal_id, str(record.state)
     msg.progress, msg.distance_to_goal = float(progress), float(distance)
@@ -244,7 +274,7 @@ def follow_path_feedback(record: GoalRecord, progress: float, distance: float,
     return msg
 
 
-def follow_path_result(record: GoalRecord, msg):
+def follow_path_result_to_msg(record: GoalRecord, msg):
     """Fill a FollowPath result ``msg`` from an ended goal: state, message, the ball's final
     pose and, for a goal that was executed, its position and orientation errors against the
     goal's last pose (NaN otherwise)."""

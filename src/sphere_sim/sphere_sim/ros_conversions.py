@@ -22,7 +22,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
-from sphere_sim.dynamics import kinematics, rotation
+from sphere_sim.sensors import OdometryReading
 
 Vec = NDArray[np.float64]
 
@@ -36,6 +36,11 @@ def stamp_from_seconds(t: float) -> Time:
     return Time(sec=sec, nanosec=min(999999999, int(round((t - sec) * 1e9))))
 
 
+def seconds_from_stamp(stamp: Time) -> float:
+    """Seconds of a builtin_interfaces/Time (the inverse of :func:`stamp_from_seconds`)."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 def covariance(position_std: float, angle_std: float) -> list[float]:
     """6x6 row-major covariance of (x, y, z, roll, pitch, yaw) with the given std."""
     pos = max(position_std ** 2, BASE_VARIANCE)
@@ -43,41 +48,43 @@ def covariance(position_std: float, angle_std: float) -> list[float]:
     return list(np.diag([pos, pos, pos, ang, ang, ang]).ravel())
 
 
-def odometry(robot: RobotParams, y: Vec, t: float, odom_frame: str, base_frame: str,
-             noise: tuple[Vec, Vec, Vec] | None = None,
-             std: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Odometry:
-    """nav_msgs/Odometry of state y at time t.
-
-    :param noise: optional (position offset [m], small rotation vector [rad], twist offset)
-        added to what is published (never to the state).
-    """
+def odometry_to_msg(reading: OdometryReading, t: float, odom_frame: str,
+                    base_frame: str) -> Odometry:
+    """nav_msgs/Odometry of a reading at time t (pose in ``odom_frame``, twist in
+    ``base_frame``; covariances from the reading's noise, :data:`BASE_VARIANCE` at least)."""
     msg = Odometry()
     msg.header.stamp = stamp_from_seconds(t)
     msg.header.frame_id = odom_frame
     msg.child_frame_id = base_frame
-    q = y[2:6] / np.linalg.norm(y[2:6])
-    pos = np.array([y[0], y[1], robot.radius])
-    om = y[6:9].copy()
-    dxy, _ = kinematics(robot, y)
-    v_body = rotation(q).T @ np.array([dxy[0], dxy[1], 0.0])
-    if noise is not None:
-        from sphere_common.rotations import quat_multiply, rotvec_to_quat
-        pos = pos + noise[0]
-        q = quat_multiply(rotvec_to_quat(noise[1]), q)
-        v_body = v_body + noise[2][:3]
-        om = om + noise[2][3:]
+    pos, q, v, om = reading.position, reading.quat, reading.velocity, reading.omega
     msg.pose.pose = Pose(position=Point(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])),
                          orientation=Quaternion(w=float(q[0]), x=float(q[1]), y=float(q[2]),
                                                 z=float(q[3])))
-    msg.pose.covariance = covariance(std[0], std[1])
-    msg.twist.twist.linear = Vector3(x=float(v_body[0]), y=float(v_body[1]),
-                                     z=float(v_body[2]))
+    msg.pose.covariance = covariance(reading.std[0], reading.std[1])
+    msg.twist.twist.linear = Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
     msg.twist.twist.angular = Vector3(x=float(om[0]), y=float(om[1]), z=float(om[2]))
-    msg.twist.covariance = covariance(std[2], std[2])
+    msg.twist.covariance = covariance(reading.std[2], reading.std[2])
     return msg
 
 
-def joint_state(joints: Sequence[str], y: Vec, torque: Vec, t: float) -> JointState:
+def odometry_from_msg(msg: Odometry) -> tuple[OdometryReading, float]:
+    """The reading and the time [s] of a nav_msgs/Odometry (the inverse of
+    :func:`odometry_to_msg`; the noise std is read back from the covariances, 0 where they
+    are the base variance)."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    pose_var = np.asarray(msg.pose.covariance, dtype=float)
+    twist_var = np.asarray(msg.twist.covariance, dtype=float)
+
+    def std(var: float) -> float:
+        return 0.0 if var <= BASE_VARIANCE else float(np.sqrt(var))
+    reading = OdometryReading(np.array([p.x, p.y, p.z]), np.array([o.w, o.x, o.y, o.z]),
+                              np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z]),
+                              (std(pose_var[0]), std(pose_var[21]), std(twist_var[0])))
+    return reading, seconds_from_stamp(msg.header.stamp)
+
+
+def joint_state_to_msg(joints: Sequence[str], y: Vec, torque: Vec, t: float) -> JointState:
     """sensor_msgs/JointState: rotor angles [rad], speeds [rad/s], motor torques [N m]."""
     msg = JointState()
     msg.header.stamp = stamp_from_seconds(t)
@@ -88,7 +95,7 @@ def joint_state(joints: Sequence[str], y: Vec, torque: Vec, t: float) -> JointSt
     return msg
 
 
-def command_vector(data: Sequence[float], size: int, limit: float, what: str) -> Vec:
+def command_from_msg(data: Sequence[float], size: int, limit: float, what: str) -> Vec:
     """Validate a Float64MultiArray command: length, finiteness, limit.
 
     :raises SimulationError: with the reason; the command is then ignored.
@@ -103,8 +110,8 @@ def command_vector(data: Sequence[float], size: int, limit: float, what: str) ->
     return values
 
 
-def trajectory_samples(joint_names: Sequence[str], joints: Sequence[str],
-                       points: Sequence, limit: float) -> tuple[Vec, Vec, Vec]:
+def trajectory_from_msg(joint_names: Sequence[str], joints: Sequence[str],
+                        points: Sequence, limit: float) -> tuple[Vec, Vec, Vec]:
     """(t, omega, omega') from a trajectory_msgs/JointTrajectory, reordered to ``joints``.
 
     Velocities are the rotor speeds; accelerations their derivatives (required).
@@ -133,8 +140,8 @@ def trajectory_samples(joint_names: Sequence[str], joints: Sequence[str],
     return t_a, w_a, dw_a
 
 
-def markers(robot: RobotParams, y: Vec, trail: Vec, contact_trace: Vec, t: float,
-            frame: str) -> MarkerArray:
+def markers_to_msg(robot: RobotParams, y: Vec, trail: Vec, contact_trace: Vec, t: float,
+                   frame: str) -> MarkerArray:
     """The ball (a sphere), its trail on the floor and the contact trace on the shell."""
     stamp = stamp_from_seconds(t)
     out = MarkerArray()

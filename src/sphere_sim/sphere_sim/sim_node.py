@@ -36,6 +36,7 @@ from sphere_common.ros_params import declare_table
 from sphere_sim import ros_conversions as conv
 from sphere_sim.dynamics import Floor, rotation
 from sphere_sim.realtime import RealTimeSim, SimSettings
+from sphere_sim.sensors import read_odometry
 from sphere_sim.sim_params import check_sim, NODE_NAME, SIM_TABLE
 
 DESCRIPTION = """\
@@ -136,7 +137,7 @@ class SimNode(Node):
         if self.values['input'] != 'speed' or self.values['speed_source'] != 'stream':
             return
         try:
-            w = conv.command_vector(msg.data, 3, self.robot.rotor_speed_limit, 'rotor speed')
+            w = conv.command_from_msg(msg.data, 3, self.robot.rotor_speed_limit, 'rotor speed')
             self.sim.command_speeds(w)
         except SphereError as exc:
             self._reject(exc)
@@ -145,7 +146,7 @@ class SimNode(Node):
         if self.values['input'] != 'voltage':
             return
         try:
-            u = conv.command_vector(msg.data, 3, self.robot.voltage_limit, 'voltage')
+            u = conv.command_from_msg(msg.data, 3, self.robot.voltage_limit, 'voltage')
             self.sim.command_voltages(u)
         except SphereError as exc:
             self._reject(exc)
@@ -154,8 +155,8 @@ class SimNode(Node):
         if self.values['input'] != 'speed' or self.values['speed_source'] != 'trajectory':
             return
         try:
-            t, w, dw = conv.trajectory_samples(msg.joint_names, self.joints, msg.points,
-                                               self.robot.rotor_speed_limit)
+            t, w, dw = conv.trajectory_from_msg(msg.joint_names, self.joints, msg.points,
+                                                self.robot.rotor_speed_limit)
             self.sim.command_trajectory(t, w, dw)
         except SphereError as exc:
             self._reject(exc)
@@ -228,14 +229,11 @@ class SimNode(Node):
             std = (self.get_parameter('odom_noise_position').value,
                    self.get_parameter('odom_noise_angle').value,
                    self.get_parameter('odom_noise_twist').value)
-            noise = None
-            if any(s > 0 for s in std):
-                noise = (np.append(self.rng.normal(0, std[0], 2), 0.0),
-                         self.rng.normal(0, std[1], 3), self.rng.normal(0, std[2], 6))
-            self.odom_pub.publish(conv.odometry(self.robot, self.sim.y, t, v['odom_frame'],
-                                                v['base_frame'], noise, std))
-            self.joint_pub.publish(conv.joint_state(self.joints, self.sim.y,
-                                                    self.sim.motor_torque(), t))
+            reading = read_odometry(self.robot, self.sim.y, self.rng, std)
+            self.odom_pub.publish(conv.odometry_to_msg(reading, t, v['odom_frame'],
+                                                       v['base_frame']))
+            self.joint_pub.publish(conv.joint_state_to_msg(self.joints, self.sim.y,
+                                                           self.sim.motor_torque(), t))
             self.trail.append((self.sim.y[0], self.sim.y[1], 0.0))
             del self.trail[:-2000]
             # contact direction gamma in body axes: the trace the floor leaves on the shell
@@ -248,8 +246,8 @@ class SimNode(Node):
             centre = np.array([self.sim.y[0], self.sim.y[1], self.robot.radius])
             on_shell = centre + (-self.robot.radius * 1.01) * np.array(self.contact) @ rq.T \
                 if self.contact else np.zeros((0, 3))
-            self.marker_pub.publish(conv.markers(self.robot, self.sim.y, np.array(self.trail),
-                                                 on_shell, t, v['odom_frame']))
+            self.marker_pub.publish(conv.markers_to_msg(
+                self.robot, self.sim.y, np.array(self.trail), on_shell, t, v['odom_frame']))
         if self.sim.t + SCHEDULE_SLACK >= self.next_diag or self.problem:
             self.next_diag = self.sim.t + 1.0
             self.publish_diagnostics(t)

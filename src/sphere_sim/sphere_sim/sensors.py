@@ -1,0 +1,54 @@
+"""What the simulated robot's sensors report (pure, no ROS): odometry with optional noise.
+
+The physics of a reading (the centre's velocity in body axes from the no-slip kinematics (2.7))
+and the noise (drawn from the caller's generator) live here; the message conversion only copies
+fields (:func:`sphere_sim.ros_conversions.odometry_to_msg`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sphere_common.robot import RobotParams
+from sphere_common.rotations import quat_multiply, rotvec_to_quat
+from sphere_sim.dynamics import kinematics, OMEGA, QUAT, rotation, XY
+
+Vec = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class OdometryReading:
+    """One odometry reading.
+
+    :param position: the ball centre (x, y, R) in the fixed frame [m].
+    :param quat: orientation (w, x, y, z), body -> fixed, unit.
+    :param velocity: the centre's velocity in body axes [m/s].
+    :param omega: the body angular velocity Omega in body axes [rad/s].
+    :param std: the noise standard deviations (position [m], angle [rad], twist), 0: none.
+    """
+
+    position: Vec
+    quat: Vec
+    velocity: Vec
+    omega: Vec
+    std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def read_odometry(robot: RobotParams, y: Vec, rng: np.random.Generator | None = None,
+                  std: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> OdometryReading:
+    """The odometry of state ``y``; with ``rng`` and a non-zero ``std``, noisy (a position
+    offset in the floor plane, a small rotation, a twist offset), never touching the state."""
+    q = y[QUAT] / np.linalg.norm(y[QUAT])
+    pos = np.array([y[XY][0], y[XY][1], robot.radius])
+    om = np.array(y[OMEGA], dtype=float)
+    dxy, _ = kinematics(robot, y)
+    v_body = rotation(q).T @ np.array([dxy[0], dxy[1], 0.0])
+    if rng is not None and any(s > 0 for s in std):
+        pos = pos + np.append(rng.normal(0, std[0], 2), 0.0)
+        q = quat_multiply(rotvec_to_quat(rng.normal(0, std[1], 3)), q)
+        twist = rng.normal(0, std[2], 6)
+        v_body, om = v_body + twist[:3], om + twist[3:]
+    return OdometryReading(pos, q, v_body, om, tuple(float(s) for s in std))

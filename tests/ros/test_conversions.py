@@ -1,0 +1,98 @@
+"""Round trips of the message conversions: every *_to_msg read back by its *_from_msg (within
+a package, and across the planner-simulator boundary the topics form), through CDR bytes too."""
+
+import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
+
+from nav_msgs.msg import Odometry, Path
+from sphere_common.robot import RobotParams
+from sphere_control import ros_conversions as planner
+from sphere_control.planning import plan_waypoints
+from sphere_sim import ros_conversions as sim
+from sphere_sim.dynamics import rest_state
+from sphere_sim.sensors import read_odometry
+from trajectory_msgs.msg import JointTrajectory
+
+RNG = np.random.default_rng(13)
+
+
+def _cdr(msg, kind):
+    return deserialize_message(serialize_message(msg), kind)
+
+
+def test_goal_to_msg_and_back_through_cdr():
+    pts = RNG.uniform(-2, 2, (57, 2))
+    q = np.array([0.5, 0.5, -0.5, 0.5])
+    msg = planner.goal_to_msg(pts, 'odom', q, (12, 345))
+    for goal in (planner.goal_from_msg(msg), planner.goal_from_cdr(serialize_message(msg))):
+        np.testing.assert_array_equal(goal.points, pts)
+        np.testing.assert_array_equal(goal.last_quat, q)
+        assert goal.stamp == (12, 345) and goal.frame_id == 'odom'
+
+
+def test_stamp_round_trip_to_the_nanosecond():
+    for t in (0.0, 1e-9, 0.5, 12.345678901, 1.8e9 + 0.123456789):
+        back = sim.seconds_from_stamp(sim.stamp_from_seconds(t))
+        assert abs(back - t) <= max(1e-9, 2 * np.spacing(t)), (t, back)
+
+
+def test_odometry_reading_round_trip_and_the_planners_view(sphere_robot: RobotParams):
+    """Simulator reading -> message -> (CDR) -> the simulator's and the planner's readers."""
+    y = rest_state(0.4, -0.3, (0.8, 0.36, 0.3, 0.3741657))
+    y[6:9] = [0.3, -0.7, 0.2]
+    for std in ((0.0, 0.0, 0.0), (0.002, 0.01, 0.05)):
+        reading = read_odometry(sphere_robot, y, np.random.default_rng(3), std)
+        msg = _cdr(sim.odometry_to_msg(reading, 7.25, 'odom', 'base_link'), Odometry)
+        back, t = sim.odometry_from_msg(msg)
+        assert t == 7.25
+        for name in ('position', 'quat', 'velocity', 'omega'):
+            np.testing.assert_allclose(getattr(back, name), getattr(reading, name), rtol=0,
+                                       atol=1e-15)
+        np.testing.assert_allclose(back.std, std, rtol=1e-12)
+        seen = planner.odometry_from_msg(msg, received=1.0, now=99.0)
+        np.testing.assert_array_equal(seen.xy, reading.position[:2])
+        np.testing.assert_array_equal(seen.quat, reading.quat)
+        np.testing.assert_array_equal(seen.omega, reading.omega)
+        assert seen.t == 7.25 and seen.received == 1.0
+    # a noiseless reading is the state's own: the centre above the contact point, |v| = R |Omega
+    # horizontal| (no slip)
+    exact = read_odometry(sphere_robot, y)
+    np.testing.assert_allclose(exact.position, [0.4, -0.3, sphere_robot.radius])
+    assert np.linalg.norm(exact.velocity) > 0
+
+
+def test_planned_trajectory_read_by_the_simulator(sphere_robot):
+    """The planner's JointTrajectory, as the simulator reads it: the same samples."""
+    plan = plan_waypoints(np.array([[0.0, 0.0], [0.3, 0.1]]), sphere_robot)
+    table = plan.sample(plan.times(0.01))
+    msg = _cdr(planner.joint_trajectory_to_msg(table, ['r1', 'r2', 'r3'],
+                                               sphere_robot.rotor_inertia, sphere_robot.N),
+               JointTrajectory)
+    t, w, dw = sim.trajectory_from_msg(msg.joint_names, ['r1', 'r2', 'r3'], msg.points,
+                                       sphere_robot.rotor_speed_limit)
+    np.testing.assert_allclose(t, table.t, atol=1e-9)
+    np.testing.assert_allclose(w, table.rotor_speed, rtol=0, atol=1e-12)
+    shuffled = sim.trajectory_from_msg(msg.joint_names, ['r3', 'r1', 'r2'], msg.points,
+                                       sphere_robot.rotor_speed_limit)[1]
+    np.testing.assert_array_equal(shuffled, w[:, [2, 0, 1]])
+    assert dw.shape == w.shape
+
+
+def test_commands_read_by_the_simulator():
+    values = RNG.uniform(-500, 500, 3)
+    msg = planner.command_to_msg(values)
+    np.testing.assert_array_equal(sim.command_from_msg(msg.data, 3, 550.0, 'rotor speed'),
+                                  values)
+
+
+def test_planned_path_and_pose_round_trips(sphere_robot):
+    plan = plan_waypoints(np.array([[0.0, 0.0], [0.2, 0.2], [0.4, 0.0]]), sphere_robot)
+    table = plan.sample(plan.times(0.05))
+    msg = _cdr(planner.planned_path_to_msg(table, 'odom', planner.goal_to_msg(
+        [], 'odom').header.stamp), Path)
+    xy, q = planner.planned_path_from_msg(msg)
+    np.testing.assert_array_equal(xy, table.position)
+    np.testing.assert_array_equal(q, table.quat)
+    xy0, q0 = planner.pose_from_msg(planner.pose_to_msg(np.array([1.5, -2.0]), q[3]))
+    np.testing.assert_array_equal(xy0, [1.5, -2.0])
+    np.testing.assert_array_equal(q0, q[3])
