@@ -60,6 +60,16 @@ class Harness:
             self.tick(dt)
         return predicate()
 
+    def executing(self, points, ticks):
+        """A goal planned from rest and executed for ``ticks`` command periods."""
+        self.odom()
+        record = self.goal(points)
+        self.plan()
+        for _ in range(ticks):
+            self.odom()
+            self.tick()
+        return record
+
     def drain(self):
         self.events += self.ex.events()
 
@@ -106,12 +116,7 @@ def test_an_invalid_goal_is_rejected_without_disturbing_the_active_one(sphere_ro
 
 def test_preemption_stops_first_then_plans_from_rest(sphere_robot):
     h = Harness(sphere_robot)
-    h.odom()
-    old = h.goal([[0.0, 0.0], [1.0, 0.0]])
-    h.plan()
-    for _ in range(50):
-        h.odom()
-        h.tick()
+    old = h.executing([[0.0, 0.0], [1.0, 0.0]], 50)
     assert np.any(h.ex.execution.last != 0)
     new = h.goal([[0.0, 0.0], [0.0, 0.3]])
     assert old.state == GoalState.PREEMPTED and 'goal 2' in old.message
@@ -131,12 +136,7 @@ def test_preemption_stops_first_then_plans_from_rest(sphere_robot):
 
 def test_a_ball_that_does_not_settle_rejects_the_preempting_goal(sphere_robot):
     h = Harness(sphere_robot)
-    h.odom()
-    h.goal([[0.0, 0.0], [1.0, 0.0]])
-    h.plan()
-    for _ in range(30):
-        h.odom()
-        h.tick()
+    h.executing([[0.0, 0.0], [1.0, 0.0]], 30)
     new = h.goal(LINE)
     assert h.run_until(lambda: not new.active, dt=0.1, limit=PREEMPT_REST_TIMEOUT + 5,
                        motion=0.5)
@@ -145,12 +145,7 @@ def test_a_ball_that_does_not_settle_rejects_the_preempting_goal(sphere_robot):
 
 def test_cancel_while_executing_ends_after_the_ramp(sphere_robot):
     h = Harness(sphere_robot)
-    h.odom()
-    goal = h.goal([[0.0, 0.0], [1.0, 0.0]])
-    h.plan()
-    for _ in range(50):
-        h.odom()
-        h.tick()
+    goal = h.executing([[0.0, 0.0], [1.0, 0.0]], 50)
     assert not h.ex.cancel(goal.goal_id + 1, h.now)      # not the active goal
     assert h.ex.cancel(goal.goal_id, h.now, 'goal canceled by the client')
     assert goal.state == GoalState.EXECUTING and 'bringing the ball to rest' in goal.message
@@ -234,12 +229,7 @@ def test_a_moving_ball_or_a_clock_problem_rejects(sphere_robot):
 
 def test_lost_odometry_aborts_an_executing_goal(sphere_robot):
     h = Harness(sphere_robot)
-    h.odom()
-    goal = h.goal([[0.0, 0.0], [1.0, 0.0]])
-    h.plan()
-    for _ in range(30):
-        h.odom()
-        h.tick()
+    goal = h.executing([[0.0, 0.0], [1.0, 0.0]], 30)
     h.ex.watchdog(h.now, h.now + 0.4, 0.5)
     assert goal.state == GoalState.EXECUTING
     h.ex.watchdog(h.now, h.now + 0.6, 0.5)
