@@ -13,6 +13,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='Sphere stack maintainers',
     maintainer_email='maintainers@sphere-stack.invalid',

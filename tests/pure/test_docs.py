@@ -35,3 +35,17 @@ def test_model_page_covers_the_misprints_with_evidence():
         assert needle in text, needle
     readme = (ROOT / 'README.md').read_text()
     assert 'docs/model.md' in readme
+
+
+def test_colcon_test_runs_every_pure_test_file():
+    """Each package's setup.cfg lists the pure tests `colcon test` runs for it; together they
+    are every file of tests/pure, each once."""
+    import configparser
+    listed = []
+    for cfg in sorted(ROOT.glob('src/*/setup.cfg')):
+        parser = configparser.ConfigParser()
+        parser.read(cfg)
+        if parser.has_option('tool:pytest', 'testpaths'):
+            listed += [Path(p).name for p in parser.get('tool:pytest', 'testpaths').split()]
+    present = sorted(p.name for p in (ROOT / 'tests/pure').glob('test_*.py'))
+    assert sorted(listed) == present

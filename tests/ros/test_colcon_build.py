@@ -1,4 +1,5 @@
-"""The colcon workspace builds with colcon from PyPI and its installed executables run."""
+"""The colcon workspace builds with colcon from PyPI, its installed executables run, and
+`colcon test` runs the pure tests."""
 
 import os
 import subprocess
@@ -56,3 +57,17 @@ def test_colcon_build_and_run_installed_executable(tmp_path):
     helped = subprocess.run([str(install / 'sphere_sim/lib/sphere_sim/sphere_sim'), '--help'],
                             env=env, capture_output=True, text=True, timeout=120)
     assert helped.returncode == 0 and 'real time' in helped.stdout
+    # colcon test runs the repository's pure tests of each package (two packages here: the
+    # whole pure suite runs in tests/pure already)
+    tested = subprocess.run(
+        [str(BIN / 'colcon'), '--log-base', str(tmp_path / 'log'), 'test', '--base-paths',
+         '../src', '--build-base', str(tmp_path / 'build'), '--install-base',
+         str(tmp_path / 'install'), '--packages-select', 'sphere_common', 'sphere_sim'],
+        cwd=ROOT / 'ros2_ws', capture_output=True, text=True, timeout=600, env=_underlay())
+    assert tested.returncode == 0, tested.stdout + tested.stderr
+    summary = subprocess.run(
+        [str(BIN / 'colcon'), 'test-result', '--test-result-base', str(tmp_path / 'build')],
+        capture_output=True, text=True, timeout=120, env=_underlay())
+    assert summary.returncode == 0, summary.stdout + summary.stderr
+    counts = summary.stdout.strip().splitlines()[-1]
+    assert '0 errors, 0 failures' in counts and int(counts.split()[1]) >= 20, counts
