@@ -214,11 +214,6 @@ class Worker(Protocol):
     def is_current(self, token: int) -> bool: ...
 
 
-@dataclass
-class _Watch:
-    started_steady: float = 0.0     # steady time the current plan started
-
-
 class GoalExecutor:
     """Every goal of one planner.
 
@@ -238,7 +233,7 @@ class GoalExecutor:
         self.clock_problem = ''
         self._next_id = 1
         self._events: list[Event] = []
-        self._watch = _Watch()
+        self._plan_started_steady = 0.0     # steady-clock time the current plan started
 
     # -- queries ---------------------------------------------------------------------------
     def events(self) -> list[Event]:
@@ -389,7 +384,7 @@ class GoalExecutor:
             return
         (plan, point), settings, planning_time = result
         self.execution.begin(plan, point, now, settings.feedback)
-        self._watch.started_steady = steady
+        self._plan_started_steady = steady
         record.point, record.plan_duration, record.started = point, plan.duration, now
         record.state, record.message = GoalState.EXECUTING, self.execution.message
         self._emit(Log('info', f'goal {record.goal_id} executing: {len(plan.phases)} phases, '
@@ -430,7 +425,7 @@ class GoalExecutor:
                 or record.state != GoalState.EXECUTING or record.canceling \
                 or not self.execution.moving:
             return
-        age = steady - max(self.odom.received, self._watch.started_steady)
+        age = steady - max(self.odom.received, self._plan_started_steady)
         if age > odom_timeout:
             message = (f'aborted: no odometry for {age:.2f} s (odom_timeout '
                        f'{odom_timeout:g} s); rotors ramped to zero')

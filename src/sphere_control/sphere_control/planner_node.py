@@ -84,8 +84,8 @@ class PlannerNode(Node):
         self._ready_lock = threading.Lock()
         #: goal id -> (action goal handle, future of the goal's end)
         self.action_goals: dict[int, tuple[Any, Future]] = {}
-        self._feedback_every = 1
         self._ticks = 0
+        self._feedback_every = max(1, round(self.values['command_rate_hz'] / FEEDBACK_RATE))
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -126,7 +126,6 @@ class PlannerNode(Node):
         # nothing but its subscriptions.
         self.tick_timer = self.create_timer(1.0 / self.values['command_rate_hz'], self.on_tick)
         self.tick_timer.cancel()
-        self._feedback_every = max(1, round(self.values['command_rate_hz'] / FEEDBACK_RATE))
         self.create_timer(1.0, self.on_status_timer)
         # The odometry watchdog runs on the steady wall clock: on sim time a simulator that
         # stopped would also stop the node's clock, and nothing would notice.
