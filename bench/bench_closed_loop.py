@@ -9,12 +9,12 @@ bench/results/closed_loop.json.
 
 from __future__ import annotations
 
+from dataclasses import asdict
 import json
+from pathlib import Path
 import platform
 import sys
 import time
-from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 

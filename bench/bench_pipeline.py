@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import domain_coordinator
 import numpy as np
@@ -53,8 +53,11 @@ def cpu_share(pid: int, spin, seconds: float) -> float:
 
 
 def hold_while_planning(start, spin, state, goal_pub, make_path, planner_state) -> dict:
-    """Simulator (real time) + closed-loop planner: CPU idle, a short goal, CPU while holding
-    it, then a 100,000-pose goal: the ball's largest displacement until that plan starts."""
+    """Measure the simulator (real time) with the closed-loop planner.
+
+    CPU idle, a short goal, CPU while holding it, then a 100,000-pose goal: the ball's largest
+    displacement until that plan starts.
+    """
     procs = [start('sphere_sim', '-p', 'speed_source:=stream'),
              start('sphere_planner', '-p', 'use_sim_time:=true')]
     try:

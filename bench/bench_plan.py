@@ -9,15 +9,15 @@ the median of several runs. Writes bench/results/plan.json.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import platform
 import sys
-from pathlib import Path
 
 import numpy as np
 
-from sphere_harness.robots import load_robot
 from sphere_control.planning import plan_waypoints
 from sphere_harness.processes import timed
+from sphere_harness.robots import load_robot
 
 ROOT = Path(__file__).resolve().parent.parent
 

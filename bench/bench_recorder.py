@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 import platform
 import shutil
 import statistics
@@ -29,7 +30,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -156,8 +156,10 @@ def bag_counts(bag: Path) -> dict[str, int]:
 
 
 def paced(pub, data: list[bytes], rate: float | None) -> float:
-    """Publish data at rate [Hz] (None: as fast as possible) from C (sphere_log._rawio, so the
-    feeder is not the bottleneck); returns the achieved rate."""
+    """Publish data at ``rate`` [Hz] (None: as fast as possible) from C.
+
+    The feeder is sphere_log._rawio, so that it is not the bottleneck. Returns the achieved rate.
+    """
     from sphere_log import _rawio
     with pub.handle:
         wall = _rawio.publish_batch(pub.handle.pointer, data, int(1e9 / rate) if rate else 0)
@@ -214,7 +216,7 @@ def take_only_subscriber(seconds: float) -> int:
 
 
 def bench_transport(g: Graph, data: list[bytes]) -> dict:
-    """The DDS ceiling: a C publisher to a C take-only subscriber process, no writing."""
+    """Return the DDS ceiling: a C publisher to a C take-only subscriber process, no writing."""
     from nav_msgs.msg import Odometry
     from rclpy.qos import QoSProfile
     sub = subprocess.Popen([sys.executable, __file__, '--take-only', '8'], cwd=ROOT,

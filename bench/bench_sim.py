@@ -22,17 +22,17 @@ bench/results/sim.json.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import platform
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-from sphere_harness.robots import load_robot
 from sphere_harness.paper_slalom import slalom_inputs
 from sphere_harness.processes import timed
+from sphere_harness.robots import load_robot
 from sphere_sim.compiled import fixed_step_compiled, integrate_compiled
 from sphere_sim.dynamics import kinematics, slip
 from sphere_sim.inputs import HermiteSpeeds
@@ -51,8 +51,10 @@ def max_slip(robot, traj) -> float:
 
 
 def adaptive_runs(robot, integrate, knots_list, rtols, repeats: int) -> list[dict]:
-    """Time, final error and largest slip of ``integrate`` on the slalom for every (knots,
-    rtol)."""
+    """Time ``integrate`` on the slalom for every (knots, rtol).
+
+    Returns the time, the final error and the largest slip of each.
+    """
     rows = []
     for knots in knots_list:
         t, w, dw, y0, end = slalom_inputs(robot, knots)

@@ -31,8 +31,10 @@ BUILD_PATHS = (
 
 
 def fix_build_paths(prefix: Path) -> int:
-    """Rewrite the build-machine include paths in the CMake files under ``prefix/share``;
-    returns how many files changed (0 the second time)."""
+    """Rewrite the build-machine include paths in the CMake files under ``prefix/share``.
+
+    Returns how many files changed (0 the second time).
+    """
     changed = 0
     for path in prefix.glob('share/*/cmake/*.cmake'):
         text = path.read_text()

@@ -1,8 +1,8 @@
 """Package setup for sphere_log (ament_python; also installable with pip)."""
 
 import os
-import sys
 from pathlib import Path
+import sys
 
 from setuptools import Extension, find_packages, setup
 
@@ -16,8 +16,10 @@ def ros_prefixes():
 
 
 def raw_io_extension():
-    """sphere_log._rawio (batch take/publish through rcl), built where rcl's headers are;
-    optional: without it the recorder takes messages through rclpy."""
+    """sphere_log._rawio (batch take/publish through rcl), built where rcl's headers are.
+
+    Optional: without it the recorder takes messages through rclpy.
+    """
     prefixes = ros_prefixes()
     include = [str(d) for p in prefixes for d in sorted((p / 'include').iterdir()) if d.is_dir()]
     libs = [str(p / 'lib') for p in prefixes]

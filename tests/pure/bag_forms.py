@@ -9,11 +9,11 @@ the profiles as a list, type hashes, ros_distro). No file is copied from anywher
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
+import struct
 
-import yaml
 from mcap.writer import Writer
+import yaml
 
 HUMBLE_QOS = [{'history': 3, 'depth': 0, 'reliability': 1, 'durability': 2,
                'deadline': {'sec': 2147483647, 'nsec': 4294967295},
@@ -39,14 +39,14 @@ T0 = 1_650_000_000_000_000_000
 
 
 def string_cdr(text: str) -> bytes:
-    """A std_msgs/msg/String in CDR (little endian)."""
+    """Return a std_msgs/msg/String in CDR (little endian)."""
     raw = text.encode() + b'\0'
     body = struct.pack('<I', len(raw)) + raw
     return b'\x00\x01\x00\x00' + body + b'\0' * (-len(body) % 4)
 
 
 def foreign_cdr(x: float, y: float) -> bytes:
-    """A message of a type nobody has installed (foo_msgs/msg/Bar: two float64)."""
+    """Return a message of a type nobody has installed (foo_msgs/msg/Bar: two float64)."""
     return b'\x00\x01\x00\x00' + struct.pack('<dd', x, y)
 
 
@@ -59,8 +59,10 @@ def qos_text(form: str, latched: bool = False) -> str:
 
 def write_mcap(path: Path, form: str, topics: dict, messages: list, qos_in_channel=True,
                chunk_size: int = 1024 * 1024):
-    """One MCAP file. topics: name -> (type, schema bytes, latched); messages: (topic,
-    log_time_ns, data)."""
+    """One MCAP file.
+
+    topics: name -> (type, schema bytes, latched); messages: (topic, log_time_ns, data).
+    """
     with open(path, 'wb') as handle:
         writer = Writer(handle, chunk_size=chunk_size)
         writer.start(profile='ros2', library=f'rosbag2 ({form})')
@@ -108,8 +110,11 @@ def talker_bag(directory: Path, form: str = 'humble', version: int = 5, n: int =
                foreign: bool = False, metadata: bool = True, qos_in_channel: bool = True,
                split: bool = False, empty_file: bool = False, only_foreign: bool = False,
                chunk_size: int = 1024 * 1024):
-    """A talker bag: /chatter (std_msgs/msg/String) at 10 Hz, a latched /status, and with
-    ``foreign`` a /bar topic of an uninstalled type. Returns the topic -> count map."""
+    """Write a talker bag and return the topic -> count map.
+
+    /chatter (std_msgs/msg/String) at 10 Hz, a latched /status, and with ``foreign`` a /bar topic
+    of an uninstalled type.
+    """
     directory.mkdir(parents=True)
     topics = {} if only_foreign else {
         '/chatter': ('std_msgs/msg/String', STRING_SCHEMA, False),

@@ -72,8 +72,10 @@ def test_split_by_size_and_duration(tmp_path):
 
 @pytest.mark.parametrize('cut', [0, 1, 7, 100, 1000])
 def test_recover_a_killed_file_keeps_every_flushed_message(tmp_path, cut):
-    """A file as a killed recorder leaves it (flushed part, then a torn chunk) is completed in
-    place with every message written before the last flush."""
+    """Complete a file as a killed recorder leaves it, in place.
+
+    A flushed part, then a torn chunk: every message written before the last flush is kept.
+    """
     w = BagWriter(tmp_path / 'k')
     w.add_topic(topic())
     for k in range(120):

@@ -9,15 +9,15 @@ from sphere_log.playback import describe
 from tests.pure.bag_forms import CANONICAL, HUMBLE_QOS, JAZZY_QOS, talker_bag
 
 FORMS = {
-    'humble v5': dict(form='humble', version=5),
-    'iron v8': dict(form='iron', version=8),
-    'jazzy v9': dict(form='jazzy', version=9),
-    'v4, no files list': dict(form='humble', version=4),
-    'no metadata.yaml': dict(form='humble', metadata=False),
-    'qos only in metadata.yaml': dict(form='humble', version=5, qos_in_channel=False),
-    'split in two files and an empty one': dict(form='iron', version=8, split=True,
-                                                empty_file=True),
-    'with an uninstalled type': dict(form='humble', version=5, foreign=True),
+    'humble v5': {'form': 'humble', 'version': 5},
+    'iron v8': {'form': 'iron', 'version': 8},
+    'jazzy v9': {'form': 'jazzy', 'version': 9},
+    'v4, no files list': {'form': 'humble', 'version': 4},
+    'no metadata.yaml': {'form': 'humble', 'metadata': False},
+    'qos only in metadata.yaml': {'form': 'humble', 'version': 5, 'qos_in_channel': False},
+    'split in two files and an empty one': {'form': 'iron', 'version': 8, 'split': True,
+                                            'empty_file': True},
+    'with an uninstalled type': {'form': 'humble', 'version': 5, 'foreign': True},
 }
 
 
@@ -49,8 +49,10 @@ def test_single_mcap_file_opens(tmp_path):
 
 
 def test_humble_and_jazzy_profiles_normalise_alike():
-    """Integer enums with Humble's infinite and strings with Jazzy's give the same profile;
-    a missing key gets the ROS default; an empty list is no profile."""
+    """Integer enums with Humble's infinite and strings with Jazzy's give the same profile.
+
+    A missing key gets the ROS default; an empty list is no profile.
+    """
     assert qos.normalise(HUMBLE_QOS[0]) == qos.normalise(JAZZY_QOS[0]) == CANONICAL
     assert qos.normalise({'reliability': 2})['reliability'] == 'best_effort'
     assert qos.normalise({'liveliness': 2})['liveliness'] == 'manual_by_topic'

@@ -37,7 +37,7 @@ def test_slalom_matches_closed_form_5_10(paper_robot):
 
 @pytest.mark.parametrize('name', ['circle', 'slalom'])
 def test_momentum_rate_is_exact_derivative(paper_robot, name):
-    """dK of the plan equals a high-order central difference of K (to 1e-7 relative)."""
+    """Check dK of the plan against a high-order central difference of K (1e-7 relative)."""
     plan = plan_example(name, paper_robot)
     h = 1e-4
     t = np.linspace(0.05, 0.95, 37)

@@ -6,16 +6,18 @@ import numpy as np
 import pytest
 
 from sphere_control.execution import Execution, Feedback
-from sphere_control.feedback import Gains, Measurement, Tracker
+from sphere_control.feedback import Gains, measured_motion, Measurement, REST_MOTION, Tracker
 from sphere_control.planning import plan_waypoints, PlanOptions
+from sphere_harness.closed_loop import PATH, run
 from sphere_sim.dynamics import momentum_fixed, rest_state, rotation
 from sphere_sim.integrators import rotor_step
-from sphere_harness.closed_loop import PATH, run
 
 
 def test_momentum_rule_sets_omega_at_once(sphere_robot):
-    """K = M - A(gamma) Omega_d, applied as an ideal rotor step (M conserved, the simulator's
-    own jump), leaves the ball with exactly Omega_d."""
+    """Check that K = M - A(gamma) Omega_d leaves the ball with exactly Omega_d.
+
+    Applied as an ideal rotor step (M conserved, the simulator's own jump).
+    """
     y = rest_state(0.1, 0.2, (0.8, 0.36, 0.3, 0.3741657))
     y[6:9] = [0.7, -0.2, 0.4]
     y[12:15] = [50.0, -20.0, 30.0]
@@ -26,7 +28,7 @@ def test_momentum_rule_sets_omega_at_once(sphere_robot):
     t = 0.4 * plan.duration
     _, _, om_d = tracker.reference(t + 0.005)      # the plan's Omega half a period ahead
     assert np.linalg.norm(om_d) > 0.1
-    w, _, saturated = tracker.command(t, Measurement(t, y[0:2], q, y[6:9], y[12:15]))
+    w, _, saturated = tracker.command(t, Measurement(t, y[0:2], q, y[6:9], y[12:15], 1.0))
     assert not saturated
     after = rotor_step(sphere_robot, 0.0, w).apply(y)
     np.testing.assert_allclose(momentum_fixed(sphere_robot, after),
@@ -35,13 +37,15 @@ def test_momentum_rule_sets_omega_at_once(sphere_robot):
 
 
 def test_saturation_is_clipped_and_reported(sphere_robot):
-    """A measurement far from the plan asks for more than the rotors can give: the command
-    is clipped to the limit, counted, and the result says so."""
+    """A measurement far from the plan asks for more than the rotors can give.
+
+    The command is clipped to the limit, counted, and the result says so.
+    """
     ex = Execution()
     ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,
              Feedback(Gains(position=50.0, max_correction=10.0), 0.01, settle_time=0.05))
     far = Measurement(0.5, PATH[0] + [0.5, -0.5], np.array([1.0, 0, 0, 0]),
-                      np.array([0.0, 0.0, 3.0]), np.zeros(3))
+                      np.array([0.0, 0.0, 3.0]), np.zeros(3), 3.0)
     w, u = ex.command(0.5, far)
     assert np.abs(w).max() == pytest.approx(sphere_robot.rotor_speed_limit)
     assert np.abs(u).max() <= sphere_robot.voltage_limit
@@ -52,16 +56,18 @@ def test_saturation_is_clipped_and_reported(sphere_robot):
 
 
 def test_voltage_saturation_is_clipped_and_counted(sphere_robot):
-    """A command that jumps the rotor speeds within one period asks for more than the voltage
-    limit: the voltages sent are clipped to it, counted, and the final message says so."""
+    """Clip voltages to the limit when a command jumps the rotor speeds within one period.
+
+    The clipped voltages are counted, and the final message says so.
+    """
     ex = Execution()
     ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,
              Feedback(Gains(position=50.0, max_correction=10.0), 0.01, settle_time=0.05))
-    at_plan = Measurement(0.0, PATH[0], np.array([1.0, 0, 0, 0]), np.zeros(3), np.zeros(3))
+    at_plan = Measurement(0.0, PATH[0], np.array([1.0, 0, 0, 0]), np.zeros(3), np.zeros(3), 0.0)
     ex.command(0.0, at_plan)
     assert ex.voltage_saturated == 0
     far = Measurement(0.01, PATH[0] + [0.5, -0.5], np.array([1.0, 0, 0, 0]),
-                      np.zeros(3), np.zeros(3))
+                      np.zeros(3), np.zeros(3), 0.0)
     _, u = ex.command(0.01, far)            # hundreds of rad/s within 10 ms
     assert np.abs(u).max() == pytest.approx(sphere_robot.voltage_limit)
     assert ex.voltage_saturated == 1
@@ -74,7 +80,7 @@ def test_non_finite_measurement_aborts_without_a_bad_command(sphere_robot):
     ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,
              Feedback(Gains(), 0.01))
     bad = Measurement(0.1, np.array([np.nan, 0.0]), np.array([1.0, 0, 0, 0]), np.zeros(3),
-                      np.zeros(3))
+                      np.zeros(3), 0.0)
     w, u = ex.command(0.1, bad)
     assert np.all(np.isfinite(w)) and np.all(np.isfinite(u))
     assert ex.state == 'aborted'
@@ -82,8 +88,10 @@ def test_non_finite_measurement_aborts_without_a_bad_command(sphere_robot):
 
 @pytest.mark.parametrize('scenario', ['ideal', 'model', 'noise'])
 def test_closed_loop_against_open_loop(scenario):
-    """Final position within 1 cm and orientation within 2 degrees in closed loop (noise:
-    fixed seed); open loop is exact in the ideal case and misses otherwise."""
+    """Reach the final position within 1 cm and orientation within 2 degrees in closed loop.
+
+    Noise with a fixed seed; open loop is exact in the ideal case and misses otherwise.
+    """
     closed = run(scenario, 'closed_loop')
     opened = run(scenario, 'open_loop')
     print(scenario, closed, opened)
@@ -100,8 +108,11 @@ def test_closed_loop_against_open_loop(scenario):
 
 
 def test_the_tracker_uses_the_plans_motor_law(sphere_robot):
-    """motor_law is honoured in closed loop: the exact law adds i N Omega' / c_u to the
-    paper's voltages (Omega' the plan's), for the same rotor-speed commands."""
+    """motor_law is honoured in closed loop.
+
+    The exact law adds i N Omega' / c_u to the paper's voltages (Omega' the plan's), for the same
+    rotor-speed commands.
+    """
     volts = {}
     base = plan_waypoints(PATH, sphere_robot)
     for law in ('exact', 'paper'):
@@ -110,7 +121,8 @@ def test_the_tracker_uses_the_plans_motor_law(sphere_robot):
         t = 0.3 * plan.duration
         tab = plan.sample(np.array([t - 0.01, t]))
         for k, s in enumerate((t - 0.01, t)):
-            m = Measurement(s, tab.position[k], tab.quat[k], tab.omega[k], tab.rotor_speed[k])
+            m = Measurement(s, tab.position[k], tab.quat[k], tab.omega[k], tab.rotor_speed[k],
+                            1.0)
             w, u, _ = tracker.command(s, m)
         volts[law] = (w, u, plan.sample(np.array([t + 0.005])).domega[0])
     (w_e, u_e, dom), (w_p, u_p, _) = volts['exact'], volts['paper']
@@ -118,3 +130,26 @@ def test_the_tracker_uses_the_plans_motor_law(sphere_robot):
     expected = sphere_robot.rotor_inertia * sphere_robot.N @ dom / sphere_robot.c_u
     assert np.linalg.norm(expected) > 1e-3
     np.testing.assert_allclose(u_e - u_p, expected, rtol=1e-9, atol=1e-12)
+
+
+def test_a_goal_counts_as_reached_only_at_rest_until_the_settle_time_is_over(sphere_robot):
+    """Apply the one at-rest rule (feedback.at_rest) to closed-loop success.
+
+    At the goal but still moving, the goal is not reached; at rest it is; and once the settle
+    time is over it ends whatever the motion (reached, since within the tolerance).
+    """
+    fb = Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005)
+
+    def at_goal(t, motion):
+        ex = Execution()
+        ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(),
+                 0.0, fb)
+        q_end = ex.plan.sample(np.array([ex.plan.duration])).quat[0]
+        ex.command(t, Measurement(t, ex.goal.copy(), q_end, np.zeros(3), np.zeros(3), motion))
+        return ex
+
+    t_end = at_goal(0.0, 0.0).plan.duration
+    assert at_goal(t_end + 0.1, 2 * REST_MOTION).state == 'executing'
+    assert at_goal(t_end + 0.1, measured_motion(0.004, 0.0, 0.001)).state == 'succeeded'
+    assert at_goal(t_end + 0.1, REST_MOTION / 2).state == 'succeeded'
+    assert at_goal(t_end + 1.1, 2 * REST_MOTION).state == 'succeeded'

@@ -1,15 +1,17 @@
-"""The compiled integrators (numba) against scipy's on the same right-hand side, and against
-the paper's closed forms."""
+"""The compiled integrators (numba) against scipy's and the paper's closed forms.
+
+The same right-hand side for all.
+"""
 
 import numpy as np
 import pytest
 
 from sphere_common.errors import SimulationError
+from sphere_harness.paper_slalom import slalom_inputs
 from sphere_sim.compiled import fixed_step_compiled, integrate_compiled, supports
 from sphere_sim.dynamics import Floor, momentum_fixed, rest_state
 from sphere_sim.inputs import CallableSpeeds, HermiteSpeeds, SplineVoltages
 from sphere_sim.integrators import integrate_adaptive, Model, push
-from sphere_harness.paper_slalom import slalom_inputs
 
 Q0 = (np.cos(0.3), np.sin(0.3) * 0.48, np.sin(0.3) * 0.6, np.sin(0.3) * 0.64)
 
@@ -140,15 +142,18 @@ def test_non_finite_state_is_reported(sphere_robot):
 
 
 def test_real_time_stepping_compiled_equals_python_and_reference(sphere_robot):
-    """RealTimeSim's compiled stepping (between events: commands, the watchdog's ramp, pushes,
-    the end of a timed plan) gives the Python RK4's states, and the timed plan's end matches
-    an adaptive reference (the kink at the plan's end seen from one side per step)."""
+    """Check RealTimeSim's compiled stepping against the Python RK4 and an adaptive reference.
+
+    Between events (commands, the watchdog's ramp, pushes, the end of a timed plan) it gives the
+    Python RK4's states, and the timed plan's end matches an adaptive reference (the kink at the
+    plan's end seen from one side per step).
+    """
     from sphere_sim.realtime import RealTimeSim, SimSettings
     runs = {}
     for compiled in (False, True):
         for mode in ('speed', 'voltage'):
             sim = RealTimeSim(sphere_robot, Floor(rolling_resistance=0.01), SimSettings(
-                input=mode, command_timeout=0.3, stop_ramp_time=0.45,
+                input_mode=mode, command_timeout=0.3, stop_ramp_time=0.45,
                 pushes=(0.333, 0.05, -0.02), compiled=compiled))
             for k in range(100):
                 if k < 60:
@@ -182,9 +187,11 @@ def test_real_time_stepping_compiled_equals_python_and_reference(sphere_robot):
 
 
 def test_servo_is_a_mode_of_the_one_stepping_loop(sphere_robot):
-    """Streamed setpoints followed by the first-order servo: RealTimeSim's loop with the
-    compiled and the Python RK4 agree, and both match scipy's DOP853 on the same servo
-    equation (the setpoint held from t = 0, a push at 0.3 s)."""
+    """Streamed setpoints followed by the first-order servo.
+
+    RealTimeSim's loop with the compiled and the Python RK4 agree, and both match scipy's DOP853 on
+    the same servo equation (the setpoint held from t = 0, a push at 0.3 s).
+    """
     from sphere_sim.realtime import RealTimeSim, SimSettings
     setpoint = np.array([120.0, -80.0, 40.0])
     ends = {}

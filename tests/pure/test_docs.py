@@ -1,5 +1,7 @@
-"""The repository stands alone: its model description is its own, and nothing cites files
-outside it."""
+"""The repository stands alone.
+
+Its model description is its own, and nothing cites files outside it.
+"""
 
 from pathlib import Path
 import re
@@ -38,8 +40,10 @@ def test_model_page_covers_the_misprints_with_evidence():
 
 
 def test_colcon_test_runs_every_pure_test_file():
-    """Each package's setup.cfg lists the pure tests `colcon test` runs for it; together they
-    are every file of tests/pure, each once."""
+    """Each package's setup.cfg lists the pure tests `colcon test` runs for it.
+
+    Together they are every file of tests/pure, each once.
+    """
     import configparser
     listed = []
     for cfg in sorted(ROOT.glob('src/*/setup.cfg')):

@@ -20,7 +20,7 @@ def constant(w):
 
 
 def spinning_state(robot, quat=Q0):
-    """A state with Omega != 0 (M != 0) and spinning rotors."""
+    """Return a state with Omega != 0 (M != 0) and spinning rotors."""
     y = rest_state(0.3, -0.2, quat)
     y[6:9] = [1.0, -2.0, 0.5]
     y[12:15] = [40.0, -25.0, 10.0]

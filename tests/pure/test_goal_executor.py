@@ -24,9 +24,9 @@ class Harness:
     def __init__(self, robot, feedback=None, **settings):
         self.worker = FakeWorker()
         self.now = 0.0
-        self.settings = dict(robot=robot, options=PlanOptions(), feedback=feedback,
-                             frame_id='odom', max_waypoints=1000, orientation_required=False,
-                             trajectory_rate=100.0)
+        self.settings = {'robot': robot, 'options': PlanOptions(), 'feedback': feedback,
+                         'frame_id': 'odom', 'max_waypoints': 1000, 'orientation_required': False,
+                         'trajectory_rate': 100.0}
         self.settings.update(settings)
         self.ex = GoalExecutor(self.worker, lambda: GoalSettings(**self.settings))
         self.events = []
@@ -61,7 +61,7 @@ class Harness:
         return predicate()
 
     def executing(self, points, ticks):
-        """A goal planned from rest and executed for ``ticks`` command periods."""
+        """Return a goal planned from rest and executed for ``ticks`` command periods."""
         self.odom()
         record = self.goal(points)
         self.plan()
@@ -238,8 +238,10 @@ def test_lost_odometry_aborts_an_executing_goal(sphere_robot):
 
 
 def test_closed_loop_success_then_holding_until_odometry_stops(sphere_robot):
-    """The fake ball follows the plan's own contact path exactly (the odometry the tracker
-    sees is the reference), so the goal is reached and then held."""
+    """Reach and then hold the goal when the fake ball follows the plan's contact path exactly.
+
+    The odometry the tracker sees is the reference.
+    """
     fb = Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005)
     h = Harness(sphere_robot, feedback=fb)
     h.odom()
@@ -274,8 +276,10 @@ def test_the_orientation_is_required_per_goal_or_by_parameter(sphere_robot, requ
 
 
 def test_a_goal_right_after_a_closed_loop_success_waits_for_rest(sphere_robot):
-    """Success counts R |Omega| < Feedback.rest; a plan needs |v| + |Omega| <= REST_MOTION.
-    A goal sent the moment the first succeeded waits while the held ball settles."""
+    """Wait for rest (the one rule, feedback.at_rest) with a goal sent right after a success.
+
+    The held ball still settles; the goal is planned once the odometry says it is at rest.
+    """
     fb = Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005)
     h = Harness(sphere_robot, feedback=fb)
     h.odom()

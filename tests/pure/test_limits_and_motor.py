@@ -19,8 +19,11 @@ SQUARE = np.array([[0.0, 0.0], [0.5, 0.0], [0.5, 0.5], [0.0, 0.5]])
 @pytest.mark.parametrize('path', [FIG8, SQUARE], ids=['figure8', 'square'])
 @pytest.mark.parametrize('law', ['exact', 'paper'])
 def test_shortest_plan_respects_limits(sphere_robot, path, law):
-    """On the shortest feasible plan every sample respects speed and voltage limits, and one
-    of them is nearly binding (the plan is not needlessly slow)."""
+    """Check the shortest feasible plan against the speed and voltage limits.
+
+    Every sample respects them, and one of them is nearly binding (the plan is not needlessly
+    slow).
+    """
     plan = plan_waypoints(path, sphere_robot, options=PlanOptions(motor_law=law))
     tab = plan.sample(np.linspace(0, plan.duration, 40001))
     w_use = np.abs(tab.rotor_speed).max() / sphere_robot.rotor_speed_limit
@@ -67,8 +70,10 @@ def test_paper_voltages_drive_rotor_only_model(sphere_robot):
 
 
 def test_exact_voltages_drive_coupled_model(sphere_robot):
-    """Exact law: the simulator's coupled ball-and-rotor model driven by the voltages follows
-    the same trajectory as the speed-driven one (and the plan)."""
+    """Drive the coupled ball-and-rotor model by the voltages of the exact law.
+
+    It follows the same trajectory as the speed-driven one (and the plan).
+    """
     plan = plan_waypoints(FIG8[:30], sphere_robot)
     t = np.linspace(0, plan.duration, 401)
     tab = plan.sample(t)

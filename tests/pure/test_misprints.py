@@ -1,5 +1,7 @@
-"""The paper's misprints, shown numerically: the printed form fails where the corrected one,
-which the code uses, holds (docs/model.md, "Misprints").
+"""The paper's misprints, shown numerically.
+
+The printed form fails where the corrected one, which the code uses, holds (docs/model.md,
+"Misprints").
 
 Each check integrates equations of motion with scipy; the printed variants are written here
 from the printed formulas, the corrected ones are the simulator's and the planner's own.
@@ -41,8 +43,7 @@ def _printed_2_6(robot):
 
 
 def test_2_6_the_printed_right_hand_side_does_not_conserve_momentum(sphere_robot):
-    """(I Omega + K) x Omega keeps M (2.9) constant in fixed axes; (I Omega x K) x Omega
-    does not."""
+    """Check that (I Omega + K) x Omega keeps M (2.9) constant; (I Omega x K) x Omega does not."""
     y0 = _spinning(sphere_robot)
     t = np.linspace(0.0, 3.0, 31)
     model = Model(sphere_robot, speeds=CallableSpeeds(lambda s: (W, np.zeros(3))))
@@ -59,8 +60,10 @@ def test_2_6_the_printed_right_hand_side_does_not_conserve_momentum(sphere_robot
 
 
 def test_energy_is_half_omega_a_omega_not_half_m_omega(sphere_robot):
-    """At constant rotor speeds (1/2)(Omega, A Omega) = (1/2)(M - K, Omega) is conserved;
-    the printed (1/2)(M, Omega) is not."""
+    """At constant rotor speeds (1/2)(Omega, A Omega) = (1/2)(M - K, Omega) is conserved.
+
+    The printed (1/2)(M, Omega) is not.
+    """
     y0 = _spinning(sphere_robot)
     model = Model(sphere_robot, speeds=CallableSpeeds(lambda s: (W, np.zeros(3))))
     ys = integrate_adaptive(model, y0, np.linspace(0.0, 3.0, 31)).y
@@ -78,9 +81,11 @@ def test_energy_is_half_omega_a_omega_not_half_m_omega(sphere_robot):
 
 
 def test_motor_voltages_need_n_inverse_transpose(sphere_robot):
-    """u = c_u^-1 N^-T (K' + (c_v / i) K): integrating the rotors i w' = c_u u - c_v w with
-    these voltages gives back K = i N^T w; with N^-1 (as printed) it does not, unless N is
-    symmetric (skewed axes here)."""
+    """Check u = c_u^-1 N^-T (K' + (c_v / i) K).
+
+    Integrating the rotors i w' = c_u u - c_v w with these voltages gives back K = i N^T w; with
+    N^-1 (as printed) it does not, unless N is symmetric (skewed axes here).
+    """
     axes = np.array([[1.0, 0.0, 0.0], [0.6, 0.8, 0.0], [0.3, 0.3, np.sqrt(0.82)]])
     robot = sphere_robot.replace(rotor_axes=tuple(map(tuple, axes)))
     n, i = robot.N, robot.rotor_inertia
@@ -112,9 +117,11 @@ def test_motor_voltages_need_n_inverse_transpose(sphere_robot):
 
 
 def test_spin_in_place_needs_the_minus_sign(sphere_robot):
-    """(4.6) corrected: K = -mu I gamma0 turns the ball with Omega = mu gamma0 about the
-    vertical without moving its contact point; the printed +mu I gamma0 turns it the other way
-    (by -1.2 rad for a 1.2 rad turn)."""
+    """Check the corrected (4.6): K = -mu I gamma0 turns the ball about the vertical in place.
+
+    The ball turns with Omega = mu gamma0 without moving its contact point; the printed +mu I
+    gamma0 turns it the other way (by -1.2 rad for a 1.2 rad turn).
+    """
     robot = sphere_robot
     y0 = rest_state(0.0, 0.0, Q0)
     gamma0 = rotation(y0[2:6])[2]

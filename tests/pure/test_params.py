@@ -16,7 +16,7 @@ from sphere_sim.sim_params import check_sim, SIM_TABLE
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 TABLES = {'sphere_planner': (PLANNER_TABLE, check_planner), 'sphere_sim': (SIM_TABLE, check_sim),
           'sphere_recorder': (RECORDER_TABLE, None), 'sphere_replay': (REPLAY_TABLE, None)}
-GOOD = dict(radius=0.15, mass=3.0, inertia=(0.0135, 0.02025, 0.027), rotor_inertia=5.7e-4)
+GOOD = {'radius': 0.15, 'mass': 3.0, 'inertia': (0.0135, 0.02025, 0.027), 'rotor_inertia': 5.7e-4}
 
 
 @pytest.mark.parametrize('path', sorted(CONFIG.glob('*.yaml')), ids=lambda p: p.name)
@@ -49,15 +49,15 @@ def test_specific_section_overrides_wildcard():
 
 
 @pytest.mark.parametrize('change, words', [
-    (dict(radius=0.0), 'robot.radius must be positive'),
-    (dict(mass=-1.0), 'robot.mass must be positive'),
-    (dict(inertia=(1.0, 1.0, 3.0)), 'triangle inequality'),
-    (dict(inertia=(1.0, -1.0, 1.0)), 'three positive moments'),
-    (dict(rotor_axes=((1, 0, 0), (0, 1, 0), (0.7, 0.7, 0))), 'not 1'),
-    (dict(rotor_axes=((1, 0, 0), (0, 1, 0), (np.sqrt(0.5), np.sqrt(0.5), 0))), 'coplanar'),
-    (dict(rotor_speed_limit=0.0), 'rotor_speed_limit must be positive'),
-    (dict(rotor_inertia=1.0), 'I - i N^T N'),
-    (dict(c_v=float('nan')), 'c_v must be >= 0'),
+    ({'radius': 0.0}, 'robot.radius must be positive'),
+    ({'mass': -1.0}, 'robot.mass must be positive'),
+    ({'inertia': (1.0, 1.0, 3.0)}, 'triangle inequality'),
+    ({'inertia': (1.0, -1.0, 1.0)}, 'three positive moments'),
+    ({'rotor_axes': ((1, 0, 0), (0, 1, 0), (0.7, 0.7, 0))}, 'not 1'),
+    ({'rotor_axes': ((1, 0, 0), (0, 1, 0), (np.sqrt(0.5), np.sqrt(0.5), 0))}, 'coplanar'),
+    ({'rotor_speed_limit': 0.0}, 'rotor_speed_limit must be positive'),
+    ({'rotor_inertia': 1.0}, 'I - i N^T N'),
+    ({'c_v': float('nan')}, 'c_v must be >= 0'),
 ])
 def test_robot_validation_messages(change, words):
     """Invalid physical parameters are rejected with a message that names the problem."""

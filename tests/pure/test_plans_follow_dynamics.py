@@ -19,7 +19,7 @@ Q_FINAL = np.array([np.cos(0.4), 0.6 * np.sin(0.4), 0.0, 0.8 * np.sin(0.4)])
 
 
 def skewed_axes(robot):
-    """The same robot with non-orthogonal rotor axes."""
+    """Return the same robot with non-orthogonal rotor axes."""
     axes = np.array([[1.0, 0.0, 0.0], [0.6, 0.8, 0.0], [0.3, 0.3, np.sqrt(1 - 0.18)]])
     return robot.replace(rotor_axes=tuple(map(tuple, axes)))
 

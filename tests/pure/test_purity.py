@@ -1,5 +1,7 @@
-"""Pure modules (every module not named as ROS-facing) import with rclpy and every message
-package blocked."""
+"""Pure modules import with rclpy and every message package blocked.
+
+Every module not named as ROS-facing is pure.
+"""
 
 from pathlib import Path
 import re

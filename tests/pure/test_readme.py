@@ -1,5 +1,8 @@
-"""The documentation shows the parameter tables as the code has them (bench/run_all.py writes
-them into docs/parameters.md), and the README stays short and starts with the two commands."""
+"""The documentation shows the parameter tables as the code has them.
+
+bench/run_all.py writes them into docs/parameters.md, and the README stays short and starts with
+the two commands.
+"""
 
 import importlib.util
 from pathlib import Path

@@ -1,9 +1,9 @@
 """The offline tools: sphere_plan's CSV contract, sphere_simulate and sphere_plot, bad input."""
 
 import csv
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest

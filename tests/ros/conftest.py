@@ -1,31 +1,32 @@
 """ROS test isolation: a free ROS_DOMAIN_ID for this run, discovery on localhost only.
 
-The variables are set at import, before any rclpy context exists, and are inherited by every
-node process the tests start. Each test gets its own rclpy Context.
+The variables are set when this module is imported, before any rclpy context exists, and are
+inherited by every node process the tests start. Each test gets its own rclpy Context.
 """
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray
 import domain_coordinator
+from nav_msgs.msg import Odometry, Path as PathMsg
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+# rcl reads these when a context is initialised (not when rclpy is imported), and the node
+# processes inherit them.
 _DOMAIN = domain_coordinator.domain_id()
 os.environ['ROS_DOMAIN_ID'] = str(_DOMAIN.__enter__())
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
-
-import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from nav_msgs.msg import Odometry, Path as PathMsg  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
@@ -33,7 +34,7 @@ BIN = Path(sys.executable).parent
 
 @pytest.fixture
 def context():
-    """A fresh rclpy context, shut down after the test even when it fails."""
+    """Yield a fresh rclpy context, shut down after the test even when it fails."""
     ctx = Context()
     rclpy.init(context=ctx)
     yield ctx
@@ -42,7 +43,7 @@ def context():
 
 @pytest.fixture
 def executor(context):
-    """A single-threaded executor on the test's context."""
+    """Return a single-threaded executor on the test's context."""
     ex = SingleThreadedExecutor(context=context)
     yield ex
     ex.shutdown()
@@ -80,8 +81,10 @@ class NodeProcess:
         return self.log.read()
 
     def interrupt(self, timeout=60.0):
-        """SIGINT, wait (generously: a loaded machine may be slow to let the node finish what
-        it is doing); returns (exit code, output; -9 when it had to be killed)."""
+        """Send SIGINT and wait; return (exit code, output; -9 when it had to be killed).
+
+        The wait is generous: a loaded machine may be slow to let the node finish what it is doing.
+        """
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
         try:
@@ -114,7 +117,7 @@ def processes():
 
 
 def planner_values(diags):
-    """The latest sphere_planner status values and message on /diagnostics."""
+    """Return the latest sphere_planner status values and message on /diagnostics."""
     for d in reversed(diags):
         for s in d.status:
             if s.name.endswith('sphere_planner'):
@@ -123,8 +126,10 @@ def planner_values(diags):
 
 
 def set_remote_parameters(node, executor, target, values, timeout=30.0):
-    """Set parameters of another node (fully qualified name ``target``) and wait for the
-    answer; returns the SetParametersResult list."""
+    """Set parameters of another node (fully qualified name ``target``) and wait for the answer.
+
+    Returns the SetParametersResult list.
+    """
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
     client = AsyncParameterClient(node, target)
@@ -137,10 +142,13 @@ def set_remote_parameters(node, executor, target, values, timeout=30.0):
 def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
              planner_args=(), rtf=4.0, sim_params=('config/sphere.yaml',), goal_at=0.0,
              planner_sim_time=True):
-    """Start a simulator (parameter files sim_params) and a planner (namespace ns; with
-    use_sim_time:=true unless planner_sim_time is false, as a user who forgets it starts it),
-    wait for both, for the simulator's clock to reach goal_at [s] and for the planner to have
-    heard the odometry, publish the goal."""
+    """Start a simulator and a planner, wait until they are ready, publish the goal.
+
+    The simulator gets the parameter files sim_params, the planner the namespace ns (with
+    use_sim_time:=true unless planner_sim_time is false, as a user who forgets it starts it). Waits
+    for both, for the simulator's clock to reach goal_at [s] and for the planner to have heard the
+    odometry.
+    """
     remap = ['-r', f'__ns:={ns}'] if ns else []
     if 'speed_source:=trajectory' in sim_args:
         # the simulator follows the timed plan, which only the open loop publishes

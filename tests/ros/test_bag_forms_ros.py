@@ -1,12 +1,14 @@
-"""Bags in Humble, Iron and Jazzy form (made by tests/pure/bag_forms.py): --info reads them,
-replay delivers every message to subscribers that were there first, types that are not
-installed are skipped with one warning, sphere_plot draws from them."""
+"""Bags in Humble, Iron and Jazzy form (made by tests/pure/bag_forms.py).
+
+--info reads them, replay delivers every message to subscribers that were there first, types that
+are not installed are skipped with one warning, sphere_plot draws from them.
+"""
 
 import subprocess
 
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
@@ -17,9 +19,9 @@ from tests.ros.conftest import BIN, ROOT
 from tests.ros.test_recorder import Probe
 
 FORMS = {
-    'humble v5': dict(form='humble', version=5),
-    'iron v8, no metadata.yaml': dict(form='iron', version=8, metadata=False),
-    'jazzy v9 split': dict(form='jazzy', version=9, split=True, empty_file=True),
+    'humble v5': {'form': 'humble', 'version': 5},
+    'iron v8, no metadata.yaml': {'form': 'iron', 'version': 8, 'metadata': False},
+    'jazzy v9 split': {'form': 'jazzy', 'version': 9, 'split': True, 'empty_file': True},
 }
 
 
@@ -30,8 +32,10 @@ def run(*args):
 
 @pytest.mark.parametrize('name', sorted(FORMS))
 def test_info_reads_every_form(name, tmp_path):
-    """sphere_replay --info: exit 0, the message count and each topic's count (no types
-    needed, not even for a topic of an uninstalled type)."""
+    """Check sphere_replay --info: exit 0, the message count and each topic's count.
+
+    No types are needed, not even for a topic of an uninstalled type.
+    """
     counts = talker_bag(tmp_path / 'talker', foreign=True, **FORMS[name])
     info = run('sphere_replay', '--info', str(tmp_path / 'talker'))
     assert info.returncode == 0, info.stderr
@@ -44,8 +48,11 @@ def test_info_reads_every_form(name, tmp_path):
 @pytest.mark.parametrize('name', sorted(FORMS))
 def test_replay_delivers_every_message_and_skips_unknown_types(name, context, executor,
                                                                processes, tmp_path):
-    """Subscribers first, then the replay: all 20 /chatter messages in order, the latched
-    /status, one warning naming the skipped /bar (foo_msgs/msg/Bar), exit 0."""
+    """Subscribers first, then the replay.
+
+    All 20 /chatter messages in order, the latched /status, one warning naming the skipped /bar
+    (foo_msgs/msg/Bar), exit 0.
+    """
     talker_bag(tmp_path / 'talker', foreign=True, **FORMS[name])
     probe = Probe(context, executor)
     chatter, status = [], []

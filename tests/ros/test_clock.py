@@ -6,16 +6,18 @@ base its odometry is stamped in; where it may not (follow_odometry_clock:=false)
 the mismatch as an ERROR before any goal and refuses goals with a message naming the fix.
 """
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
 
 from sphere_harness.closed_loop import PATH
 from tests.ros.conftest import planner_values, run_goal, spin_until, stamp_s
 
 
 def final_error(executor, diags, odoms, planner):
-    """Wait for the goal's end and for the ball to rest 1 s of sim time; distance to the goal
-    [m] (odometry averaged over the last 25 messages) and the final status."""
+    """Wait for the goal's end and for the ball to rest 1 s of sim time.
+
+    Distance to the goal [m] (odometry averaged over the last 25 messages) and the final status.
+    """
     assert spin_until(executor, lambda: planner_values(diags)[0].get('state') in
                       ('succeeded', 'aborted', 'rejected'), timeout=120), planner.interrupt()[1]
     t_done = stamp_s(odoms[-1])
@@ -26,8 +28,10 @@ def final_error(executor, diags, odoms, planner):
 
 def test_started_with_only_the_config_the_planner_follows_sim_time(
         context, executor, processes):
-    """No use_sim_time on the planner, simulator on its own /clock: the goal is reached within
-    1 mm and the planner says it now follows /clock."""
+    """No use_sim_time on the planner, simulator on its own /clock.
+
+    The goal is reached within 1 mm and the planner says it now follows /clock.
+    """
     node, _, diags, odoms, (sim, planner) = run_goal(
         context, executor, processes, PATH, rtf=2.0, planner_sim_time=False)
     try:
@@ -42,8 +46,11 @@ def test_started_with_only_the_config_the_planner_follows_sim_time(
 
 def test_robot_on_wall_time_with_a_planner_told_to_use_sim_time(
         context, executor, processes):
-    """A simulator without /clock stamps like a robot on wall time; a planner started with
-    use_sim_time:=true (and no /clock anywhere) follows wall time and reaches the goal."""
+    """A simulator without /clock stamps like a robot on wall time.
+
+    A planner started with use_sim_time:=true (and no /clock anywhere) follows wall time and
+    reaches the goal.
+    """
     node, _, diags, odoms, (sim, planner) = run_goal(
         context, executor, processes, PATH, sim_args=('-p', 'publish_clock:=false'))
     try:
@@ -57,9 +64,11 @@ def test_robot_on_wall_time_with_a_planner_told_to_use_sim_time(
 
 
 def test_mismatch_reported_before_any_goal_and_goals_refused(context, executor, processes):
-    """follow_odometry_clock:=false, planner on wall time beside a simulator on /clock: an
-    ERROR on /diagnostics naming the mismatch and the fix as soon as odometry arrives, and the
-    goal is refused with that message; no rotor command is sent."""
+    """follow_odometry_clock:=false, planner on wall time beside a simulator on /clock.
+
+    An ERROR on /diagnostics naming the mismatch and the fix as soon as odometry arrives, and the
+    goal is refused with that message; no rotor command is sent.
+    """
     node, _, diags, odoms, (sim, planner) = run_goal(
         context, executor, processes, PATH, planner_sim_time=False,
         planner_args=('-p', 'follow_odometry_clock:=false'))

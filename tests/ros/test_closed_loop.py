@@ -1,14 +1,16 @@
-"""Closed loop over ROS: planner and simulator as processes, the simulator's robot heavier
-than the planner's (scenario 2) or pushed mid-path (scenario 4). Closed loop reaches the goal
-within 1 cm; open loop clearly misses it."""
+"""Closed loop over ROS: planner and simulator as processes.
+
+The simulator's robot is heavier than the planner's (scenario 2) or pushed mid-path (scenario 4).
+Closed loop reaches the goal within 1 cm; open loop clearly misses it.
+"""
 
 import numpy as np
 import pytest
 from std_msgs.msg import Float64MultiArray
 
 from sphere_control.planning import plan_waypoints
-from sphere_harness.robots import load_robot
 from sphere_harness.closed_loop import PATH
+from sphere_harness.robots import load_robot
 from tests.ros.conftest import planner_values, run_goal, set_remote_parameters, spin_until
 from tests.ros.conftest import stamp_s
 
@@ -20,8 +22,7 @@ def planner_status(diags):
 
 
 def push_impulse():
-    """A push whose impulse would change the centre speed by 20 % of the speed at mid-path,
-    sideways."""
+    """Return a sideways push that changes the centre speed by 20 % of its mid-path value."""
     robot = load_robot('sphere')
     plan = plan_waypoints(PATH, robot)
     t_mid = 0.5 * plan.duration
@@ -32,9 +33,11 @@ def push_impulse():
 
 
 def saturating_impulse():
-    """A push sized from the limits so that no command within them can absorb it: the momentum
-    about the contact point it adds (R |J|) is twice the largest gyrostatic momentum the rotors
-    can hold plus A(gamma) times the largest angular velocity the tracker can ask for."""
+    """Return a push sized from the limits so that no command within them can absorb it.
+
+    The momentum about the contact point it adds (R |J|) is twice the largest gyrostatic momentum
+    the rotors can hold plus A(gamma) times the largest angular velocity the tracker can ask for.
+    """
     robot = load_robot('sphere')
     k_max = robot.rotor_inertia * robot.rotor_speed_limit * np.sqrt(3) * np.linalg.norm(
         robot.N, 2)
@@ -46,9 +49,11 @@ def saturating_impulse():
 
 
 def push_when_executing(node, executor, diags, odoms, impulse, fraction=0.4):
-    """Once the planner executes, schedule a push ``fraction`` of the plan's duration later
-    (sim time), through the simulator's pushes parameter: wherever planning ended, the push
-    lands at that fraction of the plan."""
+    """Schedule a push ``fraction`` of the plan's duration (sim time) after it starts.
+
+    Once the planner executes, the push goes through the simulator's pushes parameter: wherever
+    planning ended, the push lands at that fraction of the plan.
+    """
     assert spin_until(executor, lambda: planner_status(diags)[0].get('state') == 'executing',
                       timeout=60), planner_status(diags)
     duration = float(planner_status(diags)[0]['plan_duration'])
@@ -60,9 +65,11 @@ def push_when_executing(node, executor, diags, odoms, impulse, fraction=0.4):
 
 def run(context, executor, processes, mode, sim_params, sim_args=(), planner_args=(),
         commands=None, impulse=None):
-    """Final distance to the goal (odometry averaged over the last 0.5 s) and the planner's
-    final status; ``commands`` collects the streamed rotor speeds; ``impulse`` pushes the ball
-    at 40 % of the plan."""
+    """Return the final distance to the goal and the planner's final status.
+
+    The distance uses the odometry averaged over the last 0.5 s; ``commands`` collects the streamed
+    rotor speeds; ``impulse`` pushes the ball at 40 % of the plan.
+    """
     node, _, diags, odoms, (sim, planner) = run_goal(
         context, executor, processes, PATH, sim_args=('-p', 'speed_source:=stream', *sim_args),
         planner_args=('-p', f'mode:={mode}', *planner_args), rtf=2.0, sim_params=sim_params,
@@ -114,8 +121,10 @@ def test_closed_loop_reaches_the_goal_open_loop_misses(scenario, context, execut
 
 
 def test_closed_loop_with_odometry_noise_fixed_seed(context, executor, processes):
-    """Scenario 5 over ROS: the simulator's odometry noisy (2 mm, 0.5 degree, 0.01 rad/s,
-    seed 7) and its robot heavier: the goal is still reached within 1 cm."""
+    """Check scenario 5 over ROS: noisy odometry and a heavier robot still reach the goal.
+
+    The odometry noise is 2 mm, 0.5 degree, 0.01 rad/s (seed 7); the goal is reached within 1 cm.
+    """
     noise = ('-p', 'odom_noise_position:=0.002', '-p', 'odom_noise_angle:=0.0087', '-p',
              'odom_noise_twist:=0.01', '-p', 'noise_seed:=7')
     err, status = run(context, executor, processes, 'closed_loop',
@@ -125,9 +134,12 @@ def test_closed_loop_with_odometry_noise_fixed_seed(context, executor, processes
 
 
 def test_saturation_is_clipped_and_reported_over_ros(context, executor, processes):
-    """A push no command within the limits can absorb (sized from the limits, landing at 40 %
-    of the plan whatever the machine's speed): the streamed commands never exceed the rotor
-    speed limit, the planner reports the saturated commands, and it still ends."""
+    """Check a push no command within the limits can absorb.
+
+    Sized from the limits, it lands at 40 % of the plan whatever the machine's speed: the streamed
+    commands never exceed the rotor speed limit, the planner reports the saturated commands, and it
+    still ends.
+    """
     commands = []
     err, status = run(context, executor, processes, 'closed_loop', ('config/sphere.yaml',),
                       commands=commands, impulse=saturating_impulse())

@@ -1,24 +1,28 @@
-"""The colcon workspace builds with colcon from PyPI, its installed executables run, and
-`colcon test` runs the pure tests."""
+"""The colcon workspace builds with colcon from PyPI, and its executables run.
+
+And `colcon test` runs the pure tests.
+"""
 
 import os
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 
 
 def _underlay():
-    """The venv as the ROS underlay (what sourcing /opt/ros/jazzy/setup.bash sets): the
-    ament index for the Python packages, the CMake prefix for the interface package."""
+    """Return the venv as the ROS underlay (what sourcing /opt/ros/jazzy/setup.bash sets).
+
+    The ament index for the Python packages, the CMake prefix for the interface package.
+    """
     prefix = os.environ.get('AMENT_PREFIX_PATH') or sys.prefix
     return dict(os.environ, AMENT_PREFIX_PATH=prefix, CMAKE_PREFIX_PATH=prefix)
 
 
 def test_colcon_build_and_run_installed_executable(tmp_path):
-    """colcon build --symlink-install of ../src, then lib/<pkg>/<exe> as ros2 run would."""
+    """Build ../src with colcon --symlink-install, then run lib/<pkg>/<exe> as ros2 run would."""
     build = subprocess.run(
         [str(BIN / 'colcon'), '--log-base', str(tmp_path / 'log'), 'build', '--symlink-install',
          '--base-paths', '../src', '--build-base', str(tmp_path / 'build'),

@@ -1,17 +1,20 @@
-"""Round trips of the message conversions: every *_to_msg read back by its *_from_msg (within
-a package, and across the planner-simulator boundary the topics form), through CDR bytes too."""
+"""Round trips of the message conversions.
 
-import numpy as np
-from rclpy.serialization import deserialize_message, serialize_message
+Every *_to_msg read back by its *_from_msg (within a package, and across the planner-simulator
+boundary the topics form), through CDR bytes too.
+"""
 
 from nav_msgs.msg import Odometry, Path
+import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
+from trajectory_msgs.msg import JointTrajectory
+
 from sphere_common.robot import RobotParams
 from sphere_control import ros_conversions as planner
 from sphere_control.planning import plan_waypoints
 from sphere_sim import ros_conversions as sim
 from sphere_sim.dynamics import rest_state
 from sphere_sim.sensors import read_odometry
-from trajectory_msgs.msg import JointTrajectory
 
 RNG = np.random.default_rng(13)
 

@@ -1,9 +1,9 @@
 """Goal paths read from their CDR bytes equal those read from the deserialized message."""
 
-import numpy as np
-import pytest
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+import numpy as np
+import pytest
 from rclpy.serialization import serialize_message
 
 from sphere_common.errors import PlanningError

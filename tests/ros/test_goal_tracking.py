@@ -8,8 +8,8 @@ import math
 import os
 import subprocess
 
-import numpy as np
 from action_msgs.msg import GoalStatus as ActionStatus
+import numpy as np
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sphere_interfaces.action import FollowPath
@@ -23,7 +23,7 @@ LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 
 
 def _start(context, executor, processes, goal=((0.0, 0.0), (0.05, 0.0))):
-    """Simulator and planner (closed loop, sim time), a first short goal, status reports."""
+    """Start a simulator and a planner (closed loop, sim time), a short goal, status reports."""
     node, pub, diags, odoms, procs = run_goal(context, executor, processes, np.array(goal))
     reports = []
     node.create_subscription(GoalStatus, 'sphere_planner/goal_status', reports.append, LATCHED)
@@ -45,9 +45,11 @@ def _xy(odoms):
 
 
 def test_back_to_back_goals_are_followed_by_id(context, executor, processes):
-    """Six goals on the topic, each sent as soon as the previous one's end is reported: every
-    end report is about the goal it ends (its id, its echoed stamp), and the ball is at that
-    goal. Then two goals at once: the first ends preempted, by id, and the second succeeds."""
+    """Six goals on the topic, each sent as soon as the previous one's end is reported.
+
+    Every end report is about the goal it ends (its id, its echoed stamp), and the ball is at that
+    goal. Then two goals at once: the first ends preempted, by id, and the second succeeds.
+    """
     node, pub, odoms, reports, procs = _start(context, executor, processes)
     try:
         first = _follow(executor, reports, StatusFollower((0, 0), 'odom'))
@@ -113,8 +115,11 @@ def _result(executor, handle, timeout=120):
 
 
 def test_follow_path_action(context, executor, processes):
-    """Accept, feedback and result; a required orientation; cancel; preempt; reject; and
-    sphere_goal --wait through the action (exit 0 on success, 3 on a rejected goal)."""
+    """Accept, feedback and result.
+
+    A required orientation; cancel; preempt; reject; and sphere_goal --wait through the action
+    (exit 0 on success, 3 on a rejected goal).
+    """
     node, pub, odoms, reports, procs = _start(context, executor, processes)
     try:
         client = ActionClient(node, FollowPath, 'sphere_planner/follow_path')

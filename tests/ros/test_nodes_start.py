@@ -9,7 +9,7 @@ NODES = ['sphere_planner', 'sphere_sim', 'sphere_recorder', 'sphere_replay']
 
 
 def node_args(exe, tmp_path):
-    """What each executable needs to start: a fresh output, a bag to play."""
+    """Return what each executable needs to start: a fresh output, a bag to play."""
     if exe == 'sphere_recorder':
         return ['-p', f'output:={tmp_path / "bag"}']
     if exe == 'sphere_replay':
@@ -31,8 +31,10 @@ def node_args(exe, tmp_path):
 @pytest.mark.parametrize('ignored', [False, True], ids=['sigint', 'sigint-inherited-ignored'])
 @pytest.mark.parametrize('exe', NODES)
 def test_node_process_starts_and_stops(exe, ignored, context, executor, processes, tmp_path):
-    """The node appears in the ROS graph and exits with code 0 on SIGINT, also when it was
-    started with SIGINT ignored (a background job of a script)."""
+    """Check that the node appears in the ROS graph and exits with code 0 on SIGINT.
+
+    Also when it was started with SIGINT ignored (a background job of a script).
+    """
     proc = processes(exe, *node_args(exe, tmp_path), sigint_ignored=ignored)
     probe = rclpy.create_node('probe', context=context)
     executor.add_node(probe)

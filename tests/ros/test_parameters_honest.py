@@ -16,10 +16,10 @@ from sphere_common.param_table import ParamSpec
 from sphere_control.goal_executor import OdomSample
 from sphere_control.planner_node import PlannerNode
 from sphere_control.planner_params import PLANNER_TABLE
+from sphere_harness.closed_loop import PATH
 from sphere_log.log_params import RECORDER_TABLE, REPLAY_TABLE
 from sphere_sim.sim_node import SimNode, WALL_TICK
 from sphere_sim.sim_params import SIM_TABLE
-from sphere_harness.closed_loop import PATH
 
 WALL = 1.8e9
 
@@ -80,7 +80,7 @@ def _at_rest(received):
 
 
 def _odometry_loss_message(node, timeout):
-    """A plan starts; no odometry arrives for longer than the timeout after its start."""
+    """Start a plan and let no odometry arrive for longer than the timeout after its start."""
     from sphere_control.goal_node import make_path
     from sphere_control.goal_executor import GoalExecutor
     from sphere_control.ros_conversions import goal_from_msg
@@ -98,8 +98,10 @@ def _odometry_loss_message(node, timeout):
 
 
 def _clock_refused(node):
-    """Planner on wall time, sim-time odometry and a /clock publisher: it follows /clock, or
-    (not following) refuses."""
+    """Planner on wall time, sim-time odometry and a /clock publisher.
+
+    It follows /clock, or (not following) refuses.
+    """
     from rosgraph_msgs.msg import Clock
     if not hasattr(node, 'test_clock_pub'):
         node.test_clock_pub = node.create_publisher(Clock, '/clock', 1)
@@ -227,8 +229,10 @@ CASES = [(node, spec.name) for node, (table, _) in TABLES.items() for spec in ta
 
 @pytest.mark.parametrize('node_name, param', CASES, ids=[f'{n}:{p}' for n, p in CASES])
 def test_set_is_refused_or_takes_effect(node_name, param, context, tmp_path):
-    """A read-only parameter refuses a set with the reason; a writable one, set to a valid
-    new value, changes what the node does."""
+    """A read-only parameter refuses a set with the reason.
+
+    A writable one, set to a valid new value, changes what the node does.
+    """
     table, checks = TABLES[node_name]
     spec = next(s for s in table if s.name == param)
     node = make_node(node_name, context, tmp_path)

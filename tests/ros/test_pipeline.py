@@ -1,5 +1,7 @@
-"""Planner and simulator as processes: a goal is reached; a bad goal is rejected and the
-planner still serves the next one."""
+"""Planner and simulator as processes.
+
+A goal is reached; a bad goal is rejected and the planner still serves the next one.
+"""
 
 import numpy as np
 
@@ -40,8 +42,11 @@ def test_goal_reached_in_trajectory_mode_and_bad_goal_rejected(context, executor
 
 
 def final_pose(executor, odoms):
-    """Pose once the simulated ball is at rest, spin included (the simulator may lag the
-    planner's clock: it starts a JointTrajectory when the message arrives)."""
+    """Return the pose once the simulated ball is at rest, spin included.
+
+    The simulator may lag the planner's clock: it starts a JointTrajectory when the message
+    arrives.
+    """
     def at_rest():
         v, w = odoms[-1].twist.twist.linear, odoms[-1].twist.twist.angular
         return np.linalg.norm([v.x, v.y, v.z]) < 1e-7 and np.linalg.norm([w.x, w.y, w.z]) < 1e-6
@@ -80,10 +85,12 @@ def test_required_orientation_over_ros(context, executor, processes):
 
 
 def test_streamed_open_loop_polyline(context, executor, processes):
-    """Open loop, streamed at 100 Hz on sim time (rtf 0.5), on the 0.34 m polyline with a
-    corner: the ball ends within 2 mm of the goal (the plan starts when it is ready, so
-    planning time does not offset the stream; a streamed setpoint held for a period costs
-    well under a millimetre here)."""
+    """Open loop, streamed at 100 Hz on sim time (rtf 0.5), on the 0.34 m polyline with a corner.
+
+    The ball ends within 2 mm of the goal (the plan starts when it is ready, so planning time does
+    not offset the stream; a streamed setpoint held for a period costs well under a millimetre
+    here).
+    """
     goal = np.array([[0.0, 0.0], [0.2, 0.0], [0.3, 0.1]])
     node, pub, diags, odoms, (sim, planner) = run_goal(
         context, executor, processes, goal, rtf=0.5, sim_args=('-p', 'speed_source:=stream'),
@@ -100,8 +107,10 @@ def test_streamed_open_loop_polyline(context, executor, processes):
 
 
 def test_streamed_polyline_and_preemption(context, executor, processes):
-    """Streamed 100 Hz speeds on a square with corners; a second goal preempts the first:
-    the ball stops smoothly and the second goal is reached."""
+    """Streamed 100 Hz speeds on a square with corners.
+
+    A second goal preempts the first: the ball stops smoothly and the second goal is reached.
+    """
     square = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.3], [0.0, 0.3]])
     node, pub, diags, odoms, procs = run_goal(context, executor, processes, square, rtf=1.0)
     try:

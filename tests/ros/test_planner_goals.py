@@ -6,12 +6,12 @@ the next good goal; losing odometry mid-maneuver aborts and ramps the rotors to 
 
 import time
 
-import numpy as np
-import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
+import numpy as np
+import pytest
+import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
@@ -139,9 +139,12 @@ def test_odometry_loss_aborts_and_ramps_to_zero(fake, executor):
 
 
 def test_first_command_samples_the_plan_at_its_start(fake, executor):
-    """A 20,000-pose goal takes a while to plan; the plan starts when it is ready, so the
-    first streamed command is the plan's start (rest: zero rotor speeds), not a point as far
-    into the plan as planning took (open loop: the commands are the plan's samples)."""
+    """A 20,000-pose goal takes a while to plan.
+
+    The plan starts when it is ready, so the first streamed command is the plan's start (rest: zero
+    rotor speeds), not a point as far into the plan as planning took (open loop: the commands are
+    the plan's samples).
+    """
     result = set_remote_parameters(fake.node, executor, '/sphere_planner',
                                    {'mode': 'open_loop'})
     assert result[0].successful, result[0].reason
@@ -154,8 +157,10 @@ def test_first_command_samples_the_plan_at_its_start(fake, executor):
 
 
 def test_newer_goal_supersedes_the_one_being_planned(fake, executor):
-    """A 100,000-pose goal, then at once a 0.5 m goal: the short goal is executed and the long
-    one never is; the planner reports 'planning' meanwhile."""
+    """A 100,000-pose goal, then at once a 0.5 m goal.
+
+    The short goal is executed and the long one never is; the planner reports 'planning' meanwhile.
+    """
     s = np.linspace(0.0, 1.0, 100000)
     fake.goal.publish(path_msg(np.stack([2.0 * s, 0.3 * np.sin(5 * s)], 1)))
     fake.goal.publish(path_msg([[0.0, 0.0], [0.5, 0.0]], quat=(1.0, 0.0, 0.0, 0.0)))

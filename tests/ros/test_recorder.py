@@ -1,23 +1,23 @@
 """sphere_recorder and sphere_replay as processes; bags read back by rosbags and mcap-ros2."""
 
+from pathlib import Path
 import signal
 import subprocess
 import time
-from pathlib import Path
 
-import numpy as np
-import pytest
-import rclpy
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Odometry, Path as PathMsg
+import numpy as np
+import pytest
+import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from std_msgs.msg import Float64MultiArray
+import yaml
 
 from tests.ros.conftest import BIN, ROOT, spin_until
 
@@ -60,7 +60,7 @@ def a_path(n=4):
 
 
 def read_rosbags(bag):
-    """topic -> list of (log time, decoded message), and connections, by rosbags."""
+    """Return topic -> list of (log time, decoded message), and connections, read by rosbags."""
     out, conns = {}, {}
     with AnyReader([Path(bag)], default_typestore=TYPESTORE) as reader:
         for c in reader.connections:
@@ -191,7 +191,7 @@ def test_record_and_read_back_with_two_readers(context, executor, processes, tmp
 
 def test_replay_rerecords_the_same_messages_with_timing_and_latching(
         context, executor, processes, tmp_path):
-    """record -> replay -> record: same messages, same relative timing, latched stays latched."""
+    """Record, replay, record again: same messages, same relative timing, latched stays latched."""
     first, second = tmp_path / 'first', tmp_path / 'second'
     probe = Probe(context, executor)
     path_pub = probe.node.create_publisher(PathMsg, 'planned_path', LATCHED)
@@ -354,8 +354,11 @@ def test_all_topics_include_exclude_and_late_topics(context, executor, processes
 
 def test_burst_at_10khz_is_counted_with_drops_reported(context, executor, processes,
                                                        tmp_path):
-    """10,000 messages as fast as 10 kHz: what is recorded plus what is reported dropped is
-    what was sent (sequence gaps of the single publisher)."""
+    """10,000 messages as fast as 10 kHz.
+
+    What is recorded plus what is reported dropped is what was sent (sequence gaps of the single
+    publisher).
+    """
     bag = tmp_path / 'burst'
     probe = Probe(context, executor)
     pub = probe.node.create_publisher(Float64MultiArray, 'burst', 10)
@@ -391,8 +394,11 @@ def test_burst_at_10khz_is_counted_with_drops_reported(context, executor, proces
 
 
 def test_replay_options_and_info(context, executor, processes, tmp_path):
-    """--info; --topics/--exclude/--remap; --rate halves the duration; --clock publishes bag
-    time and never replays a recorded /clock; --start skips ahead."""
+    """--info; --topics/--exclude/--remap.
+
+    --rate halves the duration; --clock publishes bag time and never replays a recorded /clock;
+    --start skips ahead.
+    """
     from rosgraph_msgs.msg import Clock
     from sphere_log.bag.writer import BagWriter, Topic
     from sphere_log.bag import qos
@@ -449,9 +455,11 @@ def test_replay_options_and_info(context, executor, processes, tmp_path):
 
 def test_running_recorder_receives_every_replayed_message(context, executor, processes,
                                                           tmp_path):
-    """A recorder already subscribed to /odom before a replay starts: every message of the bag
-    reaches it (the replay waits until its subscription has matched before it plays, and for
-    the acknowledgements before it exits)."""
+    """A recorder already subscribed to /odom before a replay starts.
+
+    Every message of the bag reaches it (the replay waits until its subscription has matched before
+    it plays, and for the acknowledgements before it exits).
+    """
     from sphere_log.bag import qos
     from sphere_log.bag.writer import BagWriter, Topic
     from sphere_log.schema import definition

@@ -7,12 +7,12 @@ which decodes them from the schema text alone (a missing nested type makes it fa
 
 import io
 
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from mcap.writer import Writer
 from mcap.reader import make_reader
+from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Odometry
+import pytest
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -71,7 +71,7 @@ def test_schema_layout_and_errors():
 
 
 def test_qos_profile_round_trip():
-    """rclpy QoSProfile -> rosbag2 dict -> rclpy QoSProfile keeps every policy."""
+    """Check that rclpy QoSProfile -> rosbag2 dict -> rclpy QoSProfile keeps every policy."""
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile
     from rclpy.qos import ReliabilityPolicy

@@ -1,9 +1,9 @@
 """The simulator node: commands in, odometry out; bad commands; the watchdog."""
 
-import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
@@ -20,9 +20,11 @@ def make_sim(context, **overrides):
 
 
 def test_commands_move_the_ball_and_odometry_follows_conventions(context, executor):
-    """A speed command rolls the ball; odom has frames odom/base_link, twist in base_link,
-    small non-zero covariances; stale commands ramp the rotors to zero and the ball stops;
-    bad commands are rejected and reported."""
+    """A speed command rolls the ball.
+
+    Odom has frames odom/base_link, twist in base_link, small non-zero covariances; stale commands
+    ramp the rotors to zero and the ball stops; bad commands are rejected and reported.
+    """
     sim = make_sim(context)
     probe = rclpy.create_node('probe', context=context)
     executor.add_node(sim)
@@ -101,9 +103,11 @@ def test_markers_and_services(context, executor):
 
 
 def test_voltage_input_drives_rotors_through_the_motor_law(context, executor):
-    """input:=voltage: held voltages spin the rotors by the exact motor law and roll the ball;
-    speed commands are not integrated; over-limit voltages are rejected and reported; stale
-    voltages drop to zero and the rotors spin down."""
+    """input:=voltage: held voltages spin the rotors by the exact motor law and roll the ball.
+
+    Speed commands are not integrated; over-limit voltages are rejected and reported; stale
+    voltages drop to zero and the rotors spin down.
+    """
     from sensor_msgs.msg import JointState
     sim = make_sim(context, input='voltage')
     probe = rclpy.create_node('probe', context=context)

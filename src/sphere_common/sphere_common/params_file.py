@@ -46,7 +46,7 @@ def read_sections(path: str | Path) -> dict[str, dict[str, Any]]:
 
 
 def section_applies(pattern: str, node_name: str) -> bool:
-    """True when a section pattern selects the node ``node_name`` (in any namespace)."""
+    """Return True when a section pattern selects the node ``node_name`` (in any namespace)."""
     return pattern in (WILDCARD, f'/**/{node_name}', node_name, f'/{node_name}')
 
 
@@ -67,7 +67,7 @@ def load_node_params(path: str | Path, node_name: str) -> dict[str, Any]:
 
 
 def load_table_values(path: str | Path, node_name: str, table: Sequence[ParamSpec]) -> dict:
-    """The node's validated parameters from a file, as the node would get them.
+    """Return the node's validated parameters from a file, as the node would get them.
 
     Keys of other nodes (in ``/**``) are left out, as ROS leaves undeclared overrides unused;
     the test of config/ checks that every key belongs to some node's table.

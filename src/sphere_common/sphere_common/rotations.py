@@ -20,8 +20,10 @@ QUAT_NORM_TOL = 1e-6
 
 
 def cross(a: Vec, b: Vec) -> Vec:
-    """a x b for arrays of shape (..., 3) (broadcast): np.cross without its per-call overhead,
-    which dominated planning many short phases."""
+    """Return a x b for arrays of shape (..., 3) (broadcast).
+
+    Np.cross without its per-call overhead, which dominated planning many short phases.
+    """
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack(np.broadcast_arrays(a1 * b2 - a2 * b1, a2 * b0 - a0 * b2,
@@ -46,7 +48,7 @@ def quat_to_matrix(q: ArrayLike) -> Vec:
 
 
 def matrix_to_quat(m: ArrayLike) -> Vec:
-    """Unit quaternion(s) ``(w, x, y, z)`` with ``w >= 0`` of rotation matrices (..., 3, 3).
+    """Return unit quaternion(s) ``(w, x, y, z)`` with ``w >= 0`` of rotation matrices (..., 3, 3).
 
     Uses the numerically stable branch on the largest of the four candidates.
     """
@@ -142,7 +144,9 @@ def wrap_angle(angle: ArrayLike) -> Vec:
 
 
 def angle_between(p: ArrayLike, q: ArrayLike) -> float:
-    """Angle [rad] of the rotation taking orientation ``p`` to ``q`` (unit quaternions
-    (w, x, y, z); q and -q are the same orientation), in [0, pi]."""
+    """Return the angle [rad] of the rotation taking orientation ``p`` to ``q``.
+
+    Unit quaternions (w, x, y, z); q and -q are the same orientation. The angle is in [0, pi].
+    """
     rel = quat_multiply(np.asarray(p, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0]), q)
     return 2.0 * float(np.arctan2(np.linalg.norm(rel[1:]), abs(rel[0])))

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.robot import RobotParams
 from sphere_control.curves.waypoints import clean_points
-from sphere_control.feedback import Gains, Measurement, Tracker
+from sphere_control.feedback import at_rest, Gains, Measurement, Tracker
 from sphere_control.maneuver import Plan
 from sphere_control.motor import voltages
 from sphere_control.planning import plan_waypoints, PlanOptions
@@ -50,14 +50,16 @@ MIN_STOP = 0.2
 
 @dataclass(frozen=True)
 class Feedback:
-    """Closed-loop settings: gains, command period [s], settle time [s], goal tolerance [m],
-    and what counts as at rest (|v| + |Omega|)."""
+    """Closed-loop settings.
+
+    Gains, command period [s], settle time [s], goal tolerance [m]; at rest is
+    :func:`sphere_control.feedback.at_rest`.
+    """
 
     gains: Gains
     dt: float
     settle_time: float = 3.0
     tolerance: float = 0.005
-    rest: float = 1e-2
     #: fraction of the rotor speed and voltage limits kept free for the feedback: the plan is
     #: made for limits (1 - reserve) times the robot's; the tracker clips at the real ones
     reserve: float = 0.2
@@ -81,7 +83,7 @@ class Ramp:
 
 
 def stop_duration(robot: RobotParams, w0: Vec) -> float:
-    """A ramp time for which the voltage of the stop stays within the limit.
+    """Return a ramp time for which the voltage of the stop stays within the limit.
 
     Per rotor the voltage is about (i w' + c_v w) / c_u plus the coupling; with the cycloidal
     profile |w'| <= 2 |w0| / T, so T = 2 i |w0| / (c_u U - c_v |w0|), with a factor 1.5 for the
@@ -96,8 +98,9 @@ def stop_duration(robot: RobotParams, w0: Vec) -> float:
 
 def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
             options: PlanOptions, feedback: Feedback | None = None) -> tuple[Plan, Vec]:
-    """Plan a goal from the ball's state (no execution state is touched: safe to run on a
-    worker thread while the node keeps commanding).
+    """Plan a goal from the ball's state.
+
+    No execution state is touched: safe to run on a worker thread while the node keeps commanding.
 
     :param points: goal waypoints (n, 2) [m]; the ball's position ``xy`` becomes the first.
     :param q0: the ball's orientation (w, x, y, z); :param qf: required final one, or None.
@@ -149,22 +152,29 @@ class Execution:
 
     @property
     def moving(self) -> bool:
-        """True while rotor commands are being produced (a plan or a stop ramp; holding the
-        ball at a reached goal does not count)."""
+        """Say whether rotor commands are being produced.
+
+        A plan or a stop ramp counts; holding the ball at a reached goal does not.
+        """
         return self.ramp is not None or (self.state == 'executing' and self.plan is not None)
 
     def start(self, points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
               options: PlanOptions, now: float, feedback: Feedback | None = None) -> Plan:
-        """Plan from the ball's state and start executing at ``now`` (closed loop with
-        ``feedback``): :func:`prepare` then :meth:`begin`."""
+        """Plan from the ball's state and start executing at ``now``.
+
+        Closed loop with ``feedback``: :func:`prepare` then :meth:`begin`.
+        """
         plan, goal = prepare(points, xy, q0, qf, robot, options, feedback)
         self.begin(plan, goal, now, feedback)
         return plan
 
     def begin(self, plan: Plan, goal: Vec, now: float, feedback: Feedback | None = None
               ) -> None:
-        """Start executing a prepared plan at ``now``: the time the plan is ready, so the
-        first command samples the plan at its start however long planning took."""
+        """Start executing a prepared plan at ``now``.
+
+        The time the plan is ready, so the first command samples the plan at its start however long
+        planning took.
+        """
         self.plan, self.robot, self.t0, self.goal = plan, plan.robot, now, goal.copy()
         self.motor_law = plan.motor_law
         self.ramp = None
@@ -182,7 +192,8 @@ class Execution:
         """Ramp the rotors to zero from the last command (a ramp already running goes on).
 
         ``state`` is ``stopping`` (it becomes ``idle`` when the ramp ends) or ``aborted``
-        (kept)."""
+        (kept).
+        """
         self.plan = None
         self.tracker = None
         self.holding = False
@@ -229,7 +240,6 @@ class Execution:
             return self.last.copy(), np.zeros(3)
         w, u, saturated = self.tracker.command(now, m)
         plan = self.tracker.plan
-        robot = plan.robot
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
             self.stop(now, 'aborted', 'aborted: the feedback produced a non-finite command '
                       '(bad odometry?)')
@@ -239,9 +249,8 @@ class Execution:
         if self.state == 'executing' and now - self.t0 >= plan.duration:
             fb = self.feedback
             err = float(np.hypot(*(m.xy - self.goal)))
-            at_rest = float(np.linalg.norm(m.omega)) * robot.radius < fb.rest
             over = now - self.t0 >= plan.duration + fb.settle_time
-            if (err <= fb.tolerance and at_rest) or over:
+            if (err <= fb.tolerance and at_rest(m.motion)) or over:
                 ok = err <= fb.tolerance
                 self.state = 'succeeded' if ok else 'aborted'
                 self.message = (f'goal reached (closed loop): {err * 1000:.2f} mm from the goal'
@@ -284,7 +293,7 @@ class Execution:
         return w, u
 
     def just_finished(self) -> bool:
-        """True once, right after a plan or a stop ramp ended."""
+        """Return True once, right after a plan or a stop ramp ended."""
         done, self._finished = self._finished, False
         return done
 

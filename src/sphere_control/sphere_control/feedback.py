@@ -36,6 +36,28 @@ from sphere_control.motor import voltages
 
 Vec = NDArray[np.float64]
 
+#: The planner's one at-rest rule: the ball is at rest when its motion |v| + |Omega| (m/s plus
+#: rad/s, less what the odometry's noise explains) is at most this. A plan starts only from
+#: rest, and a closed-loop goal counts as reached (before its settle time is over) only at rest.
+REST_MOTION = 1e-3
+
+
+def measured_motion(speed: float, rate: float, speed_sigma: float = 0.0,
+                    rate_sigma: float = 0.0) -> float:
+    """Return the motion |v| + |Omega| of a measurement, less what its noise explains.
+
+    ``speed`` = |v| [m/s] and ``rate`` = |Omega| [rad/s] as measured, with the largest standard
+    deviation of one component of each; 4 sigma per component (of three) are taken off, so
+    that a ball at rest with noisy odometry counts as at rest.
+    """
+    motion = float(speed) + float(rate)
+    return max(0.0, motion - 4.0 * np.sqrt(3.0) * (speed_sigma + rate_sigma))
+
+
+def at_rest(motion: float) -> bool:
+    """Say whether a measured motion (:func:`measured_motion`) is at rest (:data:`REST_MOTION`)."""
+    return motion <= REST_MOTION
+
 
 @dataclass(frozen=True)
 class Gains:
@@ -55,13 +77,18 @@ class Gains:
 
 @dataclass
 class Measurement:
-    """A measured state: contact point, orientation, body angular velocity, rotor speeds."""
+    """A measured state.
+
+    Contact point, orientation, body angular velocity, rotor speeds, and the motion that decides
+    rest (:func:`measured_motion`).
+    """
 
     t: float
     xy: Vec
     quat: Vec
     omega: Vec
     rotor_speed: Vec
+    motion: float
 
 
 def rotation_error(q_ref: Vec, q: Vec) -> Vec:
@@ -91,15 +118,20 @@ class Tracker:
         self.max_error = 0.0
 
     def reference(self, t: float) -> tuple[Vec, Vec, Vec]:
-        """Plan position, orientation and fixed-axes angular velocity at node time t (held at
-        the ends)."""
+        """Return the plan's position, orientation and fixed-axes angular velocity at node time t.
+
+        They are held at the ends.
+        """
         tab = self._sample(np.array([t]))
         rq = quat_to_matrix(tab.quat[0])
         return tab.position[0], tab.quat[0], rq @ tab.omega[0]
 
     def _sample(self, t: Vec):
-        """The plan at node times t, clipped to the plan; after its end the (constant) final
-        sample is reused, so holding a goal costs no plan evaluation."""
+        """Return the plan at node times t, clipped to the plan.
+
+        After its end the (constant) final sample is reused, so holding a goal costs no plan
+        evaluation.
+        """
         s = np.clip(np.asarray(t, dtype=float) - self.t0, 0.0, self.plan.duration)
         if s.min() >= self.plan.duration:
             if self._end is None:

@@ -47,14 +47,12 @@ from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion
 from sphere_control.curves.waypoints import clean_points
 from sphere_control.execution import Execution, Feedback, prepare
-from sphere_control.feedback import Measurement
+from sphere_control.feedback import at_rest, Measurement
 from sphere_control.maneuver import Plan
 from sphere_control.planning import PlanOptions
 
 Vec = NDArray[np.float64]
 
-#: Ball motion (|v| + |Omega| from odometry, less its noise) below which a plan may start.
-REST_MOTION = 1e-3
 #: How long a preempting goal waits for the ball to come to rest after the stop ramp [s]
 #: (the ramp itself is at most a few seconds, plus the time the ball takes to settle).
 PREEMPT_REST_TIMEOUT = 13.0
@@ -237,7 +235,7 @@ class GoalExecutor:
 
     # -- queries ---------------------------------------------------------------------------
     def events(self) -> list[Event]:
-        """The events since the last call (oldest first)."""
+        """Return the events since the last call (oldest first)."""
         out, self._events = self._events, []
         return out
 
@@ -250,8 +248,10 @@ class GoalExecutor:
 
     @property
     def needs_tick(self) -> bool:
-        """True while ticks have work: commands (a plan, a ramp, a held goal) or a goal that
-        waits for odometry or rest."""
+        """True while ticks have work.
+
+        Commands (a plan, a ramp, a held goal) or a goal that waits for odometry or rest.
+        """
         return (self.execution.moving or self.execution.holding
                 or (self.current is not None and self.current.state == GoalState.WAITING))
 
@@ -285,13 +285,17 @@ class GoalExecutor:
         return float(np.linalg.norm(self.odom.xy - xy))
 
     def measurement(self) -> Measurement | None:
-        """The closed loop's measurement: the latest odometry with the rotor speeds of
-        joint_states (the last command while none has arrived)."""
+        """Return the closed loop's measurement.
+
+        The latest odometry with the rotor speeds of joint_states (the last command while none has
+        arrived).
+        """
         if self.odom is None:
             return None
         o = self.odom
         speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
-        return Measurement(o.t, o.xy, o.quat / np.linalg.norm(o.quat), o.omega, speeds)
+        return Measurement(o.t, o.xy, o.quat / np.linalg.norm(o.quat), o.omega, speeds,
+                           o.motion)
 
     # -- inputs ----------------------------------------------------------------------------
     def on_odometry(self, sample: OdomSample) -> None:
@@ -301,21 +305,26 @@ class GoalExecutor:
         self.rotor_speeds = speeds
 
     def set_clock_problem(self, problem: str) -> None:
-        """The planner clock and the odometry disagree (''; they agree): goals are refused
-        meanwhile."""
+        """Record that the planner clock and the odometry disagree ('': they agree).
+
+        Goals are refused meanwhile.
+        """
         self.clock_problem = problem
 
     def clock_changed(self, now: float) -> None:
-        """The node clock switched time base: a waiting goal counts its wait from ``now``."""
+        """Restart a waiting goal's wait at ``now``: the node clock switched time base."""
         if self.current is not None and self.current.state == GoalState.WAITING:
             self.current.waiting_since = now
 
     def on_goal(self, path: GoalPath, now: float, source: str = 'topic',
                 orientation_required: bool | None = None) -> GoalRecord:
-        """A goal arrived. An empty path on the topic cancels the active goal (and returns its
-        record; it is no goal itself) or, with none active, is rejected; an invalid goal is
-        rejected; a valid one preempts the active goal and is planned as soon as the ball is
-        at rest. Returns the goal's record."""
+        """Return a goal arrived.
+
+        An empty path on the topic cancels the active goal (and returns its record; it is no goal
+        itself) or, with none active, is rejected; an invalid goal is rejected; a valid one
+        preempts the active goal and is planned as soon as the ball is at rest. Returns the goal's
+        record.
+        """
         active = self.current if self.current is not None and self.current.active else None
         if path.size == 0 and active is not None and source == 'topic':
             # a cancel request, not a goal: it gets no id of its own
@@ -339,7 +348,7 @@ class GoalExecutor:
         return record
 
     def on_unreadable_goal(self, reason: str, source: str = 'topic') -> GoalRecord:
-        """A goal message that could not be read: it gets an id and is rejected."""
+        """Return a goal message that could not be read: it gets an id and is rejected."""
         record = GoalRecord(self._next_id, source, GoalPath('', np.zeros((0, 2)), None), None)
         self._next_id += 1
         self.latest = record
@@ -347,8 +356,11 @@ class GoalExecutor:
         return record
 
     def cancel(self, goal_id: int, now: float, reason: str = 'goal canceled') -> bool:
-        """Cancel goal ``goal_id`` if it is the active one: a goal not yet executing ends at
-        once, an executing one when its stop ramp has ended. Returns whether it was active."""
+        """Cancel goal ``goal_id`` if it is the active one.
+
+        A goal not yet executing ends at once, an executing one when its stop ramp has ended.
+        Returns whether it was active.
+        """
         record = self.current
         if record is None or record.goal_id != goal_id or not record.active:
             return False
@@ -366,8 +378,11 @@ class GoalExecutor:
         return True
 
     def on_plan_ready(self, token: int, result: Any, now: float, steady: float) -> None:
-        """A planning job finished: start its plan at ``now`` (the first command follows at
-        once from :meth:`tick`), or reject the goal with the planner's reason."""
+        """Start the plan of a finished planning job at ``now``, or reject the goal.
+
+        The first command follows at once from :meth:`tick`; a rejection carries the planner's
+        reason.
+        """
         record = self.current
         if record is None or record.state != GoalState.PLANNING or token != record.token \
                 or not self.worker.is_current(token):
@@ -396,7 +411,7 @@ class GoalExecutor:
 
     def tick(self, now: float, steady: float, odom_timeout: float
              ) -> tuple[Vec, Vec] | None:
-        """The command to send now (rotor speeds, voltages), or None; advances every goal."""
+        """Return the command to send now (rotor speeds, voltages), or None; advance every goal."""
         ex = self.execution
         if ex.holding and self.odom is not None \
                 and steady - self.odom.received > max(odom_timeout, HOLD_ODOM_TIMEOUT):
@@ -417,9 +432,11 @@ class GoalExecutor:
         return command
 
     def watchdog(self, now: float, steady: float, odom_timeout: float) -> None:
-        """Odometry watchdog (steady clock): an executing goal without odometry for
-        ``odom_timeout`` (counted from the later of the last odometry and the plan's start)
-        is aborted and the rotors ramp to zero."""
+        """Abort an executing goal whose odometry stopped (steady clock).
+
+        An executing goal without odometry for ``odom_timeout`` (counted from the later of the last
+        odometry and the plan's start) is aborted and the rotors ramp to zero.
+        """
         record = self.current
         if odom_timeout <= 0 or self.odom is None or record is None \
                 or record.state != GoalState.EXECUTING or record.canceling \
@@ -446,7 +463,7 @@ class GoalExecutor:
         self._emit(GoalEnded(record))
 
     def _check(self, record: GoalRecord) -> None:
-        """The checks of a goal's message that need no odometry (raise on a bad goal)."""
+        """Check a goal's message as far as it needs no odometry (raise on a bad goal)."""
         settings = self.settings()
         path = record.path
         check_goal(path, settings.frame_id, settings.max_waypoints)
@@ -473,8 +490,10 @@ class GoalExecutor:
                            'before planning')
 
     def _try_plan(self, record: GoalRecord, now: float) -> None:
-        """Plan ``record`` if the ball is known and at rest; else wait (or give up after
-        :data:`PREEMPT_REST_TIMEOUT`)."""
+        """Plan ``record`` if the ball is known and at rest.
+
+        Else wait (or give up after :data:`PREEMPT_REST_TIMEOUT`).
+        """
         if self.execution.ramp is not None:
             record.after_preemption = True
             self._wait(record, record.message or 'waiting for the stop ramp to end before '
@@ -491,7 +510,7 @@ class GoalExecutor:
             else:
                 self._wait(record, 'goal received: waiting for odometry on odom')
             return
-        if self.odom.motion > REST_MOTION:
+        if not at_rest(self.odom.motion):
             # The planner brings the ball to rest itself (a stop ramp ended, or it holds a
             # reached goal): wait for it; a ball nobody controls is not waited for.
             settling = record.after_preemption or self.execution.holding
@@ -530,8 +549,10 @@ class GoalExecutor:
 
 @dataclass
 class FakeWorker:
-    """A worker that runs jobs when asked (for tests and offline use): ``run()`` runs the
-    latest job and returns (token, result), as the thread would deliver it."""
+    """A worker that runs jobs when asked (for tests and offline use).
+
+    ``run()`` runs the latest job and returns (token, result), as the thread would deliver it.
+    """
 
     jobs: list[tuple[int, Callable[[], Any]]] = field(default_factory=list)
     token: int = 0

@@ -16,11 +16,11 @@ import sys
 import time
 from typing import Sequence
 
+from nav_msgs.msg import Path
 import numpy as np
 import rclpy
-from nav_msgs.msg import Path
-from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from sphere_common.errors import SphereError
@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def make_path(points, frame: str, quat=(1.0, 0.0, 0.0, 0.0)) -> Path:
-    """A nav_msgs/Path goal (:func:`sphere_control.ros_conversions.goal_to_msg`)."""
+    """Return a nav_msgs/Path goal (:func:`sphere_control.ros_conversions.goal_to_msg`)."""
     return goal_to_msg(points, frame, quat)
 
 

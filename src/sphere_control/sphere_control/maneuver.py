@@ -202,7 +202,7 @@ class Plan:
         return PlanTable(t, names, pos, quat, om, k, dk, w, a + b, dom, speed)
 
     def times(self, dt: float) -> Vec:
-        """t = 0, dt, 2 dt, ... and the final time."""
+        """T = 0, dt, 2 dt, ... and the final time."""
         if not (dt > 0 and np.isfinite(dt)):
             raise PlanningError(f'dt must be positive, got {dt!r}')
         t = np.arange(0.0, self.duration, dt)
@@ -215,8 +215,11 @@ class Plan:
 
 def _bound_at(robot: RobotParams, unit: Phase, t: Vec, law: str
               ) -> tuple[DurationBound, Vec, Vec, Vec, Vec]:
-    """Duration bound from unit-duration samples at t, with the samples' rotor speeds,
-    voltage terms a (~1/T^2) and b (~1/T), and ball speeds."""
+    """Return the duration bound from unit-duration samples at t.
+
+    The samples give the rotor speeds, the voltage terms a (~1/T^2) and b (~1/T), and the ball
+    speeds.
+    """
     st = unit.state(robot, t)
     a, b = voltage_terms(robot, st.momentum, st.dmomentum, st.domega, law)
     w = rotor_speeds(robot, st.momentum)
@@ -282,7 +285,7 @@ def schedule(robot: RobotParams, phases: Sequence[Phase], law: str,
 
 def spin_to(kind: str, position: Vec, rq_from: Vec, rq_to: Vec,
             profile: Profile) -> SpinPhase | None:
-    """A spin phase from rq_from to rq_to (same contact point), or None if no spin is needed."""
+    """Return a spin phase from rq_from to rq_to (same contact point), or None if not needed."""
     angle = heading_change(rq_from, rq_to)
     if abs(angle) < MIN_SPIN:
         return None

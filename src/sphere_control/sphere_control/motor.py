@@ -23,13 +23,13 @@ MOTOR_LAWS = ('exact', 'paper')
 
 
 def rotor_speeds(robot: RobotParams, momentum: Vec) -> Vec:
-    """omega = N^-T K / i for K of shape (n, 3); returns (n, 3) [rad/s]."""
+    """Omega = N^-T K / i for K of shape (n, 3); returns (n, 3) [rad/s]."""
     return np.linalg.solve(robot.N.T, momentum.T).T / robot.rotor_inertia
 
 
 def voltage_terms(robot: RobotParams, momentum: Vec, dmomentum: Vec, domega: Vec,
                   law: str = 'exact') -> tuple[Vec, Vec]:
-    """The two parts of the motor voltage: the acceleration part and the back-EMF part.
+    """Return the two parts of the motor voltage: the acceleration part and the back-EMF part.
 
     :returns: (a, b) with u = a + b; ``a`` holds the K' (and i N Omega') terms, ``b`` the
         (c_v / i) K term. Kept apart because they scale differently with the duration.

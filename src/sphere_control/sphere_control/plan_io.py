@@ -25,7 +25,7 @@ PLAN_COLUMNS = ('t', 'phase', 'x', 'y', 'qw', 'qx', 'qy', 'qz', 'omega_x', 'omeg
 
 
 def table_columns(table: PlanTable) -> NDArray[np.float64]:
-    """The numeric columns (all but ``phase``) as an (n, 22) array in CSV order."""
+    """Return the numeric columns (all but ``phase``) as an (n, 22) array in CSV order."""
     return np.column_stack([table.t, table.position, table.quat, table.omega, table.momentum,
                             table.dmomentum, table.rotor_speed, table.voltage])
 

@@ -44,7 +44,7 @@ class PlanWorker:
             self._job = None
 
     def is_current(self, token: int) -> bool:
-        """True while ``token`` is the latest job (not superseded)."""
+        """Return True while ``token`` is the latest job (not superseded)."""
         with self._cond:
             return token == self._token
 

@@ -18,11 +18,10 @@ import threading
 import time
 from typing import Any, Sequence
 
-import rclpy.clock
-
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+import rclpy.clock
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -63,8 +62,9 @@ FEEDBACK_RATE = 5.0
 
 
 class PlannerNode(Node):
-    """Thin node around :class:`sphere_control.goal_executor.GoalExecutor`: it converts
-    messages, calls the executor, publishes the commands a tick returns and turns the
+    """Thin node around :class:`sphere_control.goal_executor.GoalExecutor`.
+
+    It converts messages, calls the executor, publishes the commands a tick returns and turns the
     executor's events into log lines, statuses and action results.
 
     Planning runs on a :class:`sphere_control.plan_worker.PlanWorker` thread; its result wakes
@@ -138,7 +138,10 @@ class PlannerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def param(self, name: str) -> Any:
-        """A parameter's current value (the table's from a dict kept current on every set)."""
+        """Return a parameter's current value.
+
+        The table's value, from a dict kept current on every set.
+        """
         if name in self.values:
             return self.values[name]
         return self.get_parameter(name).value
@@ -149,7 +152,7 @@ class PlannerNode(Node):
                 self.values[p.name] = plain_value(p.value)
 
     def goal_settings(self) -> GoalSettings:
-        """What the next goal is checked and planned with: the current parameter values."""
+        """Return what the next goal is checked and planned with: the current parameter values."""
         values = dict(self.values)
         return GoalSettings(robot_from_flat(values), options_from(values),
                             feedback_from(values), values['frame_id'],
@@ -216,8 +219,10 @@ class PlannerNode(Node):
         return record
 
     async def execute_action(self, goal_handle: Any) -> FollowPath.Result:
-        """A FollowPath goal: the same goal executor as the topic; the coroutine waits (on a
-        future, without blocking the executor) for the goal's end."""
+        """Return a FollowPath goal: the same goal executor as the topic.
+
+        The coroutine waits (on a future, without blocking the executor) for the goal's end.
+        """
         request = goal_handle.request
         done = Future()
         record = self.goals.on_goal(conv.goal_from_msg(request.path), self.now_s(), 'action',
@@ -249,8 +254,10 @@ class PlannerNode(Node):
         self.plan_ready.trigger()
 
     def on_plan_ready(self) -> None:
-        """Executor thread: start the plan that is ready (now is its start time), send its
-        first command at once."""
+        """Start the plan that is ready and send its first command at once (executor thread).
+
+        Now is the plan's start time.
+        """
         with self._ready_lock:
             ready, self._ready = self._ready, None
         if ready is None:
@@ -259,8 +266,10 @@ class PlannerNode(Node):
         self.handle_events()
 
     def handle_events(self) -> None:
-        """Turn the executor's events into log lines, statuses, plan messages and action
-        results; run the command tick while it has work."""
+        """Turn the executor's events into log lines, statuses, plan messages and action results.
+
+        Run the command tick while it has work.
+        """
         status_changed = False
         for event in self.goals.events():
             if isinstance(event, Log):
@@ -289,7 +298,7 @@ class PlannerNode(Node):
             self.get_logger().info(event.text)
 
     def start_plan(self, event: PlanStarted) -> None:
-        """The plan started: first command at once, then its messages from a helper thread."""
+        """Send a started plan's first command at once, then its messages from a helper thread."""
         self.tick_timer.reset()
         self.on_tick()
         stamp = self.get_clock().now().to_msg()
@@ -299,7 +308,7 @@ class PlannerNode(Node):
         self.plan_publisher.start()
 
     def publish_plan(self, plan: Plan, trajectory_rate: float | None, stamp: Any) -> None:
-        """Helper thread: the whole timed plan (open loop), the planned path and ball trace."""
+        """Publish the timed plan (open loop), the planned path and ball trace (helper thread)."""
         if trajectory_rate is not None:
             # (closed loop: the simulator must follow the stream, so no timed plan is sent)
             table = plan.sample(plan.times(1.0 / trajectory_rate))

@@ -12,7 +12,7 @@ import numpy as np
 
 from sphere_common.errors import ParameterError
 from sphere_common.param_table import ParamSpec
-from sphere_common.robot import ROBOT_TABLE, robot_from_flat
+from sphere_common.robot import robot_from_flat, ROBOT_TABLE
 from sphere_control.curves.waypoints import PATH_MODES
 from sphere_control.motor import MOTOR_LAWS
 from sphere_control.planning import BALL_CURVES, PlanOptions
@@ -89,7 +89,7 @@ def feedback_from(values: Mapping[str, Any]):
 
 
 def options_from(values: Mapping[str, Any]) -> PlanOptions:
-    """PlanOptions from planner parameter values (defaults for missing ones)."""
+    """Return the PlanOptions of planner parameter values (defaults for missing ones)."""
     duration = float(values.get('duration', 0.0))
     return PlanOptions(ball_curve=values.get('ball_curve', 'no_spin'),
                        path_mode=values.get('path_mode', 'auto'),

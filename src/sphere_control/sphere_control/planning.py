@@ -140,7 +140,7 @@ def plan_waypoints(points: ArrayLike, robot: RobotParams,
 
 
 def example_phase(name: str, radius: float) -> tuple[RollPhase, Vec]:
-    """The paper's example roll (Sec. 5.1 circle or 5.2 slalom) and its aligned start rotation.
+    """Return the paper's example roll (Sec. 5.1 circle or 5.2 slalom) and its start rotation.
 
     Both use the ball curve (5.1)/(5.3), gamma(s) = (sin(s/R), cos(s/R), 0), and the law
     sin^2(pi t / 2) of (5.4)/(5.11) over duration 1.
@@ -161,6 +161,6 @@ def example_phase(name: str, radius: float) -> tuple[RollPhase, Vec]:
 
 
 def plan_example(name: str, robot: RobotParams, motor_law: str = 'exact') -> Plan:
-    """The paper's example as a one-phase plan of duration 1 (limits are checked)."""
+    """Return the paper's example as a one-phase plan of duration 1 (limits are checked)."""
     phase, _ = example_phase(name, robot.radius)
     return schedule(robot, [phase], motor_law, duration=1.0)

@@ -5,18 +5,18 @@ from __future__ import annotations
 import struct
 from typing import Sequence
 
-import numpy as np
-from numpy.typing import NDArray
-
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from nav_msgs.msg import Odometry, Path
+import numpy as np
+from numpy.typing import NDArray
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from sphere_common.errors import PlanningError
 from sphere_common.rotations import angle_between, quat_to_matrix
+from sphere_control.feedback import measured_motion
 from sphere_control.goal_executor import GoalPath, GoalRecord, OdomSample
 from sphere_control.maneuver import PlanTable
 
@@ -25,9 +25,11 @@ Vec = NDArray[np.float64]
 
 def goal_to_msg(points, frame: str, quat=(1.0, 0.0, 0.0, 0.0),
                 stamp: tuple[int, int] = (0, 0)) -> Path:
-    """A nav_msgs/Path goal through ``points`` (n, 2) in ``frame``; the last pose has
-    orientation ``quat`` (w, x, y, z), the others the identity (the inverse of
-    :func:`goal_from_msg`)."""
+    """Return a nav_msgs/Path goal through ``points`` (n, 2) in ``frame``.
+
+    The last pose has orientation ``quat`` (w, x, y, z), the others the identity (the inverse of
+    :func:`goal_from_msg`).
+    """
     msg = Path()
     msg.header.frame_id = frame
     msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
@@ -44,7 +46,7 @@ def goal_to_msg(points, frame: str, quat=(1.0, 0.0, 0.0, 0.0),
 
 
 def goal_from_msg(msg: Path) -> GoalPath:
-    """The goal of a nav_msgs/Path message."""
+    """Return the goal of a nav_msgs/Path message."""
     pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses],
                    dtype=float).reshape(-1, 2)
     q = None
@@ -59,7 +61,7 @@ _POSE_MIN_BYTES = 8 + 4 + 1 + 56    # stamp, string length, NUL, position and or
 
 
 def goal_from_cdr(data: bytes) -> GoalPath:
-    """The goal of a serialized nav_msgs/Path (CDR, as a raw subscription delivers it).
+    """Return the goal of a serialized nav_msgs/Path (CDR, as a raw subscription delivers it).
 
     Reading the bytes directly costs a fraction of building 100,000 PoseStamped objects: after
     the first pose every pose starts 8-byte aligned, so when their frame_id strings have one
@@ -117,24 +119,29 @@ def goal_from_cdr(data: bytes) -> GoalPath:
 
 
 def _odometry_parts(msg: Odometry) -> tuple[Vec, Vec, float]:
-    """(x, y), quaternion (w, x, y, z) and motion |v| + R-free |omega| of an odometry message,
-    less what its twist covariance explains (4 sigma per component), so that a ball at rest
-    with noisy odometry counts as at rest."""
+    """Return (x, y), quaternion (w, x, y, z) and motion of an odometry message.
+
+    The motion is |v| + |omega| less what the twist covariance explains
+    (:func:`sphere_control.feedback.measured_motion`).
+    """
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    motion = float(np.linalg.norm([v.x, v.y, v.z])) + float(np.linalg.norm([w.x, w.y, w.z]))
+    speed, rate = np.linalg.norm([v.x, v.y, v.z]), np.linalg.norm([w.x, w.y, w.z])
     cov = np.asarray(msg.twist.covariance, dtype=float)
+    sigma = np.zeros(6)
     if cov.size == 36 and np.all(np.isfinite(cov)):
         sigma = np.sqrt(np.clip(np.diag(cov.reshape(6, 6)), 0.0, None))
-        motion = max(0.0, motion - 4.0 * np.sqrt(3.0) * (sigma[:3].max() + sigma[3:].max()))
+    motion = measured_motion(speed, rate, sigma[:3].max(), sigma[3:].max())
     return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z]), motion
 
 
 def odometry_from_msg(msg: Odometry, received: float, now: float) -> OdomSample:
-    """The planner's view of one odometry message (one conversion for planning and the closed
-    loop): contact point, orientation, Omega in body axes (twist.angular), the motion that
-    decides rest (:func:`_odometry_parts`), its stamp (``now`` when it has none) and its arrival
-    time on the steady clock."""
+    """Return the planner's view of one odometry message.
+
+    One conversion for planning and the closed loop: contact point, orientation, Omega in body axes
+    (twist.angular), the motion that decides rest (:func:`_odometry_parts`), its stamp (``now``
+    when it has none) and its arrival time on the steady clock.
+    """
     xy, q, motion = _odometry_parts(msg)
     w = msg.twist.twist.angular
     stamp = seconds_from_stamp(msg.header.stamp)
@@ -143,8 +150,10 @@ def odometry_from_msg(msg: Odometry, received: float, now: float) -> OdomSample:
 
 
 def rotor_speeds_from_msg(msg, joints: Sequence[str]) -> Vec | None:
-    """Rotor speeds of a sensor_msgs/JointState in the order of ``joints`` (None when the
-    message lacks one of them or a speed is not finite)."""
+    """Return the rotor speeds of a sensor_msgs/JointState in the order of ``joints``.
+
+    None when the message lacks one of them or a speed is not finite.
+    """
     try:
         index = [list(msg.name).index(j) for j in joints]
         speeds = np.array([msg.velocity[k] for k in index], dtype=float)
@@ -154,12 +163,12 @@ def rotor_speeds_from_msg(msg, joints: Sequence[str]) -> Vec | None:
 
 
 def seconds_from_stamp(stamp) -> float:
-    """A builtin_interfaces/Time as seconds."""
+    """Return a builtin_interfaces/Time as seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def command_to_msg(values: Sequence[float]) -> Float64MultiArray:
-    """A forward command; the caller guarantees finite values within limits."""
+    """Return a forward command; the caller guarantees finite values within limits."""
     return Float64MultiArray(data=[float(v) for v in values])
 
 
@@ -170,7 +179,7 @@ def _duration(t: float) -> Duration:
 
 def joint_trajectory_to_msg(table: PlanTable, joints: Sequence[str], rotor_inertia: float,
                             axes: Vec, angles0: Vec | None = None) -> JointTrajectory:
-    """The whole timed plan: rotor angle, speed and acceleration per point.
+    """Return the whole timed plan: rotor angle, speed and acceleration per point.
 
     Angles are integrated from the speeds by the trapezoidal rule (starting at ``angles0``);
     accelerations are N^-T K' / i.
@@ -191,7 +200,7 @@ def joint_trajectory_to_msg(table: PlanTable, joints: Sequence[str], rotor_inert
 
 
 def planned_path_to_msg(table: PlanTable, frame: str, stamp: object) -> Path:
-    """The planned contact path as nav_msgs/Path (positions and orientations of the ball)."""
+    """Return the planned contact path as nav_msgs/Path (positions and orientations)."""
     msg = Path()
     msg.header.frame_id = frame
     msg.header.stamp = stamp
@@ -206,8 +215,10 @@ def planned_path_to_msg(table: PlanTable, frame: str, stamp: object) -> Path:
 
 
 def planned_path_from_msg(msg: Path) -> tuple[Vec, Vec]:
-    """Positions (n, 2) and orientations (n, 4) of a planned path (the inverse of
-    :func:`planned_path_to_msg`)."""
+    """Return positions (n, 2) and orientations (n, 4) of a planned path.
+
+    The inverse of :func:`planned_path_to_msg`.
+    """
     xy = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses],
                   dtype=float).reshape(-1, 2)
     q = np.array([(p.pose.orientation.w, p.pose.orientation.x, p.pose.orientation.y,
@@ -217,7 +228,7 @@ def planned_path_from_msg(msg: Path) -> tuple[Vec, Vec]:
 
 def ball_trace_to_msg(table: PlanTable, radius: float, stamp: object,
                       frame: str = 'base_link') -> MarkerArray:
-    """The planned contact trace on the shell, -R gamma(t), as a line in the body frame."""
+    """Return the planned contact trace on the shell, -R gamma(t), as a line in the body frame."""
     gamma = quat_to_matrix(table.quat)[:, 2, :]
     marker = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, id=0, ns='planned_ball_trace')
     marker.header.frame_id = frame
@@ -231,7 +242,7 @@ def ball_trace_to_msg(table: PlanTable, radius: float, stamp: object,
 
 
 def pose_to_msg(xy: Vec, quat: Vec) -> Pose:
-    """A contact point (x, y) [m] on the floor (z = 0) and an orientation (w, x, y, z)."""
+    """Return a contact point (x, y) [m] on the floor (z = 0) and an orientation (w, x, y, z)."""
     pose = Pose()
     pose.position.x, pose.position.y = float(xy[0]), float(xy[1])
     o = pose.orientation
@@ -240,8 +251,10 @@ def pose_to_msg(xy: Vec, quat: Vec) -> Pose:
 
 
 def pose_from_msg(pose: Pose) -> tuple[Vec, Vec]:
-    """(x, y) and (w, x, y, z) of a geometry_msgs/Pose (the inverse of :func:`pose_to_msg`
-    for poses on the floor)."""
+    """Return (x, y) and (w, x, y, z) of a geometry_msgs/Pose.
+
+    The inverse of :func:`pose_to_msg` for poses on the floor.
+    """
     o = pose.orientation
     return np.array([pose.position.x, pose.position.y]), np.array([o.w, o.x, o.y, o.z])
 
@@ -275,9 +288,11 @@ def follow_path_feedback_to_msg(record: GoalRecord, progress: float, distance: f
 
 
 def follow_path_result_to_msg(record: GoalRecord, msg):
-    """Fill a FollowPath result ``msg`` from an ended goal: state, message, the ball's final
-    pose and, for a goal that was executed, its position and orientation errors against the
-    goal's last pose (NaN otherwise)."""
+    """Fill a FollowPath result ``msg`` from an ended goal.
+
+    State, message, the ball's final pose and, for a goal that was executed, its position and
+    orientation errors against the goal's last pose (NaN otherwise).
+    """
     msg.goal_id, msg.state, msg.message = record.goal_id, str(record.state), record.message
     nan = float('nan')
     msg.position_error = msg.orientation_error = nan

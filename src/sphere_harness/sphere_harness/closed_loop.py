@@ -32,13 +32,13 @@ from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat
 from sphere_common.rotations import angle_between, quat_multiply, rotvec_to_quat
 from sphere_control.execution import Execution, Feedback
-from sphere_control.feedback import Gains, Measurement
+from sphere_control.feedback import Gains, measured_motion, Measurement
 from sphere_control.planning import plan_waypoints, PlanOptions
+from sphere_harness.robots import CONFIG, load_robot
 from sphere_log.series import cross_track
-from sphere_sim.dynamics import Floor
+from sphere_sim.dynamics import Floor, kinematics
 from sphere_sim.realtime import RealTimeSim, SimSettings
 from sphere_sim.sim_params import SIM_TABLE
-from sphere_harness.robots import CONFIG, load_robot
 
 SCENARIOS = ('ideal', 'model', 'resistance', 'push', 'noise')
 #: A 1.2 m path: an S through four waypoints, smooth.
@@ -97,7 +97,7 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
         j = 0.2 * np.linalg.norm(v) * m_eff * side
         pushes = (t_push, float(j[0]), float(j[1]))
     sim = RealTimeSim(truth, floor(scenario), SimSettings(
-        input='speed', stream_follow='ideal', physics_rate_hz=1000.0, command_timeout=0.0,
+        input_mode='speed', stream_follow='ideal', physics_rate_hz=1000.0, command_timeout=0.0,
         pushes=pushes))
     rng = np.random.default_rng(seed)
     noisy = scenario == 'noise'
@@ -113,7 +113,10 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
             q = quat_multiply(rotvec_to_quat(rng.normal(0.0, NOISE['angle'], 3)), q)
             om += rng.normal(0.0, NOISE['twist'], 3)
             w_meas += rng.normal(0.0, NOISE['rotor'], 3)
-        command = execution.command(t, Measurement(t, xy, q, om, w_meas))
+        speed = float(np.linalg.norm(kinematics(truth, y)[0]))     # |v|, not noised here
+        motion = measured_motion(speed, float(np.linalg.norm(om)), 0.0,
+                                 NOISE['twist'] if noisy else 0.0)
+        command = execution.command(t, Measurement(t, xy, q, om, w_meas, motion))
         if command is not None:
             w = command[0]
             sim.command_speeds(w)

@@ -15,7 +15,7 @@ from sphere_sim.dynamics import rest_state
 
 
 def slalom_inputs(robot, n_samples: int, rho: float = 2.0, nu: float = 1.0, n: int = 2):
-    """Samples t, omega, omega' at n_samples times, the initial state and the exact end point."""
+    """Return t, omega, omega' at n_samples times, the initial state and the exact end point."""
     i1, i2, i3 = robot.inertia
     d, r, ri = robot.D, robot.radius, robot.rotor_inertia
     t = np.linspace(0.0, 1.0, n_samples)

@@ -43,8 +43,11 @@ def draw_path(ax, s: Series) -> bool:
 
 
 def tracking_error(s: Series) -> np.ndarray | None:
-    """Distance of the actual contact point to the plan: to the plan's point at the same time
-    when the plan is timed (CSV), else to the planned polyline (cross-track, bag)."""
+    """Distance of the actual contact point to the plan.
+
+    To the plan's point at the same time when the plan is timed (CSV), else to the planned polyline
+    (cross-track, bag).
+    """
     if s.xy is None or s.plan_xy is None:
         return None
     if s.plan_t is not None and s.plan_t.size == s.plan_xy.shape[0]:
@@ -86,8 +89,10 @@ def draw_momentum(ax, s: Series) -> bool:
 
 
 def _limit_lines(ax, limit, data) -> None:
-    """Dotted lines at +-limit, when the limit is within reach of the data (a limit far
-    beyond it would squash the curves)."""
+    """Draw dotted lines at +-limit when the limit is within reach of the data.
+
+    A limit far beyond it would squash the curves.
+    """
     peak = max((float(np.abs(d).max()) for d in data if d is not None and d.size), default=0.0)
     if limit and limit <= 3 * peak:
         for sign in (1, -1):

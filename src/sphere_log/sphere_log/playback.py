@@ -45,14 +45,17 @@ class Schedule:
 
 
 def absolute_topic(name: str) -> str:
-    """A topic name made absolute (relative names are taken from the root namespace)."""
+    """Return a topic name made absolute (relative names are taken from the root namespace)."""
     return name if name.startswith('/') else '/' + name
 
 
 def select_topics(bag: Bag, include: Sequence[str], exclude: Sequence[str],
                   clock: bool) -> list[str]:
-    """Topics to play: ``include`` (all when empty) minus ``exclude``; with ``clock`` a recorded
-    /clock is never replayed (the replay publishes its own). BagError for unknown topics."""
+    """Topics to play: ``include`` (all when empty) minus ``exclude``.
+
+    With ``clock`` a recorded /clock is never replayed (the replay publishes its own). BagError for
+    unknown topics.
+    """
     inc = [absolute_topic(t) for t in include]
     unknown = [t for t in inc if t not in bag.topics]
     if unknown:
@@ -92,7 +95,7 @@ def _size(n: int) -> str:
 
 
 def describe(bag: Bag) -> str:
-    """The text ``ros2 bag info`` prints."""
+    """Return the text ``ros2 bag info`` prints."""
     lines = [f'Files:             {bag.files[0].name}']
     lines += [f'                   {f.name}' for f in bag.files[1:]]
     lines += [f'Bag size:          {_size(bag.size_bytes)}',

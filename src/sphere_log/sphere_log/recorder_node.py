@@ -4,21 +4,22 @@ Thin: topic discovery, raw subscriptions and diagnostics here; the bag itself (M
 metadata.yaml, recovery) is the pure :mod:`sphere_log.bag`.
 
 Receiving: the executor would cost tens of microseconds per message, so the recorded topics'
-subscriptions are not given to it. A reader thread waits on them (an rcl wait set) and drains
-each one with ``take_message`` (raw bytes), writing in batches; the executor thread flushes the
-open chunk every ``flush_interval`` and keeps discovery, diagnostics and parameters. The
-writer is shared under a lock; while a flush holds it, the reader keeps taking.
+subscriptions are not given to it. A reader thread runs :class:`sphere_log.receiving.ReceiveLoop`
+(pure, tested on fakes) with this node's rcl wait set and batch take (raw bytes), writing in
+batches; the executor thread flushes the open chunk every ``flush_interval`` and keeps
+discovery, diagnostics and parameters. The writer is shared under a lock; while a flush holds
+it, the reader keeps taking.
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, field
+from pathlib import Path
 import re
 import sys
 import threading
 import time
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -36,6 +37,7 @@ from sphere_log.bag.recover import recover
 from sphere_log.bag.writer import BagWriter, Topic
 from sphere_log.log_params import RECORDER_TABLE
 from sphere_log.playback import absolute_topic
+from sphere_log.receiving import bag_items, DropCounter, ReceiveLoop, Taken
 from sphere_log.schema import definition
 
 try:  # batch take through rcl (C); without it, rclpy's take (slower per message)
@@ -69,8 +71,7 @@ class Recorded:
     msg_class: Any
     handle: Any             #: the rcl subscription, drained by the reader thread
     single_publisher: bool
-    last_sequence: int | None = None
-    drops: int = 0
+    drops: DropCounter = field(default_factory=DropCounter)
 
 
 class RecorderNode(Node):
@@ -104,7 +105,10 @@ class RecorderNode(Node):
         self.create_timer(v['flush_interval'], self.flush)
         self.create_timer(1.0, self.report)
         self.discover()
-        self.reader = threading.Thread(target=self._read_loop, daemon=True)
+        self._wait_set, self._wait_members = None, ()
+        self.receive = ReceiveLoop(self.lock, self._sources, self._wait, self._take,
+                                   self.on_messages, lambda rec: rec.name, self.stop)
+        self.reader = threading.Thread(target=self.receive.run, daemon=True)
         self.reader.start()
 
     def selected(self, name: str) -> bool:
@@ -156,48 +160,33 @@ class RecorderNode(Node):
             self.skipped.pop(name, None)
             self.get_logger().info(f'recording {name} ({type_name})')
 
-    def _read_loop(self) -> None:
-        """Wait for messages and drain every subscription (reader thread).
+    def _sources(self) -> tuple[Recorded, ...]:
+        """Return the subscriptions the reader thread reads now (none while nothing is written)."""
+        if self.writer is None or self.error:
+            return ()
+        with self.lock:
+            return tuple(self.recorded.values())
 
-        What is taken waits in ``pending`` while the executor thread flushes (zstd releases
-        the GIL, so taking goes on meanwhile) and is written as soon as the writer is free.
-        """
-        wait_set, members = None, ()
-        pending: dict[str, tuple[Recorded, list]] = {}
-        while not self.stop.is_set():
-            with self.lock:
-                recs = tuple(self.recorded.values())
-            if not recs or self.writer is None or self.error:
-                self.stop.wait(0.05)
-                continue
-            if members != recs:
-                wait_set = _rclpy.WaitSet(len(recs), 0, 0, 0, 0, 0, self.context.handle)
-                members = recs
-            wait_set.clear_entities()
-            for rec in recs:
-                wait_set.add_subscription(rec.handle)
-            try:
-                wait_set.wait(50_000_000 if not pending else 1_000_000)
-            except Exception:   # the context is shutting down
-                return
-            for rec in recs:
-                batch = self._take(rec)
-                if batch:
-                    pending.setdefault(rec.name, (rec, []))[1].extend(batch)
-            if pending and self.lock.acquire(blocking=False):
-                try:
-                    for rec, batch in pending.values():
-                        self.on_messages(rec, batch)
-                finally:
-                    self.lock.release()
-                pending = {}
-        for rec, batch in pending.values():
-            with self.lock:
-                self.on_messages(rec, batch)
+    def _wait(self, recs: tuple[Recorded, ...], timeout: float) -> None:
+        """Block on an rcl wait set of ``recs`` for at most ``timeout`` [s] (reader thread)."""
+        if self._wait_members != recs:
+            self._wait_set = _rclpy.WaitSet(len(recs), 0, 0, 0, 0, 0, self.context.handle)
+            self._wait_members = recs
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for rec in recs:
+            wait_set.add_subscription(rec.handle)
+        try:
+            wait_set.wait(int(timeout * 1e9))
+        except Exception:   # the context is shutting down: stop (what is pending is written)
+            self.stop.set()
 
     def _take(self, rec: Recorded, limit: int = 20000) -> list:
-        """Take everything queued on one subscription: [(data, received ns, source ns,
-        publication sequence)], by one rcl call (``_rawio``) or through rclpy."""
+        """Take everything queued on one subscription.
+
+        [(data, received ns, source ns, publication sequence)], by one rcl call (``_rawio``) or
+        through rclpy.
+        """
         try:
             if _rawio is not None:
                 return _rawio.take_batch(rec.handle.pointer, limit)
@@ -216,24 +205,14 @@ class RecorderNode(Node):
                 self.fail(f'cannot take from {rec.name}: {exc}')
             return []
 
-    def on_messages(self, rec: Recorded, batch: list[tuple[bytes, int, int, int]]) -> None:
-        """Count sequence gaps (drops) and write, the lock held: log time = receive time,
-        publish time = the sender's source timestamp."""
+    def on_messages(self, rec: Recorded, batch: list[Taken]) -> None:
+        """Count sequence gaps (drops) and write, the lock held (:mod:`sphere_log.receiving`)."""
         if self.error:
             return
-        now = time.time_ns()
-        last, drops = rec.last_sequence, 0
         if rec.single_publisher:
-            for item in batch:
-                seq = item[3]
-                if seq:
-                    if last is not None and seq > last + 1:
-                        drops += seq - last - 1
-                    last = seq
-            rec.last_sequence, rec.drops = last, rec.drops + drops
-        items = [(data, received or now, source or now) for data, received, source, _ in batch]
+            rec.drops.count(item[3] for item in batch)
         try:
-            self.writer.write_batch(rec.name, items)  # type: ignore[union-attr]
+            self.writer.write_batch(rec.name, bag_items(batch, time.time_ns()))  # type: ignore
         except BagError as exc:
             self.error = f'recording stopped: {exc}'   # reported by the executor thread
 
@@ -269,15 +248,16 @@ class RecorderNode(Node):
         if w is not None:
             values['files'] = len(w.files)
             values['messages'] = sum(s.messages for s in w.stats.values())
-            values['bytes'] = sum(s.bytes for s in w.stats.values())
+            values['bytes'] = sum(s.size_bytes for s in w.stats.values())
             for name, rec in self.recorded.items():
                 s = w.stats[name]
-                values[name] = f'{s.messages} messages, {s.bytes} bytes, {rec.drops} dropped'
+                values[name] = (f'{s.messages} messages, {s.size_bytes} bytes, '
+                                f'{rec.drops.drops} dropped')
         for name, why in self.skipped.items():
             values[name] = f'not recorded: {why}'
 
     def on_parameters_set(self, params) -> None:
-        """Splitting limits apply to the file being written from the next message on."""
+        """Apply new splitting limits to the file being written, from the next message on."""
         with self.lock:
             if self.writer is None:
                 return

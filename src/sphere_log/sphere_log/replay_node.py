@@ -219,8 +219,10 @@ class ReplayNode(Node):
             yield item
 
     def _check_subscribers(self) -> None:
-        """Executor thread, every 10 ms until playing: start the player once every
-        subscription on a replayed topic has matched (or the wait is over).
+        """Executor thread, every 10 ms until playing.
+
+        Start the player once every subscription on a replayed topic has matched (or the wait is
+        over).
 
         A subscription the graph already shows but whose publisher has not matched yet would
         miss the first messages. Discovery of the participants that exist has no end signal,
@@ -278,8 +280,10 @@ class ReplayNode(Node):
             self.finished = not self.settings['loop'] or bool(self.error)
 
     def _wait_for_acks(self) -> None:
-        """Before the process ends: let every reliable subscriber acknowledge the last
-        messages (bounded by ACK_WAIT), or they would be lost with the publishers."""
+        """Let every reliable subscriber acknowledge the last messages before the process ends.
+
+        Bounded by ACK_WAIT; else they would be lost with the publishers.
+        """
         deadline = time.monotonic() + ACK_WAIT
         for name, pub in self.publishers_by_topic.items():
             left = deadline - time.monotonic()

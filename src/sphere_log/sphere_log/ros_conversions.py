@@ -17,8 +17,10 @@ _POLICIES = {'history': HistoryPolicy, 'reliability': ReliabilityPolicy,
 
 
 def message_class(type_name: str) -> Any:
-    """The Python class of 'pkg/msg/Type' (or a service event or action message type);
-    BagError if it is not installed."""
+    """Return the Python class of 'pkg/msg/Type' (or a service event or action message type).
+
+    BagError if it is not installed.
+    """
     parts = type_name.split('/')
     # pkg/srv/Name_Event (Jazzy's service events) and pkg/action/Name_FeedbackMessage are
     # messages too
@@ -35,7 +37,7 @@ def _ns(value: Duration) -> int:
 
 
 def profile_to_dict(p: QoSProfile) -> dict[str, Any]:
-    """rclpy profile -> rosbag2 dict."""
+    """Rclpy profile -> rosbag2 dict."""
     return qos.profile(p.history.name.lower(), p.depth, p.reliability.name.lower(),
                        p.durability.name.lower(), _ns(p.deadline), _ns(p.lifespan),
                        p.liveliness.name.lower(), _ns(p.liveliness_lease_duration),

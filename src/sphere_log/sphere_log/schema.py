@@ -9,9 +9,9 @@ and Foxglove needs (a channel whose schema lacks a nested type is refused). Pure
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import re
 import sys
-from pathlib import Path
 from typing import Iterable, Sequence
 
 from sphere_common.errors import BagError
@@ -22,8 +22,10 @@ SEPARATOR = '=' * 80
 
 
 def prefixes() -> list[Path]:
-    """Install prefixes from AMENT_PREFIX_PATH, in order, then this Python's own prefix (where
-    the ROS wheels of a venv put their share/ folders)."""
+    """Return the install prefixes from AMENT_PREFIX_PATH, in order, then this Python's own.
+
+    The last is where the ROS wheels of a venv put their share/ folders.
+    """
     found = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     return found + [Path(sys.prefix)]
 
@@ -39,7 +41,7 @@ def split_type(type_name: str) -> tuple[str, str]:
 
 
 def msg_text(package: str, name: str, search: Sequence[Path] | None = None) -> str:
-    """The ``.msg`` text of package/name from the first prefix that has it."""
+    """Return the ``.msg`` text of package/name from the first prefix that has it."""
     for prefix in (prefixes() if search is None else search):
         path = prefix / 'share' / package / 'msg' / f'{name}.msg'
         if path.is_file():

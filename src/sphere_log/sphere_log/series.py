@@ -84,7 +84,7 @@ def _stack(cols, prefix):
 
 def from_csv(plan_path: str | Path, run_path: str | Path | None = None,
              radius: float = 1.0) -> Series:
-    """A plan CSV, and optionally a run of it."""
+    """Return a plan CSV, and optionally a run of it."""
     plan = read_columns(plan_path)
     need(plan, ('t', 'x', 'y', 'K_1', 'K_2', 'K_3', 'w_1', 'w_2', 'w_3', 'u_1', 'u_2', 'u_3'),
          plan_path)

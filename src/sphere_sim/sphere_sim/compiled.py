@@ -25,8 +25,8 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
 from numba import njit
+import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.errors import SimulationError
@@ -52,8 +52,11 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 
 @njit(cache=True, inline='always')
 def _input(t, mode, tk, va, vb):
-    """The input at time t as six scalars: rotor speeds and derivatives (speed mode),
-    setpoints (servo) or voltages (voltage mode; the last three are zero)."""
+    """Return the input at time t as six scalars.
+
+    Rotor speeds and derivatives (speed mode), setpoints (servo) or voltages (voltage mode; the
+    last three are zero).
+    """
     n = tk.shape[0]
     # times within round-off of an end knot are the knot itself (a fixed step that lands on
     # the end must see the spline there, not the hold after it)
@@ -212,7 +215,7 @@ def _rk4(y0, t0, h, n_steps, p, mode, tk, va, vb):
 
 
 def _tables(model: Model) -> tuple[int, Vec, Vec, Vec]:
-    """The input as arrays for the kernel."""
+    """Return the input as arrays for the kernel."""
     if model.mode == 'speed' and isinstance(model.speeds, HermiteSpeeds):
         s = model.speeds
         return MODE_SPEED, s.knots, s.values, s.slopes
@@ -271,7 +274,7 @@ def integrate_compiled(model: Model, y0: ArrayLike, t_eval: ArrayLike, rtol: flo
 
 def fixed_step_compiled(model: Model, y0: ArrayLike, t0: float, h: float,
                         n_steps: int) -> Vec:
-    """The state after ``n_steps`` RK4 steps of size h from y0 at t0."""
+    """Return the state after ``n_steps`` RK4 steps of size h from y0 at t0."""
     if not h > 0 or n_steps < 0:
         raise SimulationError('need a positive step and a non-negative number of steps')
     mode, tk, va, vb = _tables(model)

@@ -97,7 +97,7 @@ class Floor:
 
 
 def pack(robot: RobotParams, floor: Floor = Floor(), servo_tau: float = 0.01) -> Vec:
-    """The parameter vector of the kernels (slots ``P_*``)."""
+    """Return the parameter vector of the kernels (slots ``P_*``)."""
     p = np.empty(P_SIZE)
     p[P_INERTIA:P_INERTIA + 3] = robot.inertia
     p[P_D] = robot.D
@@ -114,8 +114,10 @@ def pack(robot: RobotParams, floor: Floor = Floor(), servo_tau: float = 0.01) ->
 
 @njit(cache=True)
 def _contact(p, g0, g1, g2, a):
-    """a = A(gamma) = I + D (E - gamma gamma^T) (for the helpers below; the kernel has the
-    same entries as scalars)."""
+    """Return a = A(gamma) = I + D (E - gamma gamma^T).
+
+    For the helpers below; the kernel has the same entries as scalars.
+    """
     d = p[P_D]
     a[0, 0] = p[P_INERTIA] + d * (1 - g0 * g0)
     a[1, 1] = p[P_INERTIA + 1] + d * (1 - g1 * g1)
@@ -234,8 +236,10 @@ def rhs_core(y, p, mode, u0, u1, u2, v0, v1, v2, out):
 
 @njit(cache=True)
 def rhs_kernel(y, p, mode, u, v, out):
-    """:func:`rhs_core` with the input as arrays: ``u`` rotor speeds, setpoints or voltages,
-    ``v`` the rotor speeds' derivatives (speed mode)."""
+    """:func:`rhs_core` with the input as arrays.
+
+    ``u`` rotor speeds, setpoints or voltages, ``v`` the rotor speeds' derivatives (speed mode).
+    """
     rhs_core(y, p, mode, u[0], u[1], u[2], v[0], v[1], v[2], out)
 
 
@@ -244,8 +248,10 @@ _ZERO3 = np.zeros(3)
 
 def rhs(robot: RobotParams, floor: Floor, y: Vec, mode: str, u0: Vec,
         u1: Vec = _ZERO3, servo_tau: float = 0.01, params: Vec | None = None) -> Vec:
-    """dy/dt by :func:`rhs_kernel` (``params``: a :func:`pack` of robot and floor, to skip
-    packing on every call)."""
+    """Return dy/dt by :func:`rhs_kernel`.
+
+    ``params`` is a :func:`pack` of robot and floor, to skip packing on every call.
+    """
     p = pack(robot, floor, servo_tau) if params is None else params
     out = np.empty(STATE_SIZE)
     rhs_kernel(np.asarray(y, dtype=float), p, MODE_CODES[mode],
@@ -323,8 +329,10 @@ def push_jump(robot: RobotParams, y: Vec, impulse: Vec) -> Vec:
 
 
 def rotor_jump(robot: RobotParams, y: Vec, new_speeds: Vec) -> Vec:
-    """State just after the rotor speeds step to ``new_speeds`` with M conserved (ideal
-    streaming): Omega changes by -A(gamma)^-1 (change of K)."""
+    """State just after the rotor speeds step to ``new_speeds`` with M conserved (ideal streaming).
+
+    Omega changes by -A(gamma)^-1 (change of K).
+    """
     out = y.copy()
     dk = robot.rotor_inertia * robot.N.T @ (np.asarray(new_speeds) - y[ROTOR_SPEED])
     gamma = rotation(y[QUAT])[2]
@@ -335,7 +343,7 @@ def rotor_jump(robot: RobotParams, y: Vec, new_speeds: Vec) -> Vec:
 
 def rest_state(x: float = 0.0, y: float = 0.0,
                quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)) -> Vec:
-    """A state at rest (rotors at rest) at (x, y) with orientation ``quat``."""
+    """Return a state at rest (rotors at rest) at (x, y) with orientation ``quat``."""
     out = np.zeros(STATE_SIZE)
     out[0], out[1] = x, y
     out[QUAT] = np.asarray(quat, dtype=float) / np.linalg.norm(quat)

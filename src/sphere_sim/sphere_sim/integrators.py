@@ -93,7 +93,7 @@ class Jump:
 
 
 def push(robot: RobotParams, t: float, impulse: ArrayLike) -> Jump:
-    """An impulsive horizontal push J [N s] (fixed frame) at the centre at time t."""
+    """Return an impulsive horizontal push J [N s] (fixed frame) at the centre at time t."""
     j = np.asarray(impulse, dtype=float)
     return Jump(t, lambda y: push_jump(robot, y, j))
 
@@ -136,8 +136,11 @@ def check_request(t_eval: ArrayLike, rtol: float, atol: float) -> Vec:
 
 def integrate_segments(solve: SegmentSolver, y0: ArrayLike, t_eval: Vec,
                        jumps: Sequence[Jump] = ()) -> Trajectory:
-    """Split [t_eval[0], t_eval[-1]] at the jumps, solve each segment with ``solve``, apply
-    each jump to the state at its time, and report the states at every t_eval."""
+    """Integrate across jumps of the state.
+
+    Split [t_eval[0], t_eval[-1]] at the jumps, solve each segment with ``solve``, apply each jump
+    to the state at its time, and report the states at every t_eval.
+    """
     y = np.asarray(y0, dtype=float).copy()
     t0, t1 = float(t_eval[0]), float(t_eval[-1])
     cuts = sorted((j for j in jumps if t0 < j.t < t1), key=lambda j: j.t)

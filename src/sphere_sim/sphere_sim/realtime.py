@@ -37,7 +37,7 @@ Vec = NDArray[np.float64]
 class SimSettings:
     """Settings of a real-time run (see the simulator's parameter table for units)."""
 
-    input: str = 'speed'
+    input_mode: str = 'speed'
     stream_follow: str = 'ideal'
     servo_time_constant: float = 0.02
     physics_rate_hz: float = 1000.0
@@ -62,14 +62,16 @@ class RealTimeSim:
         self.reset()
 
     def update(self, settings: SimSettings | None = None, floor: Floor | None = None) -> None:
-        """New settings or floor while running: the state and time are kept. The input kind,
-        the servo and the physics rate must not change (they shape the model; the node
-        declares them read-only); new pushes replace the ones still to come (those whose time
+        """Change settings or floor while running: the state and time are kept.
+
+        The input kind, the servo and the physics rate must not change (they shape the model; the
+        node declares them read-only); new pushes replace the ones still to come (those whose time
         has passed are applied at the next step); the initial state applies at the next
-        :meth:`reset`."""
+        :meth:`reset`.
+        """
         old = self.settings
         if settings is not None:
-            for name in ('input', 'stream_follow', 'servo_time_constant', 'physics_rate_hz',
+            for name in ('input_mode', 'stream_follow', 'servo_time_constant', 'physics_rate_hz',
                          'compiled'):
                 if getattr(settings, name) != getattr(old, name):
                     raise SimulationError(f'{name} cannot change while running')
@@ -102,7 +104,7 @@ class RealTimeSim:
 
     def _model(self) -> Model:
         s = self.settings
-        mode = 'voltage' if s.input == 'voltage' else (
+        mode = 'voltage' if s.input_mode == 'voltage' else (
             'servo' if s.stream_follow == 'servo' else 'speed')
         return Model(self.robot, self.floor, mode, speeds=self._speeds,
                      setpoints=self._setpoint, servo_tau=s.servo_time_constant,
@@ -137,7 +139,7 @@ class RealTimeSim:
         return np.zeros(3) if self.stale else self.held
 
     def command_speeds(self, w: Vec) -> None:
-        """A streamed rotor-speed setpoint [rad/s], effective now."""
+        """Set a streamed rotor-speed setpoint [rad/s], effective now."""
         self._check_stream('speed')
         self.trajectory = None
         self.stale = False
@@ -147,14 +149,14 @@ class RealTimeSim:
         self.held = np.asarray(w, dtype=float).copy()
 
     def command_voltages(self, u: Vec) -> None:
-        """A streamed motor-voltage command [V], held until the next."""
+        """Set a streamed motor-voltage command [V], held until the next."""
         self._check_stream('voltage')
         self.stale = False
         self.last_command = self.t
         self.held = np.asarray(u, dtype=float).copy()
 
     def command_trajectory(self, t: Vec, w: Vec, dw: Vec) -> None:
-        """A whole timed plan starting now: rotor speeds and their derivatives at times t."""
+        """Start a whole timed plan now: rotor speeds and their derivatives at times t."""
         self._check_stream('speed')
         if np.linalg.norm(w[0] - self.y[12:15]) > 1e-6 * max(1.0, np.abs(w).max()):
             raise SimulationError('a trajectory must start at the current rotor speeds '
@@ -165,10 +167,10 @@ class RealTimeSim:
         self.last_command = self.t + float(t[-1] - t[0])
 
     def _check_stream(self, kind: str) -> None:
-        wanted = 'voltage' if self.settings.input == 'voltage' else 'speed'
+        wanted = 'voltage' if self.settings.input_mode == 'voltage' else 'speed'
         if kind != wanted:
             raise SimulationError(f'{kind} commands are ignored: the simulator input is '
-                                  f'{self.settings.input}')
+                                  f'{self.settings.input_mode}')
 
     # -- stepping -----------------------------------------------------------------------------
     def advance(self, duration: float) -> int:
@@ -177,7 +179,8 @@ class RealTimeSim:
         One loop for every input: between events (a command's timeout, the end of the
         watchdog's ramp or of a timed plan, a push) the input is one smooth table, stepped in
         one call of the RK4 (compiled, or the Python reference); the servo is a mode of the
-        same right-hand side (its rotor speeds are integrated, the others prescribed)."""
+        same right-hand side (its rotor speeds are integrated, the others prescribed).
+        """
         self.carry += duration
         steps = int(np.floor(self.carry / self.h + 1e-9))
         self.carry -= steps * self.h
@@ -216,12 +219,14 @@ class RealTimeSim:
 
     # -- segments between events --------------------------------------------------------------
     def _steps_to(self, t_event: float) -> int:
-        """Steps from now until the first step that ends at or after t_event (at least 1)."""
+        """Return the steps from now until the first step that ends at or after t_event (>= 1)."""
         return max(1, int(np.ceil((t_event - self.t) / self.h - 1e-9)))
 
     def _segment(self) -> tuple[Model, float, int]:
-        """The input up to the next event as a compiled-friendly model: (model, time offset
-        of the model's clock, largest step count before the next event)."""
+        """Return the input up to the next event as a compiled-friendly model.
+
+        (model, time offset of the model's clock, largest step count before the next event).
+        """
         t = self.t
         limit = 1 << 30
         if self.pending_pushes:
@@ -258,7 +263,7 @@ class RealTimeSim:
         return self._table_model(inputs), t, limit
 
     def _table_model(self, speeds: HermiteSpeeds) -> Model:
-        """The speed table as prescribed speeds, or as the servo's setpoints."""
+        """Return the speed table as prescribed speeds, or as the servo's setpoints."""
         if self.model.mode == 'servo':
             return Model(self.robot, self.floor, 'servo', setpoints=speeds,
                          servo_tau=self.settings.servo_time_constant)

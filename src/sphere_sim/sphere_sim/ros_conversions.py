@@ -10,12 +10,11 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
-from numpy.typing import NDArray
-
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from nav_msgs.msg import Odometry
+import numpy as np
+from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
@@ -50,8 +49,11 @@ def covariance(position_std: float, angle_std: float) -> list[float]:
 
 def odometry_to_msg(reading: OdometryReading, t: float, odom_frame: str,
                     base_frame: str) -> Odometry:
-    """nav_msgs/Odometry of a reading at time t (pose in ``odom_frame``, twist in
-    ``base_frame``; covariances from the reading's noise, :data:`BASE_VARIANCE` at least)."""
+    """Return the nav_msgs/Odometry of a reading at time t.
+
+    Pose in ``odom_frame``, twist in ``base_frame``; covariances from the reading's noise,
+    :data:`BASE_VARIANCE` at least.
+    """
     msg = Odometry()
     msg.header.stamp = stamp_from_seconds(t)
     msg.header.frame_id = odom_frame
@@ -68,9 +70,11 @@ def odometry_to_msg(reading: OdometryReading, t: float, odom_frame: str,
 
 
 def odometry_from_msg(msg: Odometry) -> tuple[OdometryReading, float]:
-    """The reading and the time [s] of a nav_msgs/Odometry (the inverse of
-    :func:`odometry_to_msg`; the noise std is read back from the covariances, 0 where they
-    are the base variance)."""
+    """Return the reading and the time [s] of a nav_msgs/Odometry.
+
+    The inverse of :func:`odometry_to_msg`; the noise std is read back from the covariances, 0
+    where they are the base variance.
+    """
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
     pose_var = np.asarray(msg.pose.covariance, dtype=float)
@@ -142,7 +146,7 @@ def trajectory_from_msg(joint_names: Sequence[str], joints: Sequence[str],
 
 def markers_to_msg(robot: RobotParams, y: Vec, trail: Vec, contact_trace: Vec, t: float,
                    frame: str) -> MarkerArray:
-    """The ball (a sphere), its trail on the floor and the contact trace on the shell."""
+    """Return the ball (a sphere), its trail on the floor and the contact trace on the shell."""
     stamp = stamp_from_seconds(t)
     out = MarkerArray()
     ball = Marker(type=Marker.SPHERE, action=Marker.ADD, id=0, ns='ball')

@@ -39,8 +39,11 @@ class OdometryReading:
 
 def read_odometry(robot: RobotParams, y: Vec, rng: np.random.Generator | None = None,
                   std: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> OdometryReading:
-    """The odometry of state ``y``; with ``rng`` and a non-zero ``std``, noisy (a position
-    offset in the floor plane, a small rotation, a twist offset), never touching the state."""
+    """Return the odometry of state ``y``.
+
+    With ``rng`` and a non-zero ``std``, noisy (a position offset in the floor plane, a small
+    rotation, a twist offset), never touching the state.
+    """
     q = y[QUAT] / np.linalg.norm(y[QUAT])
     pos = np.array([y[XY][0], y[XY][1], robot.radius])
     om = np.array(y[OMEGA], dtype=float)

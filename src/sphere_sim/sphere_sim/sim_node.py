@@ -13,11 +13,10 @@ from __future__ import annotations
 import time
 from typing import Any, Sequence
 
-import numpy as np
-import rclpy.clock
-
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy.clock
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -56,7 +55,7 @@ FLOOR_PARAMS = {'rolling_resistance', 'spin_resistance', 'bearing_friction'}
 
 
 def settings_from(v: dict) -> SimSettings:
-    """The real-time settings from parameter values."""
+    """Return the real-time settings from parameter values."""
     return SimSettings(v['input'], v['stream_follow'], v['servo_time_constant'],
                        v['physics_rate_hz'], v['command_timeout'], v['stop_ramp_time'],
                        v['initial_x'], v['initial_y'], tuple(v['initial_orientation']),
@@ -64,7 +63,7 @@ def settings_from(v: dict) -> SimSettings:
 
 
 def floor_from(v: dict) -> Floor:
-    """The floor's dissipation from parameter values."""
+    """Return the floor's dissipation from parameter values."""
     return Floor(v['rolling_resistance'], v['spin_resistance'], v['bearing_friction'])
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from sphere_common.errors import ParameterError, SphereError
 from sphere_common.param_table import ParamSpec
-from sphere_common.robot import ROBOT_TABLE, robot_from_flat
+from sphere_common.robot import robot_from_flat, ROBOT_TABLE
 from sphere_common.rotations import parse_quaternion
 
 NODE_NAME = 'sphere_sim'

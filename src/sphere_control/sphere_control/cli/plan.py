@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import csv
-import sys
 from pathlib import Path
+import sys
 from typing import Sequence
 
 import numpy as np
@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def make_plan(args: argparse.Namespace) -> Plan:
-    """The plan the command line asks for."""
+    """Return the plan the command line asks for."""
     values = load_table_values(args.params, NODE_NAME, PLANNER_TABLE)
     robot = robot_from_flat(values)
     base = options_from(values)

@@ -34,7 +34,7 @@ def _unit(v: ArrayLike) -> Vec:
 
 
 def perpendicular(v: ArrayLike) -> Vec:
-    """A unit vector perpendicular to v (a deterministic choice)."""
+    """Return a unit vector perpendicular to v (a deterministic choice)."""
     v = _unit(v)
     trial = np.eye(3)[int(np.argmin(np.abs(v)))]
     return _unit(trial - np.dot(trial, v) * v)
@@ -96,7 +96,7 @@ class CircleOnBall(BallCurve):
 
 def great_circle(start: ArrayLike, direction: ArrayLike, radius: float,
                  end: float) -> CircleOnBall:
-    """The great circle through ``start`` along ``direction`` (the paper's (5.1))."""
+    """Return the great circle through ``start`` along ``direction`` (the paper's (5.1))."""
     return CircleOnBall(start, direction, np.pi / 2, radius, end)
 
 

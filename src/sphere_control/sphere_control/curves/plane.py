@@ -129,7 +129,7 @@ class SlalomPath(PlanePath):
 
 
 def _zero_like(pts: Vec):
-    """A function u -> zeros of shape (n, 2)."""
+    """Return a function u -> zeros of shape (n, 2)."""
     return lambda u: np.zeros((np.size(u), pts.shape[1]))
 
 

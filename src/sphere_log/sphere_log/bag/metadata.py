@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
 from mcap.reader import make_reader
+import yaml
 
 from sphere_common.errors import BagError
 from sphere_log.bag import qos
@@ -61,7 +61,7 @@ def summarise(path: Path) -> FileSummary:
 
 
 def build(directory: Path, files: list[Path]) -> dict[str, Any]:
-    """The metadata dict for ``files`` (in order) of the bag at ``directory``."""
+    """Return the metadata dict for ``files`` (in order) of the bag at ``directory``."""
     summaries = [summarise(f) for f in files]
     with_msgs = [s for s in summaries if s.message_count]
     start = min((s.start_ns for s in with_msgs), default=0)
@@ -112,7 +112,7 @@ def write(directory: Path, files: list[Path]) -> dict[str, Any]:
 
 
 def read(directory: Path) -> dict[str, Any]:
-    """The ``rosbag2_bagfile_information`` mapping of a bag directory."""
+    """Return the ``rosbag2_bagfile_information`` mapping of a bag directory."""
     path = directory / 'metadata.yaml'
     try:
         data = yaml.safe_load(path.read_text())

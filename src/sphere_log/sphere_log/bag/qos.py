@@ -127,7 +127,7 @@ def profile(history: str = 'keep_last', depth: int = 10, reliability: str = 'rel
             lifespan_ns: int = INFINITE_NS, liveliness: str = 'automatic',
             lease_ns: int = INFINITE_NS, avoid_ros_namespace_conventions: bool = False
             ) -> dict[str, Any]:
-    """A profile dict, checked."""
+    """Return a profile dict, checked."""
     out = {'history': history, 'depth': int(depth), 'reliability': reliability,
            'durability': durability, 'deadline': duration(deadline_ns),
            'lifespan': duration(lifespan_ns), 'liveliness': liveliness,
@@ -156,8 +156,10 @@ def to_yaml(profiles: Iterable[dict[str, Any]]) -> str:
 
 
 def from_yaml(text: Any, where: str = 'offered_qos_profiles') -> list[dict[str, Any]]:
-    """Profiles from channel or metadata.yaml text (or the list metadata.yaml version 9
-    holds), in any form rosbag2 has written; an empty text or list gives no profiles.
+    """Return the profiles of channel or metadata.yaml text.
+
+    The text may also be the list metadata.yaml version 9 holds, in any form rosbag2 has written;
+    an empty text or list gives no profiles.
 
     :raises BagError: naming ``where`` and the field, for text that is not a profile list.
     """
@@ -178,8 +180,11 @@ def from_yaml(text: Any, where: str = 'offered_qos_profiles') -> list[dict[str, 
 
 
 def subscription_profile(offered: list[dict[str, Any]], depth: int = 100) -> dict[str, Any]:
-    """A profile compatible with every offered one (rosbag2's rule): reliable only if all
-    publishers are reliable, transient local only if all are; keep last ``depth``."""
+    """Return a profile compatible with every offered one (rosbag2's rule).
+
+    Reliable only if all publishers are reliable, transient local only if all are; keep last
+    ``depth``.
+    """
     reliable = bool(offered) and all(p['reliability'] == 'reliable' for p in offered)
     latched = bool(offered) and all(p['durability'] == 'transient_local' for p in offered)
     return profile('keep_last', depth, 'reliable' if reliable else 'best_effort',
@@ -187,10 +192,13 @@ def subscription_profile(offered: list[dict[str, Any]], depth: int = 100) -> dic
 
 
 def replay_profile(offered: list[dict[str, Any]]) -> dict[str, Any]:
-    """The profile a replayed topic is published with: the recorded publishers' (reliable
-    and transient local if all of them were), keep last of their largest depth (at least 1
-    for a latched topic, so late subscribers get what was latched; at least 10 otherwise, as
-    publishers report depth 0 and a depth of 1 would drop samples of a fast topic)."""
+    """Return the profile a replayed topic is published with.
+
+    The recorded publishers' (reliable and transient local if all of them were), keep last of their
+    largest depth (at least 1 for a latched topic, so late subscribers get what was latched; at
+    least 10 otherwise, as publishers report depth 0 and a depth of 1 would drop samples of a fast
+    topic).
+    """
     if not offered:
         return profile()
     # (an unknown reliability counts as the ROS default, reliable; see unknown_policies)
@@ -203,7 +211,9 @@ def replay_profile(offered: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def unknown_policies(offered: list[dict[str, Any]]) -> list[str]:
-    """The policies that decide a replay (reliability, durability) recorded as unknown: the
-    replay then uses the ROS default (reliable, volatile), and says so."""
+    """Return the policies that decide a replay (reliability, durability) recorded as unknown.
+
+    The replay then uses the ROS default (reliable, volatile), and says so.
+    """
     return [key for key in ('reliability', 'durability')
             if any(p[key] == 'unknown' for p in offered)]

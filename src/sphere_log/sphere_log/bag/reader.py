@@ -104,8 +104,11 @@ def _metadata_qos(info: dict) -> dict[str, list]:
 
 
 def open_bag(path: str | Path) -> Bag:
-    """Open a bag directory or a single .mcap file; BagError if it cannot be read (the
-    message names the file, and the topic and field for a bad QoS profile)."""
+    """Open a bag directory or a single .mcap file.
+
+    BagError if it cannot be read (the message names the file, and the topic and field for a bad
+    QoS profile).
+    """
     path = Path(path)
     meta_qos: dict[str, list] = {}
     if path.is_dir():

@@ -9,10 +9,10 @@ Every message the recorder flushed before it died is kept.
 
 from __future__ import annotations
 
-import os
-import re
 from dataclasses import dataclass
+import os
 from pathlib import Path
+import re
 
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
@@ -34,7 +34,7 @@ class Repair:
 
 
 def bag_files(directory: Path) -> list[Path]:
-    """The directory's .mcap files in recording order (by the index in their name)."""
+    """Return the directory's .mcap files in recording order (by the index in their name)."""
     def key(p: Path) -> tuple[int, str]:
         m = re.search(r'_(\d+)\.mcap$', p.name)
         return (int(m.group(1)) if m else -1, p.name)

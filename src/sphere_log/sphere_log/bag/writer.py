@@ -1,5 +1,7 @@
-"""The bag writer: MCAP (profile ros2, cdr, ros2msg schemas, zstd chunks, Statistics) split
-into files by size and duration, with metadata.yaml written on close (pure; no rclpy).
+"""The bag writer (pure; no rclpy).
+
+MCAP (profile ros2, cdr, ros2msg schemas, zstd chunks, Statistics) split into files by size and
+duration, with metadata.yaml written on close.
 
 Crash safety: :meth:`BagWriter.flush` ends the open chunk and hands every byte to the
 operating system, so a process killed afterwards loses nothing written before the flush; the
@@ -35,7 +37,7 @@ class Topic:
 @dataclass
 class TopicStats:
     messages: int = 0
-    bytes: int = 0
+    size_bytes: int = 0
 
 
 class BagWriter:
@@ -162,11 +164,13 @@ class BagWriter:
         self._unflushed += len(data)
         stats = self.stats[topic]
         stats.messages += 1
-        stats.bytes += len(data)
+        stats.size_bytes += len(data)
 
     def write_batch(self, topic: str, items: list[tuple[bytes, int, int]]) -> None:
-        """Append messages (data, log time, publish time) of one topic; the same as calling
-        :meth:`write` for each, with less overhead per message."""
+        """Append messages (data, log time, publish time) of one topic.
+
+        The same as calling :meth:`write` for each, with less overhead per message.
+        """
         if not (self.max_bag_size or self.max_bag_duration_ns):
             if self.closed:
                 raise BagError('the bag is closed')
@@ -191,7 +195,7 @@ class BagWriter:
                 self._sequence[topic] = seq
                 self._unflushed += size
                 self.stats[topic].messages += done
-                self.stats[topic].bytes += size
+                self.stats[topic].size_bytes += size
             return
         for data, log_time, publish_time in items:
             self.write(topic, data, log_time, publish_time)

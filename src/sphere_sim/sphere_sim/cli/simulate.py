@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import csv
-import sys
 from pathlib import Path
+import sys
 from typing import Sequence
 
 import numpy as np
@@ -13,10 +13,10 @@ from numpy.typing import NDArray
 
 from sphere_common.errors import SphereError
 from sphere_common.params_file import load_table_values
-from sphere_common.robot import RobotParams, robot_from_flat
+from sphere_common.robot import robot_from_flat, RobotParams
+from sphere_sim.compiled import integrate_compiled
 from sphere_sim.dynamics import Floor, kinematics, momentum_fixed, rest_state, slip
 from sphere_sim.inputs import HermiteSpeeds, SplineVoltages
-from sphere_sim.compiled import integrate_compiled
 from sphere_sim.integrators import integrate_adaptive, Model, Trajectory
 from sphere_sim.plan_csv import read_plan
 from sphere_sim.sim_params import NODE_NAME, SIM_TABLE
