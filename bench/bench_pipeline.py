@@ -185,6 +185,9 @@ def main() -> int:
                     goal_pub.publish(msg)
                     ok = spin(120, lambda: bool(state['cmds']))
                     times.append(state['cmds'][0][0] - t0 if ok else float('nan'))
+                    if not ok:      # say why: a benchmark figure of NaN needs its reason
+                        print(f'no command for goal {mode} {n}:',
+                              state['diag'].get('/sphere_planner', ('', {}))[0], flush=True)
                     spin(120, lambda: planner_state() == 'executing')
                     goal_pub.publish(make_path([], 'odom'))   # cancel, ramp down
                     spin(15, lambda: planner_state() == 'canceled' and
