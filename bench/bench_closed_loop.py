@@ -1,9 +1,12 @@
-"""Robustness table: open loop against closed loop on the five scenarios of issue 7.
+"""Robustness table: open loop against closed loop, with required orientations nobody picked.
 
 Both modes run side by side in one process through the planner node's own execution logic
-(sphere_control.execution), judged by the simulator (sphere_sim.realtime, RK4 at 1 kHz, ideal
-speed streaming at 100 Hz); see sphere_harness/closed_loop.py for the scenarios, the path (an S,
-1.58 m, with its final orientation required) and the noise levels. Writes
+(sphere_control.execution, with the corrective loops of sphere_control.correction), judged by
+the simulator (sphere_sim.realtime, RK4 at 1 kHz, commands at 100 Hz); see
+sphere_harness/closed_loop.py for the scenarios, the path (an S, 1.58 m) and the noise levels.
+Each scenario runs with ORIENTATIONS seeded random required final orientations (uniform on
+SO(3)); the table gives the worst. Three more rotor models (ideal robot otherwise): a
+first-order servo of 20 and of 50 ms, and rotors driven by the commanded motor voltages. Writes
 bench/results/closed_loop.json.
 """
 
@@ -24,23 +27,45 @@ ROOT = Path(__file__).resolve().parent.parent
 
 LABELS = {'ideal': '1. ideal model', 'model': '2. inertia and mass +10 %, axes 2 deg off',
           'resistance': '3. rolling resistance 0.02 N m s, spin 0.002 N m s',
-          'push': '4. push mid-path (20 % of the speed)', 'noise': '5. odometry noise, with 2-4'}
+          'push': '4. push mid-path (20 % of the speed)', 'noise': '5. odometry noise, with 2-4',
+          'servo20': '6. rotors: first-order servo, 20 ms',
+          'servo50': '7. rotors: first-order servo, 50 ms',
+          'voltage': '8. rotors driven by the motor voltages'}
+ORIENTATIONS = 3
+#: targets of issue 12 for the closed loop with a required orientation (scenarios 2-5)
+TARGET_POSITION, TARGET_ORIENTATION = 0.001, np.radians(0.5)
 
 
 def main() -> int:
+    rng = np.random.default_rng(2026)
+    quats = rng.normal(size=(ORIENTATIONS, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    cases = [(s, 'ideal') for s in SCENARIOS] + [('ideal', r) for r in
+                                                 ('servo20', 'servo50', 'voltage')]
     rows = []
-    for scenario in SCENARIOS:
+    for scenario, rotors in cases:
         for mode in ('open_loop', 'closed_loop'):
+            runs = []
             t0 = time.perf_counter()
-            out = asdict(run(scenario, mode))
-            out['wall_s'] = time.perf_counter() - t0
+            for q in quats:
+                runs.append(asdict(run(scenario, mode, qf=q, rotors=rotors)))
+            worst = max(runs, key=lambda r: (r['final_orientation_error'],
+                                             r['final_position_error']))
+            out = dict(worst, scenario=scenario if rotors == 'ideal' else rotors,
+                       worst_position_error=max(r['final_position_error'] for r in runs),
+                       worst_orientation_error=max(r['final_orientation_error'] for r in runs),
+                       corrections_max=max(r['corrections'] for r in runs),
+                       wall_s=time.perf_counter() - t0)
             rows.append(out)
             print(out, flush=True)
-    closed = [r for r in rows if r['mode'] == 'closed_loop']
+    closed = [r for r in rows if r['mode'] == 'closed_loop'
+              and r['scenario'] in ('model', 'resistance', 'push', 'noise')]
     data = {'benchmark': 'closed_loop', 'machine': platform.processor() or platform.machine(),
             'python': platform.python_version(), 'noise': NOISE, 'rows': rows,
-            'targets_met': all(r['final_position_error'] < 0.01 and
-                               r['final_orientation_error'] < np.radians(2.0) for r in closed)}
+            'orientations': ORIENTATIONS,
+            'targets_met': all(r['worst_position_error'] <= TARGET_POSITION and
+                               r['worst_orientation_error'] <= TARGET_ORIENTATION
+                               for r in closed)}
     out = ROOT / 'bench/results/closed_loop.json'
     out.write_text(json.dumps(data, indent=2) + '\n')
     print(markdown(data))
@@ -48,21 +73,24 @@ def main() -> int:
 
 
 def markdown(data: dict) -> str:
-    lines = ['| scenario | mode | final position error [mm] | final orientation error [deg] '
-             '| max cross-track [mm] | peak rotor speed [rad/s] | saturated commands |',
-             '|---|---|---:|---:|---:|---:|---:|']
+    lines = ['| scenario | mode | worst final position error [mm] | worst final orientation '
+             'error [deg] | corrective loops | max cross-track [mm] | peak rotor speed [rad/s] '
+             '| saturated commands |', '|---|---|---:|---:|---:|---:|---:|---:|']
     for r in data['rows']:
         mode = 'closed loop' if r['mode'] == 'closed_loop' else 'open loop'
         lines.append(f"| {LABELS[r['scenario']]} | {mode} | "
-                     f"{r['final_position_error'] * 1000:.2f} | "
-                     f"{np.degrees(r['final_orientation_error']):.2f} | "
+                     f"{r['worst_position_error'] * 1000:.2f} | "
+                     f"{np.degrees(r['worst_orientation_error']):.2f} | "
+                     f"{r['corrections_max']} | "
                      f"{r['max_cross_track'] * 1000:.2f} | {r['peak_rotor_speed']:.0f} | "
                      f"{r['saturated_ticks']} |")
     n = data['noise']
     lines += ['', f"Noise: position {n['position'] * 1000:.0f} mm, orientation "
               f"{np.degrees(n['angle']):.1f} deg, angular velocity {n['twist']} rad/s, rotor "
-              f"speeds {n['rotor']} rad/s (std, seed 7). Closed-loop targets (1 cm, 2 deg) "
-              f"{'met in every scenario' if data['targets_met'] else 'NOT met everywhere'}."]
+              f"speeds {n['rotor']} rad/s (std, seed 7). {data['orientations']} random required "
+              'orientations per scenario, the worst shown. Closed-loop targets of scenarios '
+              '2-5 (1 mm, 0.5 deg): '
+              f"{'met in every one' if data['targets_met'] else 'NOT met in every one'}."]
     return '\n'.join(lines)
 
 

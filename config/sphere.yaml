@@ -27,7 +27,8 @@
     ball_curve: no_spin
     path_mode: auto
     corner_angle_deg: 30.0
-    profile: cycloidal
+    profile: topp
+    orientation_method: spread
     motor_law: exact
     command_rate_hz: 100.0
     odom_timeout: 0.5

@@ -20,7 +20,8 @@ DEGREE = 14
 class ChebyshevSpeeds:
     """Piecewise Chebyshev interpolant of the plan's rotor speeds, refined adaptively.
 
-    Intervals start as the phases cut in 16 and are halved until the interpolant agrees with
+    Intervals start as the phases cut in 16 (or at the knots of a time-optimal law) and are
+    halved until the interpolant agrees with
     the plan at test points between its nodes to ``tol`` (relative to the peak speed).
     """
 
@@ -29,8 +30,12 @@ class ChebyshevSpeeds:
         probe = np.linspace(-0.97, 0.97, 9)
         todo = []
         for start, phase in zip(plan.starts, plan.phases):
-            todo += list(zip(np.linspace(start, start + phase.duration, 17)[:-1],
-                             np.linspace(start, start + phase.duration, 17)[1:]))
+            knots = getattr(phase.profile, 't', None)
+            if knots is not None:   # a time-optimal law: quintic between its knots
+                edges = start + np.asarray(knots) * phase.duration / phase.profile.duration
+            else:
+                edges = np.linspace(start, start + phase.duration, 17)
+            todo += list(zip(edges[:-1], edges[1:]))
         peak_w = np.abs(plan.sample(np.linspace(0, plan.duration, 2001)).rotor_speed).max()
         done = []
         for _ in range(max_levels):

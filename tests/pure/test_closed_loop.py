@@ -10,30 +10,38 @@ from sphere_control.feedback import Gains, measured_motion, Measurement, REST_MO
 from sphere_control.planning import plan_waypoints, PlanOptions
 from sphere_harness.closed_loop import PATH, run
 from sphere_sim.dynamics import momentum_fixed, rest_state, rotation
-from sphere_sim.integrators import rotor_step
+from sphere_sim.inputs import CallableSpeeds
+from sphere_sim.integrators import integrate_adaptive, Model, rotor_step
 
 
-def test_momentum_rule_sets_omega_at_once(sphere_robot):
-    """Check that K = M - A(gamma) Omega_d leaves the ball with exactly Omega_d.
+def test_momentum_rule_gives_omega_d_at_the_middle_of_the_period(sphere_robot):
+    """Check that the commanded K gives the ball Omega_d half a period ahead.
 
-    Applied as an ideal rotor step (M conserved, the simulator's own jump).
+    Applied as an ideal rotor step (M conserved, the simulator's own jump), then held: the
+    simulator's integrator carries the ball for dt / 2, and there its angular velocity in fixed
+    axes is the plan's Omega_d to second order in dt. (K = M - A(gamma) Omega_d with the
+    present gamma, the earlier rule, is off by dt/2 A' Omega: first order, 1e-2 here.)
     """
     y = rest_state(0.1, 0.2, (0.8, 0.36, 0.3, 0.3741657))
     y[6:9] = [0.7, -0.2, 0.4]
     y[12:15] = [50.0, -20.0, 30.0]
     plan = plan_waypoints(PATH, sphere_robot)
-    tracker = Tracker(plan, 0.0, 0.01, Gains(position=0.0, integral=0.0, heading=0.0))
-    rq = rotation(y[2:6])
+    dt = 0.01
+    tracker = Tracker(plan, 0.0, dt, Gains(position=0.0, integral=0.0, heading=0.0))
     q = y[2:6] / np.linalg.norm(y[2:6])
     t = 0.4 * plan.duration
-    _, _, om_d = tracker.reference(t + 0.005)      # the plan's Omega half a period ahead
+    _, _, om_d = tracker.reference(t + 0.5 * dt)    # the plan's Omega half a period ahead
     assert np.linalg.norm(om_d) > 0.1
     w, _, saturated = tracker.command(t, Measurement(t, y[0:2], q, y[6:9], y[12:15], 1.0))
     assert not saturated
     after = rotor_step(sphere_robot, 0.0, w).apply(y)
     np.testing.assert_allclose(momentum_fixed(sphere_robot, after),
                                momentum_fixed(sphere_robot, y), atol=1e-12)
-    np.testing.assert_allclose(rq @ after[6:9], om_d, atol=1e-10)
+    model = Model(sphere_robot, mode='speed',
+                  speeds=CallableSpeeds(lambda _t: (w, np.zeros(3))))
+    mid = integrate_adaptive(model, after, np.array([0.0, 0.5 * dt])).y[-1]
+    error = np.linalg.norm(rotation(mid[2:6]) @ mid[6:9] - om_d)
+    assert error < 1e-4 * np.linalg.norm(om_d), error
 
 
 def test_saturation_is_clipped_and_reported(sphere_robot):
@@ -114,7 +122,7 @@ def test_the_tracker_uses_the_plans_motor_law(sphere_robot):
     rotor-speed commands.
     """
     volts = {}
-    base = plan_waypoints(PATH, sphere_robot)
+    base = plan_waypoints(PATH, sphere_robot, options=PlanOptions(profile='cycloidal'))
     for law in ('exact', 'paper'):
         plan = replace(base, motor_law=law)       # the same K(t), the two laws
         tracker = Tracker(plan, 0.0, 0.01, Gains())

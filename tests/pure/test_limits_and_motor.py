@@ -14,6 +14,9 @@ from tests.pure.simhelp import ChebyshevSpeeds, simulate_plan
 FIG8 = np.stack([0.5 * np.sin(np.linspace(0, 2 * np.pi, 80)),
                  0.25 * np.sin(np.linspace(0, 4 * np.pi, 80))], 1)
 SQUARE = np.array([[0.0, 0.0], [0.5, 0.0], [0.5, 0.5], [0.0, 0.5]])
+#: the motor-law tests use an analytic fixed-shape law (tests/pure/test_speed_law.py drives
+#: the coupled model with a time-optimal plan's voltages)
+SHAPE = 'cycloidal'
 
 
 @pytest.mark.parametrize('path', [FIG8, SQUARE], ids=['figure8', 'square'])
@@ -56,7 +59,7 @@ def test_duration_below_minimum_rejected(sphere_robot):
 def test_paper_voltages_drive_rotor_only_model(sphere_robot):
     """Paper's law: integrating i w' = c_u u - c_v w with its voltages gives back w(t)."""
     robot = sphere_robot
-    plan = plan_waypoints(SQUARE[:2], robot, options=PlanOptions(motor_law='paper'))
+    plan = plan_waypoints(SQUARE[:2], robot, options=PlanOptions(motor_law='paper', profile=SHAPE))
 
     def rhs(t, w):
         tab = plan.sample(np.array([t]))
@@ -74,7 +77,7 @@ def test_exact_voltages_drive_coupled_model(sphere_robot):
 
     It follows the same trajectory as the speed-driven one (and the plan).
     """
-    plan = plan_waypoints(FIG8[:30], sphere_robot)
+    plan = plan_waypoints(FIG8[:30], sphere_robot, options=PlanOptions(profile=SHAPE))
     t = np.linspace(0, plan.duration, 401)
     tab = plan.sample(t)
     y0 = rest_state(tab.position[0, 0], tab.position[0, 1], tuple(tab.quat[0]))
@@ -91,7 +94,8 @@ def test_exact_voltages_drive_coupled_model(sphere_robot):
 
 def test_paper_law_misses_the_coupling(sphere_robot):
     """The paper's voltages neglect i N Omega': on the coupled model they drift measurably."""
-    plan = plan_waypoints(FIG8[:30], sphere_robot, options=PlanOptions(motor_law='paper'))
+    plan = plan_waypoints(FIG8[:30], sphere_robot,
+                          options=PlanOptions(motor_law='paper', profile=SHAPE))
     t = np.linspace(0, plan.duration, 201)
     tab = plan.sample(t)
     y0 = rest_state(tab.position[0, 0], tab.position[0, 1], tuple(tab.quat[0]))

@@ -16,6 +16,8 @@ LISSAJOUS = np.stack([np.cos(np.linspace(0, 2 * np.pi, 60)) - 1.0,
                       0.5 * np.sin(np.linspace(0, 4 * np.pi, 60))], 1)
 SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 0.0]])
 Q_FINAL = np.array([np.cos(0.4), 0.6 * np.sin(0.4), 0.0, 0.8 * np.sin(0.4)])
+#: the fixed-shape law (the time-optimal one is checked below, at its own accuracy)
+FIXED = PlanOptions(profile='cycloidal')
 
 
 def skewed_axes(robot):
@@ -24,8 +26,8 @@ def skewed_axes(robot):
     return robot.replace(rotor_axes=tuple(map(tuple, axes)))
 
 
-def check(plan, tol_rel=1e-8, robot=None, samples=2001):
-    tab, traj, moment = simulate_plan(plan, robot, samples=samples)
+def check(plan, tol_rel=1e-8, robot=None, samples=2001, rtol=1e-13):
+    tab, traj, moment = simulate_plan(plan, robot, samples=samples, rtol=rtol)
     scale = plan.path_length
     pos_err = np.abs(traj.y[:, 0:2] - tab.position).max()
     ang_err = quat_distance(traj.y[:, 2:6], tab.quat).max()
@@ -45,21 +47,29 @@ def test_paper_examples_follow_dynamics(paper_robot, name):
 @pytest.mark.parametrize('ball_curve', ['no_spin', 'great_circle'])
 def test_smooth_path_follows_dynamics(sphere_robot, ball_curve):
     """A dense smooth path with k_b = k_p (no spin, k_b != 0) and with a great circle."""
-    check(plan_waypoints(LISSAJOUS, sphere_robot, options=PlanOptions(ball_curve=ball_curve)))
+    check(plan_waypoints(LISSAJOUS, sphere_robot,
+                         options=PlanOptions(ball_curve=ball_curve, profile='cycloidal')))
 
 
 def test_polyline_with_corners_follows_dynamics(sphere_robot):
     """A square: straight rolls and spins in place at the corners, followed exactly."""
-    tab, traj = check(plan_waypoints(SQUARE, sphere_robot))
+    tab, traj = check(plan_waypoints(SQUARE, sphere_robot, options=FIXED))
     for corner in SQUARE[1:-1]:
         assert np.min(np.linalg.norm(traj.y[:, 0:2] - corner, axis=1)) < 1e-8 * 4.0
 
 
-def test_required_final_orientation_is_reached(sphere_robot):
-    """Problem (3.2): with a required final orientation the ball ends in it."""
-    plan = plan_waypoints(LISSAJOUS, sphere_robot, qf=Q_FINAL)
+@pytest.mark.parametrize('method', ['spread', 'wound'])
+def test_required_final_orientation_is_reached(sphere_robot, method):
+    """Problem (3.2): with a required final orientation the ball ends in it.
+
+    spread: one roll with the spin spread along it (no spin phase); wound: the earlier planner,
+    a wound ball curve with a spin at the end.
+    """
+    plan = plan_waypoints(LISSAJOUS, sphere_robot, qf=Q_FINAL,
+                          options=PlanOptions(profile='cycloidal', orientation_method=method))
     kinds = [p.kind for p in plan.phases]
-    assert kinds[-1] == 'spin_end'
+    assert kinds == ['roll'] if method == 'spread' else kinds[-1] == 'spin_end'
+    assert not plan.notes
     tab, traj = check(plan)
     assert quat_distance(traj.y[-1:, 2:6], Q_FINAL[None])[0] < 1e-7
     np.testing.assert_allclose(traj.y[-1, 0:2], LISSAJOUS[-1], atol=1e-8 * plan.path_length)
@@ -68,7 +78,8 @@ def test_required_final_orientation_is_reached(sphere_robot):
 def test_required_orientation_long_path_uses_wavy_curve(sphere_robot):
     """A path longer than R (2 pi - theta) needs a wound curve on the ball; still exact."""
     pts = np.stack([np.linspace(0, 2.0, 40), 0.2 * np.sin(np.linspace(0, 2.0, 40))], 1)
-    plan = plan_waypoints(pts, sphere_robot, qf=Q_FINAL)
+    plan = plan_waypoints(pts, sphere_robot, qf=Q_FINAL,
+                          options=PlanOptions(profile='cycloidal', orientation_method='wound'))
     assert plan.path_length > 2 * np.pi * sphere_robot.radius
     tab, traj = check(plan)
     assert quat_distance(traj.y[-1:, 2:6], Q_FINAL[None])[0] < 1e-7
@@ -77,4 +88,17 @@ def test_required_orientation_long_path_uses_wavy_curve(sphere_robot):
 def test_non_orthogonal_rotor_axes(sphere_robot):
     """Rotor speeds by N^-T with skewed axes still produce the planned motion."""
     robot = skewed_axes(sphere_robot)
-    check(plan_waypoints(SQUARE[:3], robot, qf=Q_FINAL))
+    check(plan_waypoints(SQUARE[:3], robot, qf=Q_FINAL, options=FIXED))
+
+
+@pytest.mark.parametrize('qf', [None, Q_FINAL], ids=['free', 'required'])
+def test_time_optimal_plan_follows_dynamics(sphere_robot, qf):
+    """A time-optimal plan (the default law), free and with a spin spread along the roll.
+
+    Its law is a quintic Hermite spline in time (C2 at knots 0.5 % of the phase apart), which
+    the simulator's adaptive integrator follows to about 1e-7 of the path length, not 1e-9
+    as for the analytic fixed shapes.
+    """
+    plan = plan_waypoints(SQUARE[:2], sphere_robot, qf=qf)
+    assert all(p.profile.name == 'topp' for p in plan.phases)
+    check(plan, tol_rel=1e-6, rtol=1e-11)

@@ -52,7 +52,7 @@ def test_plan_path_simulate_and_plot(tmp_path):
     assert done.returncode == 0, done.stderr
     header, rows = read(plan)
     phases = [r[1] for r in rows]
-    assert phases[0] == 'spin_start' and phases[-1] == 'spin_end' and 'roll' in phases
+    assert set(phases) == {'roll'}      # the spin is spread along the roll: no spin phase
     last = np.array([float(v) for v in rows[-1][4:8]])
     assert min(np.abs(last - [0, 0, 0, 1]).max(), np.abs(last + [0, 0, 0, 1]).max()) < 1e-9
     run = tmp_path / 'run.csv'

@@ -24,7 +24,11 @@ LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 
 def _start(context, executor, processes, goal=((0.0, 0.0), (0.05, 0.0))):
     """Start a simulator and a planner (closed loop, sim time), a short goal, status reports."""
-    node, pub, diags, odoms, procs = run_goal(context, executor, processes, np.array(goal))
+    # (the action's mechanics are tested here; the required orientation's accuracy is the
+    # robustness table's: over ROS the corrective loops end within about 2 degrees)
+    node, pub, diags, odoms, procs = run_goal(context, executor, processes, np.array(goal),
+                                              planner_args=('-p',
+                                                            'orientation_tolerance_deg:=10.0'))
     reports = []
     node.create_subscription(GoalStatus, 'sphere_planner/goal_status', reports.append, LATCHED)
     return node, pub, odoms, reports, procs

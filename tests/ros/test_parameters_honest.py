@@ -51,6 +51,7 @@ PLANNER_CHECKS = {
     'path_mode': ('corners', lambda n: _goal(n).options.path_mode == 'corners'),
     'corner_angle_deg': (45.0, lambda n: abs(_goal(n).options.corner_angle - np.pi / 4) < 1e-12),
     'profile': ('sin2', lambda n: _goal(n).options.profile == 'sin2'),
+    'orientation_method': ('wound', lambda n: _goal(n).options.orientation_method == 'wound'),
     'motor_law': ('paper', lambda n: _goal(n).options.motor_law == 'paper'),
     'trajectory_rate_hz': (250.0, lambda n: _goal(n).trajectory_rate == 250.0),
     'max_waypoints': (3, lambda n: _rejected_long_goal(n)),
@@ -59,6 +60,9 @@ PLANNER_CHECKS = {
     'feedback.integral_gain': (0.5, lambda n: _goal(n).feedback.gains.integral == 0.5),
     'feedback.heading_gain': (1.5, lambda n: _goal(n).feedback.gains.heading == 1.5),
     'feedback.max_correction': (0.1, lambda n: _goal(n).feedback.gains.max_correction == 0.1),
+    'feedback.orientation_gain': (0.5, lambda n: _goal(n).feedback.gains.orientation == 0.5),
+    'orientation_tolerance_deg': (5.0, lambda n: abs(
+        _goal(n).feedback.orientation_tolerance - np.radians(5.0)) < 1e-12),
     'settle_time': (7.0, lambda n: _goal(n).feedback.settle_time == 7.0),
     'goal_tolerance': (0.002, lambda n: _goal(n).feedback.tolerance == 0.002),
     'odom_timeout': (0.25, lambda n: _odometry_loss_message(n, 0.25)),

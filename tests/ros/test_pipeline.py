@@ -19,9 +19,11 @@ def planner_state(diags):
 
 def test_goal_reached_in_trajectory_mode_and_bad_goal_rejected(context, executor, processes):
     """Trajectory mode follows the plan exactly; an empty path is rejected with a reason."""
+    # (the fixed-shape law: trajectory mode reproduces it to 1e-6 of the path; a time-optimal
+    # plan's sharper law leaves the simulator's 1 kHz RK4 about 2e-6 and a creeping residue)
     node, pub, diags, odoms, (sim, planner) = run_goal(
         context, executor, processes, np.zeros((0, 2)),
-        sim_args=('-p', 'speed_source:=trajectory'))
+        sim_args=('-p', 'speed_source:=trajectory'), planner_args=('-p', 'profile:=cycloidal'))
     try:
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'rejected', timeout=30)
         assert 'empty' in planner_state(diags)[1]
@@ -157,7 +159,7 @@ def test_two_namespaced_robots(context, executor, processes):
                          sim_args=('-p', 'speed_source:=trajectory', '-p',
                                    'publish_clock:=false'),
                          planner_args=('-p', 'use_sim_time:=false', '-p',
-                                       'odom_timeout:=5.0'))
+                                       'odom_timeout:=5.0', '-p', 'profile:=cycloidal'))
             for ns, g in goals.items()}
     try:
         for ns, (node, pub, diags, odoms, procs) in runs.items():

@@ -131,9 +131,11 @@ def test_odometry_loss_aborts_and_ramps_to_zero(fake, executor):
     fake.odom_on = False
     assert spin_until(executor, lambda: fake.state()[0] == 'aborted', timeout=20)
     assert 'no odometry' in fake.state()[1]
+    ramp_start = len(fake.commands) - 1     # (before: the closed loop against a ball that
+    #                                          never moves, which says nothing of the ramp)
     assert spin_until(executor, lambda: fake.commands and not any(fake.commands[-1]),
                       timeout=20)
-    w = np.array(fake.commands)
+    w = np.array(fake.commands[ramp_start:])
     steps = np.abs(np.diff(w, axis=0)).max(axis=1)
     assert steps.max() < 0.1 * np.abs(w).max(), 'a step in rotor speed'
 

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.robot import RobotParams
+from sphere_control.correction import ORIENTATION_TOLERANCE
 from sphere_control.curves.waypoints import clean_points
 from sphere_control.feedback import at_rest, Gains, Measurement, Tracker
 from sphere_control.maneuver import Plan
@@ -63,6 +64,9 @@ class Feedback:
     #: fraction of the rotor speed and voltage limits kept free for the feedback: the plan is
     #: made for limits (1 - reserve) times the robot's; the tracker clips at the real ones
     reserve: float = 0.2
+    #: largest final orientation error of a goal with a required orientation [rad]; beyond it
+    #: corrective loops follow (:mod:`sphere_control.correction`)
+    orientation_tolerance: float = ORIENTATION_TOLERANCE
 
 
 @dataclass(frozen=True)

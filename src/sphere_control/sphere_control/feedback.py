@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sphere_common.rotations import quat_multiply, quat_to_matrix
+from sphere_common.rotations import matrix_to_quat, quat_multiply, quat_to_matrix
+from sphere_common.rotations import rotvec_to_quat
 from sphere_control.control_law import contact_matrix
 from sphere_control.maneuver import Plan
 from sphere_control.motor import voltages
@@ -67,12 +68,17 @@ class Gains:
     :param integral: k_i [1/s^2] (steady floor resistance).
     :param heading: k_psi [1/s], heading error to spin rate.
     :param max_correction: largest correction speed [m/s] (keeps a push from saturating).
+    :param orientation: k_o [1/s], predicted final orientation error to spin rate (plans that
+        end in a required orientation).
+    :param max_spin: largest spin correction [rad/s].
     """
 
     position: float = 3.0
     integral: float = 1.0
     heading: float = 2.0
     max_correction: float = 0.3
+    orientation: float = 2.0
+    max_spin: float = 1.0
 
 
 @dataclass
@@ -114,6 +120,7 @@ class Tracker:
         self.saturated = 0
         self.voltage_saturated = 0
         self._end = None
+        self._end_rq: Vec | None = None
         self.ticks = 0
         self.max_error = 0.0
 
@@ -139,6 +146,23 @@ class Tracker:
             return self._end
         return self.plan.sample(s)
 
+    def _orientation_spin(self, ref_q: Vec, rq: Vec) -> float:
+        """Return the spin rate [rad/s] that steers the predicted final orientation to the plan's.
+
+        With the measured rotation Rq and the rest of the plan's rotation U = Rq_end Rq_ref^T,
+        the ball would end in U Rq; its error e = log(Rq_end (U Rq)^T) (fixed axes). A spin
+        delta about the vertical now turns the end rotation by U z delta, so the spin rate
+        k_o (U z . e) reduces e along U z. As the ball rolls, U z sweeps the directions the
+        rest of the path can still correct; at the end U = I and this is the heading hold.
+        """
+        if self._end_rq is None:
+            end = self.plan.sample(np.array([self.plan.duration])).quat[0]
+            self._end_rq = quat_to_matrix(end)
+        u = self._end_rq @ quat_to_matrix(ref_q).T
+        e = rotation_error(matrix_to_quat(self._end_rq), matrix_to_quat(u @ rq))
+        spin = self.gains.orientation * float(u[:, 2] @ e)
+        return float(np.clip(spin, -self.gains.max_spin, self.gains.max_spin))
+
     def command(self, now: float, m: Measurement) -> tuple[Vec, Vec, bool]:
         """(rotor speeds, voltages, saturated) to send now (one plan sample per call)."""
         robot, g = self.robot, self.gains
@@ -157,16 +181,27 @@ class Tracker:
             v_c *= g.max_correction / speed
         else:
             self.integral += err * self.dt       # no wind-up while the correction saturates
-        e_rot = rotation_error(ref_q, m.quat)
-        om_d = om_ref + np.array([-v_c[1] / r, v_c[0] / r, g.heading * e_rot[2]])
         rq = quat_to_matrix(m.quat)
-        gamma = rq[2]
-        a = contact_matrix(robot.I, robot.D, gamma)
+        if self.plan.required_orientation:
+            spin = self._orientation_spin(ref_q, rq)
+        else:
+            spin = g.heading * rotation_error(ref_q, m.quat)[2]
+        om_d = om_ref + np.array([-v_c[1] / r, v_c[0] / r, spin])
         n = np.asarray(robot.N)
         k_meas = robot.rotor_inertia * n.T @ m.rotor_speed
-        momentum = a @ m.omega + k_meas
-        om_d_body = rq.T @ om_d
-        k = momentum - a @ om_d_body
+        # M in fixed axes (conserved while the command is held), and the orientation half a
+        # period ahead: there the body has Omega_d when K = M - A(gamma) Omega_d, all in the
+        # body axes of that instant (K is fixed in the body while the rotor speeds are held).
+        # The present gamma with the midpoint's Omega_d would bias every command by
+        # dt/2 A' Omega, which adds up to millimetres along a path.
+        momentum = rq @ (contact_matrix(robot.I, robot.D, rq[2]) @ m.omega + k_meas)
+        # the measurement may be older than now (odometry slower than the commands): carry its
+        # orientation forward with its own angular velocity first
+        age = max(0.0, now - m.t)
+        q_now = quat_multiply(rotvec_to_quat(age * (rq @ m.omega)), m.quat)
+        rq_mid = quat_to_matrix(quat_multiply(rotvec_to_quat(0.5 * self.dt * om_d), q_now))
+        a = contact_matrix(robot.I, robot.D, rq_mid[2])
+        k = rq_mid.T @ momentum - a @ (rq_mid.T @ om_d)
         w = np.linalg.solve(n.T, k) / robot.rotor_inertia
         limit = robot.rotor_speed_limit
         saturated = bool(np.abs(w).max() > limit)

@@ -45,6 +45,8 @@ from numpy.typing import NDArray
 from sphere_common.errors import PlanningError, SphereError
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion
+from sphere_control.correction import loop_path, MAX_CORRECTIONS
+from sphere_control.correction import orientation_error
 from sphere_control.curves.waypoints import clean_points
 from sphere_control.execution import Execution, Feedback, prepare
 from sphere_control.feedback import at_rest, Measurement
@@ -155,6 +157,8 @@ class GoalRecord:
     point: Vec | None = None        # the goal's last point [m]
     quat: Vec | None = None         # the required final orientation, or None
     plan_duration: float = 0.0
+    notes: tuple[str, ...] = ()     # the plan's notes (shown on /diagnostics, logged)
+    corrections: int = 0            # corrective maneuvers for the orientation so far
     started: float = math.nan       # node time the plan started [s]
     canceling: str = ''             # why, while a cancel ramp runs
     waiting_since: float = 0.0      # node time it arrived (or the clock changed) [s]
@@ -405,6 +409,10 @@ class GoalExecutor:
         self._emit(Log('info', f'goal {record.goal_id} executing: {len(plan.phases)} phases, '
                                f'{plan.path_length:.3f} m in {plan.duration:.3f} s (planned '
                                f'in {planning_time * 1e3:.0f} ms)'))
+        record.notes = plan.notes
+        for note in plan.notes:     # e.g. a slower kind of plan than asked for: say so
+            record.message += f'; {note}'
+            self._emit(Log('warning', f'goal {record.goal_id}: {note}'))
         self._emit(StatusChanged(record))
         self._emit(PlanStarted(record, plan,
                                None if settings.feedback else settings.trajectory_rate))
@@ -424,12 +432,60 @@ class GoalExecutor:
                 self._end(record, GoalState.CANCELED,
                           f'{record.canceling}: ball brought to rest', level='info')
             elif not record.canceling and ex.state in ('succeeded', 'aborted'):
-                state = GoalState(ex.state)
-                self._end(record, state, ex.message,
-                          level='info' if state == GoalState.SUCCEEDED else 'error')
+                state, message = GoalState(ex.state), ex.message
+                if state == GoalState.SUCCEEDED and record.quat is not None \
+                        and ex.feedback is not None:
+                    state, message = self._orientation_outcome(record, message)
+                if state != GoalState.PLANNING:
+                    self._end(record, state, message,
+                              level='info' if state == GoalState.SUCCEEDED else 'error')
         if record is not None and record.state == GoalState.WAITING and ex.ramp is None:
             self._try_plan(record, now)
         return command
+
+    def _orientation_outcome(self, record: GoalRecord, message: str
+                             ) -> tuple[GoalState, str]:
+        """Return how a closed-loop goal with a required orientation ends, or plan a correction.
+
+        Within the closed loop's ``orientation_tolerance``: succeeded. Else a
+        corrective loop is planned from the measured state (state PLANNING; the ball is held
+        meanwhile), at most MAX_CORRECTIONS times; then aborted, saying how far off it is.
+        """
+        assert self.odom is not None and record.quat is not None and record.point is not None
+        error = orientation_error(self.odom.quat, record.quat)
+        told = (f'{message}; orientation {np.degrees(error):.2f} deg off the required one'
+                + (f' after {record.corrections} corrective loops' if record.corrections
+                   else ''))
+        assert self.execution.feedback is not None
+        if error <= self.execution.feedback.orientation_tolerance:
+            return GoalState.SUCCEEDED, told
+        if record.corrections >= MAX_CORRECTIONS:
+            return GoalState.ABORTED, told.replace('goal reached', 'orientation missed', 1)
+        record.corrections += 1
+        plan = self.execution.plan
+        direction = np.array([1.0, 0.0])
+        if plan is not None:
+            ends = plan.sample(np.array([max(0.0, plan.duration - 0.05), plan.duration]))
+            direction = ends.position[1] - ends.position[0]
+        settings = self.settings()
+        points = loop_path(record.point, direction, settings.robot.radius)
+        o = self.odom
+        args = (points, o.xy.copy(), o.quat.copy(), record.quat, settings.robot,
+                settings.options, settings.feedback)
+
+        def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
+            start = time.perf_counter()
+            prepared = prepare(*args)
+            return prepared, settings, time.perf_counter() - start
+
+        record.state = GoalState.PLANNING
+        record.message = (f'orientation {np.degrees(error):.2f} deg off the required one: '
+                          f'planning corrective loop {record.corrections} (goal '
+                          f'{record.goal_id})')
+        record.token = self.worker.submit(job)
+        self._emit(Log('info', record.message))
+        self._emit(StatusChanged(record))
+        return GoalState.PLANNING, record.message
 
     def watchdog(self, now: float, steady: float, odom_timeout: float) -> None:
         """Abort an executing goal whose odometry stopped (steady clock).

@@ -157,11 +157,16 @@ class Plan:
     :param robot: parameters the plan was made for.
     :param phases: consecutive phases.
     :param motor_law: ``exact`` or ``paper`` voltages.
+    :param notes: what the user should know about how it was planned (e.g. a slower kind of
+        plan than asked for), logged and shown on /diagnostics by the planner node.
     """
 
     robot: RobotParams
     phases: tuple[Phase, ...]
     motor_law: str = 'exact'
+    notes: tuple[str, ...] = ()
+    #: the plan ends in an orientation that was asked for (the closed loop then steers it)
+    required_orientation: bool = False
 
     @property
     def starts(self) -> Vec:

@@ -378,7 +378,9 @@ class PlannerNode(Node):
                   'odometry_received': goals.odom is not None}
         if self.clock_note:
             values['time_base'] = self.clock_note
-        if (ex.saturated or ex.voltage_saturated) and level == 'ok':
+        if record is not None and record.notes:
+            values['plan_notes'] = '; '.join(record.notes)
+        if (ex.saturated or ex.voltage_saturated or values.get('plan_notes')) and level == 'ok':
             level = 'warn'
         if self.clock_problem:
             level, message = 'error', self.clock_problem

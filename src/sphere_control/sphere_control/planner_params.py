@@ -15,7 +15,7 @@ from sphere_common.param_table import ParamSpec
 from sphere_common.robot import robot_from_flat, ROBOT_TABLE
 from sphere_control.curves.waypoints import PATH_MODES
 from sphere_control.motor import MOTOR_LAWS
-from sphere_control.planning import BALL_CURVES, PlanOptions
+from sphere_control.planning import BALL_CURVES, ORIENTATION_METHODS, PlanOptions
 from sphere_control.timing import PROFILES
 
 NODE_NAME = 'sphere_planner'
@@ -32,8 +32,13 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               'polyline [-]', kind='string', choices=PATH_MODES),
     ParamSpec('corner_angle_deg', 30.0, 'turning angle that makes a corner in auto mode [deg]',
               low=1e-6, high=180.0),
-    ParamSpec('profile', 'cycloidal', 'law of motion of each phase [-]', kind='string',
+    ParamSpec('profile', 'topp', 'law of motion of each phase: topp (time-optimal under the '
+              'limits) or a fixed shape, cycloidal or sin2 (the paper) [-]', kind='string',
               choices=PROFILES),
+    ParamSpec('orientation_method', 'spread', 'how a required final orientation is reached: '
+              'spread (a spin spread along the roll) or wound (a wound ball curve with spins '
+              'in place, the earlier planner) [-]', kind='string',
+              choices=ORIENTATION_METHODS),
     ParamSpec('motor_law', 'exact', "voltage law: exact (with i N Omega') or paper [-]",
               kind='string', choices=MOTOR_LAWS),
     ParamSpec('command_rate_hz', 100.0, 'rate of streamed rotor commands (fixed at start-up: '
@@ -67,6 +72,11 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               '[1/s]', low=0.0, high=1000.0),
     ParamSpec('feedback.max_correction', 0.3, 'closed loop: largest correction speed [m/s]',
               low=0.0),
+    ParamSpec('feedback.orientation_gain', 2.0, 'closed loop, required final orientation: '
+              'predicted final orientation error to spin rate k_o [1/s]', low=0.0, high=1000.0),
+    ParamSpec('orientation_tolerance_deg', 0.5, 'closed loop, required final orientation: '
+              'largest final orientation error; beyond it up to three corrective loops round '
+              'the goal follow [deg]', low=0.0, high=180.0),
     ParamSpec('settle_time', 3.0, 'closed loop: longest hold after the plan for the goal '
               'tolerance [s]', low=0.0),
     ParamSpec('goal_tolerance', 0.005, 'closed loop: distance to the goal that counts as '
@@ -83,9 +93,12 @@ def feedback_from(values: Mapping[str, Any]):
     gains = Gains(position=float(values['feedback.position_gain']),
                   integral=float(values['feedback.integral_gain']),
                   heading=float(values['feedback.heading_gain']),
-                  max_correction=float(values['feedback.max_correction']))
+                  max_correction=float(values['feedback.max_correction']),
+                  orientation=float(values.get('feedback.orientation_gain', 2.0)))
     return Feedback(gains, 1.0 / float(values['command_rate_hz']),
-                    float(values['settle_time']), float(values['goal_tolerance']))
+                    float(values['settle_time']), float(values['goal_tolerance']),
+                    orientation_tolerance=float(np.radians(
+                        values.get('orientation_tolerance_deg', 0.5))))
 
 
 def options_from(values: Mapping[str, Any]) -> PlanOptions:
@@ -94,7 +107,8 @@ def options_from(values: Mapping[str, Any]) -> PlanOptions:
     return PlanOptions(ball_curve=values.get('ball_curve', 'no_spin'),
                        path_mode=values.get('path_mode', 'auto'),
                        corner_angle=float(np.radians(values.get('corner_angle_deg', 30.0))),
-                       profile=values.get('profile', 'cycloidal'),
+                       profile=values.get('profile', 'topp'),
+                       orientation_method=values.get('orientation_method', 'spread'),
                        motor_law=values.get('motor_law', 'exact'),
                        duration=duration if duration > 0 else None)
 

@@ -6,14 +6,18 @@ This is the pure API the node and the offline tool call. Choices (see the README
   rubber ball, Omega_gamma = 0, the least rotor effort about the vertical) or ``great_circle``
   (k_b = 0, as in the paper's examples: the contact point stays on one great circle of the
   shell per piece, and the ball spins about the vertical at the rate s' k_p).
-- Required final orientation (problem (3.2)): one ball curve of the whole path's length from
-  the initial to the final contact point (:mod:`sphere_control.curves.connect`), split at the
-  corners; a spin aligns the tangents first and another sets the final heading.
+- Required final orientation (problem (3.2)): the rubber ball's roll with a spin spread along
+  the path that makes it end in the required orientation
+  (:mod:`sphere_control.curves.orientation`; several solutions, the shortest plan under the
+  limits is kept). When none is found (a path barely longer than the minimum), one ball curve
+  of the path's length from the initial to the final contact point
+  (:mod:`sphere_control.curves.connect`) with spins at the ends, and the plan says so in its
+  ``notes``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,16 +28,20 @@ from sphere_common.rotations import parse_quaternion, quat_to_matrix, rot_z
 from sphere_control.control_law import aligned_rotation
 from sphere_control.curves.ball import BallCurve, great_circle, NoSpinTrace, ReparamBall
 from sphere_control.curves.connect import connecting_curves
+from sphere_control.curves.orientation import CachedPath, corner_turns, spin_solutions
+from sphere_control.curves.orientation import spin_traces
 from sphere_control.curves.plane import CirclePath, PlanePath, SlalomPath
 from sphere_control.curves.waypoints import PATH_MODES, split_pieces
 from sphere_control.maneuver import BallPiece, chain, Phase, Plan, RollPhase
 from sphere_control.maneuver import schedule, SpinPhase
 from sphere_control.motor import MOTOR_LAWS
+from sphere_control.speed_law import raw_duration, time_optimal
 from sphere_control.timing import Profile, PROFILES
 
 Vec = NDArray[np.float64]
 BALL_CURVES = ('no_spin', 'great_circle')
 EXAMPLES = ('circle', 'slalom')
+ORIENTATION_METHODS = ('spread', 'wound')
 
 
 @dataclass(frozen=True)
@@ -43,23 +51,30 @@ class PlanOptions:
     :param ball_curve: for a free final orientation, one of :data:`BALL_CURVES`.
     :param path_mode: one of ``auto``, ``smooth``, ``corners``.
     :param corner_angle: turning angle that makes a corner in ``auto`` mode [rad].
-    :param profile: law of motion, one of :data:`PROFILES`.
+    :param profile: law of motion, one of :data:`PROFILES`: ``topp`` (time-optimal under the
+        limits, :mod:`sphere_control.speed_law`) or a fixed shape scaled to the worst point.
     :param motor_law: ``exact`` or ``paper`` voltages.
     :param duration: total duration [s], or None for the shortest feasible.
+    :param orientation_method: for a required final orientation, one of
+        :data:`ORIENTATION_METHODS`: ``spread`` (a spin spread along the roll) or ``wound``
+        (the wound connecting ball curve with spins at the ends: the earlier planner).
     """
 
     ball_curve: str = 'no_spin'
     path_mode: str = 'auto'
     corner_angle: float = field(default=float(np.radians(30.0)))
-    profile: str = 'cycloidal'
+    profile: str = 'topp'
     motor_law: str = 'exact'
     duration: float | None = None
+    orientation_method: str = 'spread'
 
     def __post_init__(self) -> None:
         for name, value, allowed in (('ball_curve', self.ball_curve, BALL_CURVES),
                                      ('path_mode', self.path_mode, PATH_MODES),
                                      ('profile', self.profile, PROFILES),
-                                     ('motor_law', self.motor_law, MOTOR_LAWS)):
+                                     ('motor_law', self.motor_law, MOTOR_LAWS),
+                                     ('orientation_method', self.orientation_method,
+                                      ORIENTATION_METHODS)):
             if value not in allowed:
                 raise PlanningError(f'{name} {value!r} is not one of {", ".join(allowed)}')
         if not (0 < self.corner_angle <= np.pi):
@@ -77,10 +92,8 @@ def _free_pieces(pieces: list[PlanePath], rq0: Vec, robot: RobotParams,
     """Ball curves for a free final orientation, turning at corners like a rubber ball."""
     out: list[tuple[PlanePath, BallCurve]] = []
     rq = rq0
-    for k, path in enumerate(pieces):
-        if k > 0:
-            before, after = _tangent3(pieces[k - 1], pieces[k - 1].end), _tangent3(path, 0.0)
-            turn = np.arctan2(before[0] * after[1] - before[1] * after[0], before @ after)
+    for path, turn in zip(pieces, corner_turns(pieces)):
+        if turn:
             rq = rot_z(turn) @ rq
         ball: BallCurve
         if kind == 'no_spin':
@@ -94,33 +107,75 @@ def _free_pieces(pieces: list[PlanePath], rq0: Vec, robot: RobotParams,
     return out
 
 
-def _spin_cost(phases: list[Phase]) -> float:
-    return float(sum(abs(p.angle) for p in phases
-                     if isinstance(p, SpinPhase) and p.kind in ('spin_start', 'spin_end')))
-
-
 def plan_pieces(pieces: list[PlanePath], robot: RobotParams, q0: ArrayLike,
                 qf: ArrayLike | None, options: PlanOptions) -> Plan:
     """Plan a rest-to-rest maneuver along plane path pieces (corners between them)."""
     rq0 = quat_to_matrix(parse_quaternion(q0, 'initial orientation'))
-    profile = Profile(options.profile)
+    topp = options.profile == 'topp'
+    # phases are built with a fixed shape; the time-optimal law replaces it below
+    profile = Profile('cycloidal' if topp else options.profile)
+    notes: tuple[str, ...] = ()
     if qf is None:
         phases = chain(_free_pieces(pieces, rq0, robot, options.ball_curve), rq0, profile)
     else:
         rqf = quat_to_matrix(parse_quaternion(qf, 'final orientation'))
-        lengths = np.array([p.end for p in pieces])
-        offsets = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
-        hint = -(rq0.T @ _tangent3(pieces[0], 0.0))
-        best: list[Phase] | None = None
-        for curve in connecting_curves(rq0[2, :], rqf[2, :], float(lengths.sum()),
-                                       robot.radius, hint):
-            pairs = [(p, BallPiece(curve, off, p.end)) for p, off in zip(pieces, offsets)]
-            candidate = chain(pairs, rq0, profile, rqf)
-            if best is None or _spin_cost(candidate) < _spin_cost(best):
-                best = candidate
-        assert best is not None
-        phases = best
-    return schedule(robot, phases, options.motor_law, options.duration)
+        phases, notes = _required_phases(pieces, rq0, rqf, robot, profile, options)
+    if topp:
+        phases = [time_optimal(robot, p, options.motor_law) for p in phases]
+    return replace(schedule(robot, phases, options.motor_law, options.duration), notes=notes,
+                   required_orientation=qf is not None)
+
+
+def _shortest(candidates: list[list[Phase]], robot: RobotParams, options: PlanOptions) -> int:
+    """Return the index of the candidate with the shortest duration under the limits."""
+    if options.profile == 'topp':
+        durations = [sum(raw_duration(robot, p, options.motor_law) for p in c)
+                     for c in candidates]
+    else:
+        durations = [schedule(robot, c, options.motor_law).duration for c in candidates]
+    return int(np.argmin(durations))
+
+
+def _required_phases(pieces: list[PlanePath], rq0: Vec, rqf: Vec, robot: RobotParams,
+                     profile: Profile, options: PlanOptions
+                     ) -> tuple[list[Phase], tuple[str, ...]]:
+    """Return untimed phases that end in rotation ``rqf``, and notes for the plan.
+
+    ``orientation_method`` ``spread``: the rubber ball's roll with a spin spread along the path
+    (:mod:`sphere_control.curves.orientation`), the candidate with the shortest duration; only
+    when none is found, the wound connecting curves, and the note says why (a user asking for
+    an orientation must learn that the plan is a slower kind). ``wound``: the connecting curves
+    with the least spinning (the planner before the spread rolls, kept for comparison). The
+    minimum-length rule is checked first, with its clear error.
+    """
+    lengths = np.array([p.end for p in pieces])
+    hint = -(rq0.T @ _tangent3(pieces[0], 0.0))
+    # raises with the minimum length when the path is too short for the contact point
+    curves = connecting_curves(rq0[2, :], rqf[2, :], float(lengths.sum()), robot.radius, hint)
+    offsets = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+    wound = [chain([(p, BallPiece(curve, off, p.end)) for p, off in zip(pieces, offsets)],
+                   rq0, profile, rqf) for curve in curves]
+    if options.orientation_method == 'wound':
+        return min(wound, key=_spin_cost), ()
+    # the solver and the comparison evaluate the path again and again: remember its jets
+    cached = [CachedPath(p, 64) for p in pieces]
+    densities, why = spin_solutions(cached, rq0, rqf, robot.radius)
+
+    def roll(paths: list[PlanePath], density) -> list[Phase]:
+        traces, _ = spin_traces(paths, rq0, robot.radius, density)
+        return chain(list(zip(paths, traces)), rq0, profile, rqf)
+
+    if densities:
+        best = _shortest([roll(cached, d) for d in densities], robot, options)
+        return roll(pieces, densities[best]), ()
+    return wound[_shortest(wound, robot, options)], (
+        f'no spin spread along the path reaches the required orientation ({why}); planned '
+        'with a wound ball curve and spins in place, which is slower')
+
+
+def _spin_cost(phases: list[Phase]) -> float:
+    return float(sum(abs(p.angle) for p in phases
+                     if isinstance(p, SpinPhase) and p.kind in ('spin_start', 'spin_end')))
 
 
 def plan_waypoints(points: ArrayLike, robot: RobotParams,

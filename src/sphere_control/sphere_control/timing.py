@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 Vec = NDArray[np.float64]
 
-PROFILES = ('cycloidal', 'sin2')
+PROFILES = ('topp', 'cycloidal', 'sin2')
 
 #: Relative margin added to each minimum duration, so limits also hold between the samples
 #: that the minimum was computed on.
@@ -39,8 +39,9 @@ class Profile:
     name: str = 'cycloidal'
 
     def __post_init__(self) -> None:
-        if self.name not in PROFILES:
-            raise ValueError(f'unknown profile {self.name!r}; use one of {PROFILES}')
+        if self.name not in PROFILES or self.name == 'topp':
+            raise ValueError(f'unknown profile {self.name!r}; use one of {PROFILES[1:]} (topp is '
+                             'sphere_control.speed_law)')
 
     def __call__(self, u: Vec) -> tuple[Vec, Vec, Vec]:
         """sigma, sigma', sigma'' at u (clipped to [0, 1])."""

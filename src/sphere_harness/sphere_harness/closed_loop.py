@@ -31,7 +31,9 @@ import numpy as np
 from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat
 from sphere_common.rotations import angle_between, quat_multiply, rotvec_to_quat
-from sphere_control.execution import Execution, Feedback
+from sphere_control.correction import loop_path, MAX_CORRECTIONS
+from sphere_control.correction import orientation_error
+from sphere_control.execution import Execution, Feedback, prepare
 from sphere_control.feedback import Gains, measured_motion, Measurement
 from sphere_control.planning import plan_waypoints, PlanOptions
 from sphere_harness.robots import CONFIG, load_robot
@@ -56,6 +58,8 @@ class Outcome:
     peak_rotor_speed: float
     saturated_ticks: int
     duration: float
+    corrections: int = 0
+    total_time: float = 0.0
 
 
 def true_robot(scenario: str):
@@ -74,13 +78,22 @@ def floor(scenario: str) -> Floor:
 
 
 def run(scenario: str, mode: str, required_orientation: bool = True, settle: float = 3.0,
-        dt: float = 0.01, seed: int = 7) -> Outcome:
-    """One scenario in one mode, through the planner node's own execution logic."""
+        dt: float = 0.01, seed: int = 7, qf=None, rotors: str = 'ideal',
+        corrections: bool = True) -> Outcome:
+    """One scenario in one mode, through the planner node's own execution logic.
+
+    :param qf: the required final orientation; None: the free plan's own (a reachable one).
+    :param rotors: the simulated rotor model: ``ideal`` (speeds followed at once),
+        ``servo20`` / ``servo50`` (first-order servo of 20 / 50 ms) or ``voltage`` (the
+        simulator driven by the commanded motor voltages, rotor dynamics and back-EMF).
+    :param corrections: closed loop with a required orientation: plan corrective loops as the
+        planner node does (:mod:`sphere_control.correction`).
+    """
     planner, truth = true_robot(scenario)
-    free = plan_waypoints(PATH, planner)
-    # the orientation the free plan ends in, now required (a reachable one: an arbitrary
-    # orientation makes this planner wind the ball curves and take 100 s, see the notes)
-    qf = free.sample(np.array([free.duration])).quat[0] if required_orientation else None
+    if required_orientation and qf is None:
+        free = plan_waypoints(PATH, planner)
+        qf = free.sample(np.array([free.duration])).quat[0]
+    qf = np.asarray(qf, dtype=float) if required_orientation else None
     feedback = Feedback(Gains(), dt, settle) if mode == 'closed_loop' else None
     execution = Execution()
     plan = execution.start(PATH, PATH[0], np.array([1.0, 0.0, 0.0, 0.0]), qf, planner,
@@ -96,13 +109,16 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
         side = np.array([-v[1], v[0]]) / np.linalg.norm(v)
         j = 0.2 * np.linalg.norm(v) * m_eff * side
         pushes = (t_push, float(j[0]), float(j[1]))
+    follow = 'servo' if rotors.startswith('servo') else 'ideal'
+    tau = float(rotors[5:]) * 1e-3 if rotors.startswith('servo') else 0.02
     sim = RealTimeSim(truth, floor(scenario), SimSettings(
-        input_mode='speed', stream_follow='ideal', physics_rate_hz=1000.0, command_timeout=0.0,
+        input_mode='voltage' if rotors == 'voltage' else 'speed', stream_follow=follow,
+        servo_time_constant=tau, physics_rate_hz=1000.0, command_timeout=0.0,
         pushes=pushes))
     rng = np.random.default_rng(seed)
     noisy = scenario == 'noise'
     path = plan.sample(plan.times(0.002)).position
-    t, peak, worst = 0.0, 0.0, 0.0
+    t, peak, worst, loops = 0.0, 0.0, 0.0, 0
     end = plan.duration + settle
     while t < end - 1e-9:
         y = sim.y
@@ -119,13 +135,30 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
         command = execution.command(t, Measurement(t, xy, q, om, w_meas, motion))
         if command is not None:
             w = command[0]
-            sim.command_speeds(w)
+            if rotors == 'voltage':
+                sim.command_voltages(command[1])
+            else:
+                sim.command_speeds(w)
             peak = max(peak, float(np.abs(w).max()))
         sim.advance(dt)
         t += dt
-        worst = max(worst, float(cross_track(sim.y[None, 0:2], path)[0]))
+        if loops == 0:      # the path's cross-track (a corrective loop leaves it on purpose)
+            worst = max(worst, float(cross_track(sim.y[None, 0:2], path)[0]))
+        if corrections and feedback is not None and qf is not None \
+                and execution.state == 'succeeded' and loops < MAX_CORRECTIONS \
+                and orientation_error(q, qf) > feedback.orientation_tolerance:
+            # as the goal executor does: a corrective loop from the measured state
+            ends = execution.plan.sample(np.array([execution.plan.duration - 0.05,
+                                                   execution.plan.duration]))
+            points = loop_path(PATH[-1], ends.position[1] - ends.position[0], planner.radius)
+            loops += 1
+            fix, point = prepare(points, xy, q, qf, planner, PlanOptions(), feedback)
+            execution.begin(fix, point, t, feedback)
+            end = t + fix.duration + settle
     q_end = sim.y[2:6] / np.linalg.norm(sim.y[2:6])
     q_goal = plan.sample(np.array([plan.duration])).quat[0]
+    if qf is not None:
+        q_goal = qf
     return Outcome(scenario, mode, float(np.hypot(*(sim.y[0:2] - PATH[-1]))),
                    angle_between(q_goal, q_end), worst, peak, execution.saturated,
-                   plan.duration)
+                   plan.duration, loops, t)

@@ -17,6 +17,7 @@ from sphere_control.maneuver import Plan
 from sphere_control.plan_io import write_plan_csv
 from sphere_control.planner_params import NODE_NAME, options_from, PLANNER_TABLE
 from sphere_control.planning import EXAMPLES, plan_example, plan_waypoints, PlanOptions
+from sphere_control.timing import PROFILES
 
 DESCRIPTION = """\
 Plan a rest-to-rest maneuver of the Chaplygin sphere with three rotors (Borisov, Kilin, Mamaev
@@ -80,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--ball-curve', choices=('no_spin', 'great_circle'))
     parser.add_argument('--path-mode', choices=('auto', 'smooth', 'corners'))
     parser.add_argument('--motor-law', choices=('exact', 'paper'))
+    parser.add_argument('--profile', choices=PROFILES,
+                        help='law of motion (default: from the parameter file, topp)')
     return parser
 
 
@@ -92,7 +95,9 @@ def make_plan(args: argparse.Namespace) -> Plan:
         return plan_example(args.example, robot, args.motor_law or base.motor_law)
     options = PlanOptions(ball_curve=args.ball_curve or base.ball_curve,
                           path_mode=args.path_mode or base.path_mode,
-                          corner_angle=base.corner_angle, profile=base.profile,
+                          corner_angle=base.corner_angle,
+                          profile=args.profile or base.profile,
+                          orientation_method=base.orientation_method,
                           motor_law=args.motor_law or base.motor_law,
                           duration=args.duration if args.duration is not None
                           else base.duration)

@@ -12,6 +12,9 @@ Curves offered:
   sideways excursion, for long paths between two given contact points.
 - :class:`NoSpinTrace`: the trace a rubber ball leaves when it rolls along a plane path with no
   spin about the vertical (k_b = k_p), integrated by a fourth-order Magnus method.
+- :class:`SpinTrace`: the same rolling with a prescribed spin about the vertical spread along
+  the path (k_b = k_p + delta), for a required final orientation
+  (:mod:`sphere_control.curves.orientation`).
 - :class:`ReparamBall`: a ball curve by arc length composed with s(tau), as (5.9) needs.
 """
 
@@ -237,3 +240,49 @@ class ReparamBall(BallCurve):
     def jet(self, tau: ArrayLike) -> Vec:
         inner = self.path.arc_length_jet(tau)  # type: ignore[attr-defined]
         return compose(self.by_s.jet(inner[0]), inner)
+
+
+class SpinTrace(NoSpinTrace):
+    """Trace of rolling along a plane path with a prescribed spin about the vertical.
+
+    The fixed-frame rate per unit tau is w = z x r_tau / R + sigma(tau) z: rolling without slip
+    plus a spin density sigma [rad/m] (the ball turns by sigma dtau about the vertical while it
+    rolls dtau). The spin about the vertical is then Omega_gamma = s' sigma, i.e. the trace's
+    geodesic curvature is k_b = k_p - sigma (the issue's delta = -sigma). Integrated and
+    differentiated as :class:`NoSpinTrace`, with w_tau and w_tautau gaining sigma' z and
+    sigma'' z; sigma smooth gives a C-infinity trace on each piece.
+
+    :param spin: sigma as a function of the global path parameter, returning (sigma, sigma',
+        sigma'') at the given parameters
+        (:class:`sphere_control.curves.orientation.SpinDensity`).
+    :param offset: global parameter of this piece's tau = 0 (pieces of one path share sigma).
+    """
+
+    def __init__(self, path: PlanePath, rq0: ArrayLike, radius: float, spin,
+                 offset: float = 0.0, step: float | None = None) -> None:
+        self.spin, self.offset = spin, float(offset)
+        super().__init__(path, rq0, radius, step)
+
+    def _w(self, tau: Vec) -> Vec:
+        w = super()._w(tau)
+        w[:, 2] += self.spin(tau + self.offset, 0)[0]
+        return w
+
+    def jet(self, tau: ArrayLike) -> Vec:
+        tau = np.atleast_1d(np.asarray(tau, dtype=float))
+        rq = self.rotation(tau)
+        r = self.path.jet(tau)
+        rt = np.swapaxes(rq, 1, 2)
+        sig = self.spin(tau + self.offset)
+
+        def body(v2: Vec, vz: Vec) -> Vec:
+            v = np.stack([-v2[:, 1] / self.radius, v2[:, 0] / self.radius, vz], 1)
+            return np.einsum('nij,nj->ni', rt, v)
+
+        om, om1 = body(r[1], sig[0]), body(r[2], sig[1])
+        om2 = body(r[3], sig[2]) - cross(om, om1)
+        g0 = rt[:, :, 2]
+        g1 = cross(g0, om)
+        g2 = cross(g1, om) + cross(g0, om1)
+        g3 = cross(g2, om) + 2 * cross(g1, om1) + cross(g0, om2)
+        return np.stack([g0, g1, g2, g3])

@@ -1,0 +1,433 @@
+"""Time-optimal speed along a phase (time-optimal path parametrisation), with smooth voltages.
+
+A phase moves a parameter p (tau for a roll, the heading angle for a spin) from 0 to P. Along
+the phase every planned quantity is fixed by (p, p', p''), and the limited ones are simple in
+them (M = 0 throughout, so K = -A(gamma) Omega is linear in p'):
+
+- rotor speeds w = w_hat(p) p' (|w_k| <= the rotor speed limit);
+- motor voltages u = a(p) p'' + b(p) p'^2 + c(p) p' (|u_k| <= the voltage limit): a and b from
+  K' and Omega', c the back-EMF term (c_v / i) K of the exact or the paper's motor law
+  (:func:`sphere_control.motor.voltage_terms`);
+- ball speed v = v_hat(p) p' (optional limit).
+
+With x = p'^2 and u = p'' (so dx/dp = 2 u) these are constraints on (x, u) at every p, linear
+but for the back-EMF term c sqrt(x). :func:`solve` discretises p on a grid (x_{i+1} = x_i +
+2 dp u_i, constraints at grid point i, the collocation scheme of TOPP-RA), computes the largest
+x from which the phase can still stop at its end (backward pass; closed form per grid point:
+a quadratic in sqrt(x) per motor) and then accelerates as hard as allowed under it (forward
+pass). The result is the time-optimal p(t) on the grid: bang-bang in p'', so the voltages jump
+at the switches and at both ends.
+
+Continuous voltages (:func:`smooth_law`): p'(t) is averaged over a window of W = SMOOTH_FRACTION
+(0.5 %) of the duration with a C1 quartic kernel, p and p'' likewise (the same convolution), so
+p'' is continuous and starts and ends at 0: a voltage changes by at most about 2 U_max per W.
+The motion still starts at rest at p = 0 and ends at rest at p = P exactly; it takes W longer.
+The grid and the smoothing let a limit be exceeded here and there by a few per cent; those
+places are derated and the law computed again (:func:`time_optimal`), and the planner finally
+scales its time so that every limit holds between the samples too
+(:func:`sphere_control.maneuver.phase_bound`, the same closed form as for the fixed shapes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from numba import njit
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import maximum_filter1d
+
+from sphere_common.robot import RobotParams
+from sphere_control.motor import rotor_speeds, voltage_terms
+
+Vec = NDArray[np.float64]
+
+#: Grid intervals of the phase-plane computation.
+GRID = 1000
+#: Width of the smoothing window: this fraction of the time-optimal duration ...
+SMOOTH_FRACTION = 0.005
+#: ... but at least this [s].
+SMOOTH_MIN = 0.0
+#: Time samples of the smoothed law per phase (its knots, quintic Hermite in between).
+KNOTS = 2000
+#: Rounds of local derating (see :func:`time_optimal`) and the load they aim at.
+DERATE_ROUNDS = 4
+DERATE_TOL = 2e-4
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    """The limited quantities along a phase as functions of (p, p', p'') on a grid.
+
+    Rotor speeds w = w_hat p', voltages u = a p'' + b p'^2 + c p', ball speed v = v_hat p'.
+    """
+
+    p: Vec        #: (n,) grid of the parameter, 0 to P
+    w_hat: Vec    #: (n, 3)
+    a: Vec        #: (n, 3)
+    b: Vec        #: (n, 3)
+    c: Vec        #: (n, 3)
+    v_hat: Vec    #: (n,)
+
+
+class _Once:
+    """A curve (plane path or ball curve) that remembers its last jet."""
+
+    def __init__(self, curve) -> None:
+        self.curve, self.end, self._key, self._jet = curve, curve.end, None, None
+
+    def jet(self, tau):
+        tau = np.atleast_1d(np.asarray(tau, dtype=float))
+        key = tau.tobytes()
+        if key != self._key:
+            self._key, self._jet = key, self.curve.jet(tau)
+        return self._jet
+
+
+class _Probe:
+    """A law that returns the grid as p and chosen constants as p', p'' (to read coefficients)."""
+
+    def __init__(self, p: Vec, dp: float, ddp: float) -> None:
+        self.p, self.dp, self.ddp = p, dp, ddp
+
+    def law(self, t: Vec, duration: float, p_end: float) -> tuple[Vec, Vec, Vec]:
+        n = self.p.size
+        return self.p, np.full(n, self.dp), np.full(n, self.ddp)
+
+
+def phase_end(phase) -> float:
+    """Return the end P of a phase's parameter: tau's for a roll, the (signed) angle of a spin."""
+    path = getattr(phase, 'path', None)
+    return float(path.end) if path is not None else float(phase.angle)
+
+
+def coefficients(robot: RobotParams, phase, motor_law: str, grid: int = GRID) -> Coefficients:
+    """Return the coefficients of ``phase`` on ``grid`` + 1 points of q in [0, |P|].
+
+    q = |p| runs forward (p = sign(P) q). They are read from the phase's own state at
+    (q' = 1, q'' = 0) and (q' = 0, q'' = 1): every planned quantity is linear in q'' and in
+    (q'^2, q') separately, so this is exact.
+    """
+    end = phase_end(phase)
+    sign = 1.0 if end >= 0 else -1.0
+    p = np.linspace(0.0, abs(end), grid + 1)
+    if getattr(phase, 'path', None) is not None:     # both probes evaluate the same points
+        phase = replace(phase, path=_Once(phase.path), ball=_Once(phase.ball))
+    s1 = replace(phase, profile=_Probe(sign * p, sign, 0.0)).state(robot, p)
+    s2 = replace(phase, profile=_Probe(sign * p, 0.0, sign)).state(robot, p)
+    b, c = voltage_terms(robot, s1.momentum, s1.dmomentum, s1.domega, motor_law)
+    a, _ = voltage_terms(robot, s2.momentum, s2.dmomentum, s2.domega, motor_law)
+    return Coefficients(p, rotor_speeds(robot, s1.momentum), a, b, c, np.abs(s1.speed))
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The limits of a phase: rotor speed [rad/s], voltage [V], ball speed [m/s] (0: none)."""
+
+    rotor_speed: float
+    voltage: float
+    ball_speed: float = 0.0
+    back_emf: bool = True
+
+
+def _smallest_root(alpha: Vec, beta: Vec, gamma: Vec) -> Vec:
+    """Return the smallest y > 0 with alpha y^2 + beta y + gamma = 0 (gamma < 0), else inf."""
+    out = np.full(np.shape(alpha), np.inf)
+    lin = np.abs(alpha) < 1e-300
+    with np.errstate(divide='ignore', invalid='ignore'):
+        disc = beta * beta - 4.0 * alpha * gamma
+        sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+        r1 = (-beta + sq) / (2.0 * alpha)
+        r2 = (-beta - sq) / (2.0 * alpha)
+        rl = -gamma / beta
+    for r in (r1, r2):
+        ok = np.isfinite(r) & (r > 0) & ~lin
+        out = np.where(ok, np.minimum(out, r), out)
+    okl = lin & np.isfinite(rl) & (rl > 0)
+    return np.where(okl, np.minimum(out, rl), out)
+
+
+def velocity_limit(co: Coefficients, lim: Limits) -> Vec:
+    """Return the largest p' at every grid point (the maximum velocity curve).
+
+    The limits may be arrays (one value per grid point).
+    """
+    wmax = np.abs(co.w_hat).max(axis=1)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        y = np.where(wmax > 0, lim.rotor_speed / wmax, np.inf)
+        if np.any(np.asarray(lim.ball_speed) > 0):
+            y = np.minimum(y, np.where((co.v_hat > 0) & (np.asarray(lim.ball_speed) > 0),
+                                       lim.ball_speed / co.v_hat, np.inf))
+    # voltages: the p'' interval must be non-empty, and a motor with a = 0 bounds p' alone
+    a, b = co.a, co.b
+    c = co.c if lim.back_emf else 0.0 * co.c
+    big = np.abs(a) >= 1e-300
+    for k in range(3):
+        for m in range(3):
+            if k == m:
+                continue
+            # lower bound of motor k <= upper bound of motor m, a quadratic in y:
+            # -U/|a_k| - (b_k y^2 + c_k y)/a_k <= U/|a_m| - (b_m y^2 + c_m y)/a_m
+            ak, am = a[:, k], a[:, m]
+            ok = big[:, k] & big[:, m]
+            with np.errstate(divide='ignore', invalid='ignore'):
+                alpha = -b[:, k] / ak + b[:, m] / am
+                beta = -c[:, k] / ak + c[:, m] / am
+                gamma = -lim.voltage * (1.0 / np.abs(ak) + 1.0 / np.abs(am))
+            root = _smallest_root(np.where(ok, alpha, 0.0), np.where(ok, beta, 0.0),
+                                  np.where(ok, gamma, -1.0))
+            y = np.minimum(y, np.where(ok, root, np.inf))
+        # a motor with a = 0: |b y^2 + c y| <= U
+        zero = ~big[:, k]
+        if np.any(zero):
+            for sign in (1.0, -1.0):
+                root = _smallest_root(sign * b[:, k], sign * c[:, k],
+                                      -np.broadcast_to(lim.voltage, b.shape[:1]))
+                y = np.minimum(y, np.where(zero, root, np.inf))
+    return y
+
+
+@dataclass(frozen=True)
+class Parametrisation:
+    """The time-optimal parametrisation on the grid: p, p' = sqrt(x), p'' per interval, t."""
+
+    p: Vec
+    dp: Vec
+    ddp: Vec      #: (n - 1,) constant on each interval
+    t: Vec
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+@njit(cache=True)
+def _root(alpha: float, beta: float, gamma: float) -> float:
+    """Return the smallest y > 0 with alpha y^2 + beta y + gamma = 0 (gamma < 0), else inf."""
+    if abs(alpha) < 1e-300:
+        return -gamma / beta if beta > 0 else np.inf
+    disc = beta * beta - 4.0 * alpha * gamma
+    if disc < 0:
+        return np.inf
+    sq = np.sqrt(disc)
+    best = np.inf
+    r1 = (-beta + sq) / (2.0 * alpha)
+    r2 = (-beta - sq) / (2.0 * alpha)
+    if 0 < r1 < best:
+        best = r1
+    if 0 < r2 < best:
+        best = r2
+    return best
+
+
+@njit(cache=True)
+def _passes(dpi: Vec, a: Vec, b: Vec, c: Vec, volt: Vec, ymax: Vec) -> Vec:
+    """Return x = p'^2 on the grid: the backward pass, then the forward pass (module doc)."""
+    n = ymax.size
+    kx = np.zeros(n)
+    # backward: the largest x at i from which x + 2 dp lo(x) <= k[i+1] (it can still stop)
+    for i in range(n - 2, -1, -1):
+        h = 2.0 * dpi[i]
+        y = ymax[i]
+        for m in range(3):
+            am = a[i, m]
+            if abs(am) < 1e-300:
+                continue
+            root = _root(1.0 - h * b[i, m] / am, -h * c[i, m] / am,
+                         -(kx[i + 1] + h * volt[i] / abs(am)))
+            if root < y:
+                y = root
+        kx[i] = y * y
+    # forward: as fast as the voltages allow, under the backward bound
+    x = np.zeros(n)
+    for i in range(n - 1):
+        y = np.sqrt(x[i])
+        hi = np.inf
+        for m in range(3):
+            am = a[i, m]
+            if abs(am) < 1e-300:
+                continue
+            rest = b[i, m] * x[i] + c[i, m] * y
+            u = (volt[i] - rest) / am if am > 0 else (-volt[i] - rest) / am
+            if u < hi:
+                hi = u
+        x[i + 1] = max(0.0, min(kx[i + 1], x[i] + 2.0 * dpi[i] * hi))
+    return x
+
+
+def solve(co: Coefficients, lim: Limits, derate: Vec | None = None) -> Parametrisation:
+    """Return the time-optimal rest-to-rest parametrisation on the coefficients' grid.
+
+    :param derate: optional factors (<= 1) per grid point on every limit (see
+        :func:`time_optimal`).
+    """
+    p = co.p
+    scale = np.ones(p.size) if derate is None else np.asarray(derate, dtype=float)
+    ymax = velocity_limit(co, replace(lim, rotor_speed=lim.rotor_speed * scale,
+                                      voltage=lim.voltage * scale,
+                                      ball_speed=lim.ball_speed * scale))
+    ymax[0] = ymax[-1] = 0.0
+    c = co.c if lim.back_emf else np.zeros_like(co.c)
+    xa = _passes(np.diff(p), np.ascontiguousarray(co.a), np.ascontiguousarray(co.b),
+                 np.ascontiguousarray(c), lim.voltage * scale, ymax)
+    y = np.sqrt(xa)
+    ddp = np.diff(xa) / (2.0 * np.diff(p))
+    with np.errstate(divide='ignore'):
+        dt = np.where(y[:-1] + y[1:] > 0, 2.0 * np.diff(p) / (y[:-1] + y[1:]), np.inf)
+    if not np.all(np.isfinite(dt)):
+        raise ValueError('the phase cannot move under its limits')
+    return Parametrisation(p, y, ddp, np.concatenate([[0.0], np.cumsum(dt)]))
+
+
+def _kernel(width: float, dt: float) -> tuple[Vec, Vec]:
+    """Return the quartic kernel g (integral 1) and g' sampled at step dt on [-w/2, w/2]."""
+    half = max(1, int(np.ceil(0.5 * width / dt)))
+    s = np.arange(-half, half + 1) * dt
+    z = s / (half * dt)
+    g = (1.0 - z * z) ** 2
+    dg = -4.0 * z * (1.0 - z * z) / (half * dt)
+    norm = g.sum() * dt
+    return g / norm, dg / norm
+
+
+class TimedLaw:
+    """A smoothed time-optimal law p(t) on [0, duration]: quintic Hermite between knots.
+
+    :meth:`law` has the signature of :meth:`sphere_control.timing.Profile.law`, so a phase
+    uses it in place of a fixed-shape profile; a duration other than its own scales time.
+    """
+
+    name = 'topp'
+
+    def __init__(self, t: Vec, p: Vec, dp: Vec, ddp: Vec, window: float = 0.0) -> None:
+        self.t, self.p, self.dp, self.ddp, self.window = t, p, dp, ddp, window
+        self.duration = float(t[-1])
+        self.p_end = float(p[-1])
+
+    def _eval(self, t: Vec) -> tuple[Vec, Vec, Vec]:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        j = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, self.t.size - 2)
+        h = self.t[j + 1] - self.t[j]
+        s = (t - self.t[j]) / h
+        p0, p1 = self.p[j], self.p[j + 1]
+        v0, v1 = self.dp[j] * h, self.dp[j + 1] * h
+        a0, a1 = self.ddp[j] * h * h, self.ddp[j + 1] * h * h
+        # quintic Hermite on [0, 1] with values, first and second derivatives at both ends
+        s2, s3 = s * s, s * s * s
+        s4, s5 = s3 * s, s3 * s2
+        h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+        h1 = s - 6 * s3 + 8 * s4 - 3 * s5
+        h2 = 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5
+        h3 = 0.5 * s3 - s4 + 0.5 * s5
+        h4 = -4 * s3 + 7 * s4 - 3 * s5
+        h5 = 10 * s3 - 15 * s4 + 6 * s5
+        d0 = -30 * s2 + 60 * s3 - 30 * s4
+        d1 = 1 - 18 * s2 + 32 * s3 - 15 * s4
+        d2 = s - 4.5 * s2 + 6 * s3 - 2.5 * s4
+        d3 = 1.5 * s2 - 4 * s3 + 2.5 * s4
+        d4 = -12 * s2 + 28 * s3 - 15 * s4
+        e0 = -60 * s + 180 * s2 - 120 * s3
+        e1 = -36 * s + 96 * s2 - 60 * s3
+        e2 = 1 - 9 * s + 18 * s2 - 10 * s3
+        e3 = 3 * s - 12 * s2 + 10 * s3
+        e4 = -24 * s + 84 * s2 - 60 * s3
+        p = h0 * p0 + h1 * v0 + h2 * a0 + h3 * a1 + h4 * v1 + h5 * p1
+        dp = (d0 * p0 + d1 * v0 + d2 * a0 + d3 * a1 + d4 * v1 - d0 * p1) / h
+        ddp = (e0 * p0 + e1 * v0 + e2 * a0 + e3 * a1 + e4 * v1 - e0 * p1) / (h * h)
+        return p, dp, ddp
+
+    def law(self, t: Vec, duration: float, p_end: float) -> tuple[Vec, Vec, Vec]:
+        """Return p(t), p'(t), p''(t) for a phase of ``duration`` (time scaled from its own)."""
+        k = self.duration / duration
+        p, dp, ddp = self._eval(np.asarray(t, dtype=float) * k)
+        scale = p_end / self.p_end
+        return p * scale, dp * k * scale, ddp * k * k * scale
+
+
+def smooth_law(sol: Parametrisation, knots: int = KNOTS, oversample: int = 8) -> TimedLaw:
+    """Return the time-optimal law with p' averaged over the smoothing window (module doc).
+
+    On a uniform time grid of step dt / ``oversample``, p and p' of the grid solution (extended
+    by rest before its start and after its end) are convolved with the kernel g, and p' with g'
+    for p''; every ``oversample``-th sample is a knot. The smoothed motion runs over
+    [-W/2, T + W/2] of the original time, shifted to start at 0.
+    """
+    width = max(SMOOTH_MIN, SMOOTH_FRACTION * sol.duration)
+    half = max(1, int(np.ceil(0.5 * width * knots / (sol.duration + width))))
+    dt = sol.duration / (knots - 2 * half)
+    fine = dt / oversample
+    hf = half * oversample
+    g, dg = _kernel(2 * hf * fine, fine)
+    wh = half * dt
+    # input samples from -2 wh to T + 2 wh; 'valid' output j is centred at -wh + j fine
+    t = -2.0 * wh + np.arange(knots * oversample + 2 * hf + 1) * fine
+    j = np.clip(np.searchsorted(sol.t, t, side='right') - 1, 0, sol.t.size - 2)
+    tau = np.clip(t - sol.t[j], 0.0, None)
+    acc = sol.ddp[j]
+    inside = (t > 0) & (t < sol.duration)
+    dp = np.where(inside, sol.dp[j] + acc * tau, 0.0)
+    p = np.where(inside, sol.p[j] + sol.dp[j] * tau + 0.5 * acc * tau * tau,
+                 np.where(t >= sol.duration, sol.p[-1], 0.0))
+    ps = (np.convolve(p, g, mode='valid') * fine)[::oversample]
+    dps = (np.convolve(dp, g, mode='valid') * fine)[::oversample]
+    ddps = (np.convolve(dp, dg, mode='valid') * fine)[::oversample]
+    ts = np.arange(ps.size) * dt
+    # exact rest at both ends: the window lies outside the motion there
+    ps[0], dps[0], ddps[0] = 0.0, 0.0, 0.0
+    ps[-1], dps[-1], ddps[-1] = sol.p[-1], 0.0, 0.0
+    return TimedLaw(ts, ps, dps, ddps, 2 * wh)
+
+
+def loads(robot: RobotParams, phase, motor_law: str, law: TimedLaw) -> tuple[Vec, Vec]:
+    """Return p at the law's knots and the largest load there.
+
+    The load is the largest ratio of a limited quantity (rotor speed, voltage, ball speed) to
+    its limit, with the phase timed by ``law``.
+    """
+    t = law.t
+    timed = replace(phase, profile=law, duration=law.duration)
+    st = timed.state(robot, t)
+    a, b = voltage_terms(robot, st.momentum, st.dmomentum, st.domega, motor_law)
+    load = np.abs(a + b).max(axis=1) / robot.voltage_limit
+    load = np.maximum(load, np.abs(rotor_speeds(robot, st.momentum)).max(axis=1)
+                      / robot.rotor_speed_limit)
+    if robot.speed_limit > 0:
+        load = np.maximum(load, st.speed / robot.speed_limit)
+    return np.abs(law._eval(t)[0]), load
+
+
+def time_optimal(robot: RobotParams, phase, motor_law: str, back_emf: bool = True,
+                 grid: int = GRID):
+    """Return ``phase`` with the smoothed time-optimal law under the robot's limits.
+
+    Smoothing and the grid let the limits be exceeded slightly here and there (by up to a few
+    per cent where the coefficients change fast); rather than slowing the whole phase, the
+    limits are derated locally where that happens (by the excess, spread over the smoothing
+    window) and the law is computed again, up to :data:`DERATE_ROUNDS` times. The phase's
+    duration is the law's own; :func:`sphere_control.maneuver.schedule` then scales time by
+    what is left (a few parts in 10^4).
+    """
+    co = coefficients(robot, phase, motor_law, grid)
+    lim = Limits(robot.rotor_speed_limit, robot.voltage_limit, robot.speed_limit, back_emf)
+    derate = np.ones(co.p.size)
+    law = smooth_law(solve(co, lim))
+    for _ in range(DERATE_ROUNDS):
+        p, load = loads(robot, phase, motor_law, law)
+        if load.max(initial=0.0) <= 1.0 + DERATE_TOL:
+            break
+        half = max(1, int(round(law.window / (law.t[1] - law.t[0]))))
+        spread = maximum_filter1d(load, size=4 * half + 1, mode='nearest')
+        # the largest load in each grid cell (set by the cell's start point), or interpolated
+        cell = np.interp(co.p, p, spread)
+        idx = np.clip(np.searchsorted(co.p, p, side='right') - 1, 0, co.p.size - 1)
+        np.maximum.at(cell, idx, spread)
+        derate = derate / np.maximum(1.0, cell) * (1.0 - DERATE_TOL)
+        law = smooth_law(solve(co, lim, derate))
+    return replace(phase, profile=law, duration=law.duration)
+
+
+def raw_duration(robot: RobotParams, phase, motor_law: str, grid: int = GRID // 4) -> float:
+    """Return the time-optimal duration of ``phase`` on a coarse grid (to compare candidates)."""
+    co = coefficients(robot, phase, motor_law, grid)
+    return solve(co, Limits(robot.rotor_speed_limit, robot.voltage_limit,
+                            robot.speed_limit)).duration
