@@ -8,6 +8,8 @@ ROS and without threads (a worker that runs its job when the test says so).
 import numpy as np
 import pytest
 
+from sphere_common.rotations import quat_multiply, rotvec_to_quat
+from sphere_control.correction import MAX_CORRECTIONS
 from sphere_control.execution import Feedback
 from sphere_control.feedback import Gains
 from sphere_control.goal_executor import FakeWorker, GoalEnded, GoalExecutor, GoalPath
@@ -297,3 +299,46 @@ def test_a_goal_right_after_a_closed_loop_success_waits_for_rest(sphere_robot):
     h.odom(motion=0.0)
     h.tick()
     assert second.state == GoalState.PLANNING
+
+
+def _off(q, degrees):
+    """Return q turned by ``degrees`` about a tilted axis."""
+    axis = np.array([0.6, 0.0, 0.8])
+    return quat_multiply(rotvec_to_quat(np.radians(degrees) * axis), q)
+
+
+def test_a_missed_required_orientation_gets_corrective_loops_then_ends(sphere_robot):
+    """Plan corrective loops (at most three) while the ball ends off the required orientation.
+
+    Closed loop, the fake ball reported at the goal and at rest but 2 degrees off after each
+    plan: a loop is planned from there each time (the goal stays active), then the goal ends
+    aborted and says how far off it is.
+    """
+    fb = Feedback(Gains(), 0.01, settle_time=0.5, tolerance=0.005)
+    h = Harness(sphere_robot, feedback=fb, orientation_required=True)
+    q_req = np.array([np.cos(0.3), 0.0, np.sin(0.3) * 0.6, np.sin(0.3) * 0.8])
+    h.odom()
+    rec = h.goal(LINE, quat=q_req)
+    h.plan()
+    for loop in range(1, MAX_CORRECTIONS + 1):
+        assert h.run_until(lambda: rec.state == GoalState.PLANNING, xy=LINE[-1],
+                           quat=_off(q_req, 2.0))
+        assert rec.corrections == loop and f'corrective loop {loop}' in rec.message
+        assert h.ex.execution.holding          # the ball is held while the loop is planned
+        h.plan()
+        assert rec.state == GoalState.EXECUTING
+    assert h.run_until(lambda: not rec.active, xy=LINE[-1], quat=_off(q_req, 2.0))
+    assert rec.state == GoalState.ABORTED and 'orientation missed' in rec.message
+    assert '2.00 deg off' in rec.message and f'{MAX_CORRECTIONS} corrective loops' in rec.message
+
+
+def test_a_reached_required_orientation_succeeds_with_its_error(sphere_robot):
+    fb = Feedback(Gains(), 0.01, settle_time=0.5, tolerance=0.005)
+    h = Harness(sphere_robot, feedback=fb, orientation_required=True)
+    q_req = np.array([np.cos(0.3), 0.0, np.sin(0.3) * 0.6, np.sin(0.3) * 0.8])
+    h.odom()
+    rec = h.goal(LINE, quat=q_req)
+    h.plan()
+    assert h.run_until(lambda: not rec.active, xy=LINE[-1], quat=_off(q_req, 0.2))
+    assert rec.state == GoalState.SUCCEEDED and rec.corrections == 0
+    assert '0.20 deg off the required one' in rec.message

@@ -468,7 +468,16 @@ class GoalExecutor:
             ends = plan.sample(np.array([max(0.0, plan.duration - 0.05), plan.duration]))
             direction = ends.position[1] - ends.position[0]
         settings = self.settings()
-        points = loop_path(record.point, direction, settings.robot.radius)
+        self._submit(record, loop_path(record.point, direction, settings.robot.radius),
+                     settings, f'orientation {np.degrees(error):.2f} deg off the required one: '
+                     f'planning corrective loop {record.corrections} (goal {record.goal_id})')
+        self._emit(Log('info', record.message))
+        return GoalState.PLANNING, record.message
+
+    def _submit(self, record: GoalRecord, points: Vec, settings: GoalSettings,
+                message: str) -> None:
+        """Plan ``points`` for ``record`` from the latest odometry on the worker (PLANNING)."""
+        assert self.odom is not None
         o = self.odom
         args = (points, o.xy.copy(), o.quat.copy(), record.quat, settings.robot,
                 settings.options, settings.feedback)
@@ -478,14 +487,9 @@ class GoalExecutor:
             prepared = prepare(*args)
             return prepared, settings, time.perf_counter() - start
 
-        record.state = GoalState.PLANNING
-        record.message = (f'orientation {np.degrees(error):.2f} deg off the required one: '
-                          f'planning corrective loop {record.corrections} (goal '
-                          f'{record.goal_id})')
+        record.state, record.message = GoalState.PLANNING, message
         record.token = self.worker.submit(job)
-        self._emit(Log('info', record.message))
         self._emit(StatusChanged(record))
-        return GoalState.PLANNING, record.message
 
     def watchdog(self, now: float, steady: float, odom_timeout: float) -> None:
         """Abort an executing goal whose odometry stopped (steady clock).
@@ -581,20 +585,8 @@ class GoalExecutor:
                 self._wait(record, record.message or 'waiting for the ball to come to rest '
                            'at the reached goal before planning')
             return
-        settings = self.settings()
-        o = self.odom
-        args = (record.path.points, o.xy.copy(), o.quat.copy(), record.quat, settings.robot,
-                settings.options, settings.feedback)
-
-        def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
-            start = time.perf_counter()
-            prepared = prepare(*args)
-            return prepared, settings, time.perf_counter() - start
-
-        record.state = GoalState.PLANNING
-        record.message = f'planning a goal of {record.path.size} poses (goal {record.goal_id})'
-        record.token = self.worker.submit(job)
-        self._emit(StatusChanged(record))
+        self._submit(record, record.path.points, self.settings(),
+                     f'planning a goal of {record.path.size} poses (goal {record.goal_id})')
 
     def _wait(self, record: GoalRecord, message: str) -> None:
         changed = record.state != GoalState.WAITING or record.message != message
