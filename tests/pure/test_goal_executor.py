@@ -307,6 +307,17 @@ def _off(q, degrees):
     return quat_multiply(rotvec_to_quat(np.radians(degrees) * axis), q)
 
 
+def _required_goal(robot):
+    """Return a closed-loop harness executing LINE with a required orientation, and both."""
+    fb = Feedback(Gains(), 0.01, settle_time=0.5, tolerance=0.005)
+    h = Harness(robot, feedback=fb, orientation_required=True)
+    q_req = np.array([np.cos(0.3), 0.0, np.sin(0.3) * 0.6, np.sin(0.3) * 0.8])
+    h.odom()
+    rec = h.goal(LINE, quat=q_req)
+    h.plan()
+    return h, rec, q_req
+
+
 def test_a_missed_required_orientation_gets_corrective_loops_then_ends(sphere_robot):
     """Plan corrective loops (at most three) while the ball ends off the required orientation.
 
@@ -314,12 +325,7 @@ def test_a_missed_required_orientation_gets_corrective_loops_then_ends(sphere_ro
     plan: a loop is planned from there each time (the goal stays active), then the goal ends
     aborted and says how far off it is.
     """
-    fb = Feedback(Gains(), 0.01, settle_time=0.5, tolerance=0.005)
-    h = Harness(sphere_robot, feedback=fb, orientation_required=True)
-    q_req = np.array([np.cos(0.3), 0.0, np.sin(0.3) * 0.6, np.sin(0.3) * 0.8])
-    h.odom()
-    rec = h.goal(LINE, quat=q_req)
-    h.plan()
+    h, rec, q_req = _required_goal(sphere_robot)
     for loop in range(1, MAX_CORRECTIONS + 1):
         assert h.run_until(lambda: rec.state == GoalState.PLANNING, xy=LINE[-1],
                            quat=_off(q_req, 2.0))
@@ -333,12 +339,7 @@ def test_a_missed_required_orientation_gets_corrective_loops_then_ends(sphere_ro
 
 
 def test_a_reached_required_orientation_succeeds_with_its_error(sphere_robot):
-    fb = Feedback(Gains(), 0.01, settle_time=0.5, tolerance=0.005)
-    h = Harness(sphere_robot, feedback=fb, orientation_required=True)
-    q_req = np.array([np.cos(0.3), 0.0, np.sin(0.3) * 0.6, np.sin(0.3) * 0.8])
-    h.odom()
-    rec = h.goal(LINE, quat=q_req)
-    h.plan()
+    h, rec, q_req = _required_goal(sphere_robot)
     assert h.run_until(lambda: not rec.active, xy=LINE[-1], quat=_off(q_req, 0.2))
     assert rec.state == GoalState.SUCCEEDED and rec.corrections == 0
     assert '0.20 deg off the required one' in rec.message
