@@ -1,9 +1,9 @@
 """Planning time against path size and against the output's sample count.
 
 A figure eight 1 m across (3.05 m long) given by N waypoints, N = 10 ... 100,000, planned for
-the default robot (config/sphere.yaml: no-spin ball curve, shortest duration under the limits,
-about 17 s) and sampled at 100 Hz; then N = 1,000 sampled at 10 Hz ... 10 kHz. Each figure is
-the median of several runs. Writes bench/results/plan.json.
+the default robot (config/sphere.yaml: no-spin ball curve, the time-optimal speed law, about
+6.6 s; 17 s with the fixed-shape law) and sampled at 100 Hz; then N = 1,000 sampled at 10 Hz
+... 10 kHz. Each figure is the median of several runs. Writes bench/results/plan.json.
 """
 
 from __future__ import annotations
