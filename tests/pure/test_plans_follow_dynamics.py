@@ -102,3 +102,18 @@ def test_time_optimal_plan_follows_dynamics(sphere_robot, qf):
     plan = plan_waypoints(SQUARE[:2], sphere_robot, qf=qf)
     assert all(p.profile.name == 'topp' for p in plan.phases)
     check(plan, tol_rel=1e-6, rtol=1e-11)
+
+
+def test_a_barely_long_enough_path_falls_back_and_says_so(sphere_robot):
+    """A straight path 2 % longer than R theta, the contact point to move sideways.
+
+    No spin spread reaches it; the plan is the earlier wound curve with spins in place, ends in
+    the required orientation, and its one note says so (the node logs it and shows it on
+    /diagnostics).
+    """
+    q = np.array([np.cos(0.75), np.sin(0.75), 0.0, 0.0])        # 1.5 rad about x
+    length = 1.02 * 1.5 * sphere_robot.radius
+    plan = plan_waypoints([[0.0, 0.0], [length, 0.0]], sphere_robot, qf=q, options=FIXED)
+    assert len(plan.notes) == 1 and 'wound ball curve' in plan.notes[0]
+    assert quat_distance(plan.sample([plan.duration]).quat, q[None])[0] < 1e-9
+    check(plan)

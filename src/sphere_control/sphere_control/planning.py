@@ -168,9 +168,9 @@ def _required_phases(pieces: list[PlanePath], rq0: Vec, rqf: Vec, robot: RobotPa
     if densities:
         best = _shortest([roll(cached, d) for d in densities], robot, options)
         return roll(pieces, densities[best]), ()
-    return wound[_shortest(wound, robot, options)], (
-        f'no spin spread along the path reaches the required orientation ({why}); planned '
-        'with a wound ball curve and spins in place, which is slower')
+    note = (f'no spin spread along the path reaches the required orientation ({why}); '
+            'planned with a wound ball curve and spins in place, which is slower')
+    return wound[_shortest(wound, robot, options)], (note,)
 
 
 def _spin_cost(phases: list[Phase]) -> float:

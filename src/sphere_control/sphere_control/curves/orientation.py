@@ -96,11 +96,6 @@ class SpinDensity:
             out[k, inside] = phi @ c / ell ** (k + 1)
         return out
 
-    def total_spin(self) -> float:
-        """Return int |sigma| dtau over the window [rad] (on 2001 points; a size for notes)."""
-        t = np.linspace(self.start, self.start + self.length, 2001)
-        return float(np.trapezoid(np.abs(self(t)[0]), t))
-
 
 def basis(u: Vec, m: int, ramp: bool = False, order: int = 2) -> list[Vec]:
     """Return phi_j(u) = ramp(u) sin(j pi u) and its u-derivatives up to ``order``, (n, m) each.
