@@ -466,8 +466,11 @@ def test_running_recorder_receives_every_replayed_message(context, executor, pro
     from rclpy.serialization import serialize_message
     bag, out = tmp_path / 'source', tmp_path / 'rerecorded'
     writer = BagWriter(bag)
+    # depth 1000: the replay publishes with the recorded depth (keep last), so with the default 10
+    # a recorder starved for 0.1 s on a loaded machine could miss samples the writer overwrote;
+    # this test is about matching and acknowledgement, not about that
     writer.add_topic(Topic('/odom', 'nav_msgs/msg/Odometry', definition('nav_msgs/msg/Odometry'),
-                           qos.to_yaml([qos.profile()])))
+                           qos.to_yaml([qos.profile(depth=1000)])))
     t0 = 1_700_000_000_000_000_000
     for k in range(200):
         t = t0 + k * 10_000_000                    # 2 s at 100 Hz
