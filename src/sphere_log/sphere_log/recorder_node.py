@@ -16,16 +16,13 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass, field
 from pathlib import Path
-import re
 import sys
 import threading
 import time
 from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.type_support import check_is_valid_msg_type
 
 from sphere_common import ros_diagnostics
 from sphere_common.errors import BagError
@@ -36,14 +33,10 @@ from sphere_log.bag import qos
 from sphere_log.bag.recover import recover
 from sphere_log.bag.writer import BagWriter, Topic
 from sphere_log.log_params import RECORDER_TABLE
-from sphere_log.playback import absolute_topic
 from sphere_log.receiving import bag_items, DropCounter, ReceiveLoop, Taken
+from sphere_log.ros_raw import RawReader, RECEIVE_PATH
 from sphere_log.schema import definition
-
-try:  # batch take through rcl (C); without it, rclpy's take (slower per message)
-    from sphere_log import _rawio
-except ImportError:  # pragma: no cover - built by setup.py where rcl's headers are
-    _rawio = None
+from sphere_log.topic_filter import TopicFilter
 
 DESCRIPTION = """\
 Record topics into a rosbag2-compatible bag directory (MCAP, profile ros2, cdr messages,
@@ -82,9 +75,8 @@ class RecorderNode(Node):
         self.values = declare_table(self, RECORDER_TABLE)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         v = self.values
-        self.wanted = {absolute_topic(t) for t in v['topics']}
-        self.include = re.compile(v['include_regex']) if v['include_regex'] else None
-        self.exclude = re.compile(v['exclude_regex']) if v['exclude_regex'] else None
+        self.filter = TopicFilter.from_values(v['topics'], v['include_regex'],
+                                              v['exclude_regex'])
         self.recorded: dict[str, Recorded] = {}
         self.skipped: dict[str, str] = {}
         self.error = ''
@@ -93,6 +85,7 @@ class RecorderNode(Node):
         self.stop = threading.Event()
         self.writer: BagWriter | None = None
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.raw = RawReader(self, self.stop, self.fail)
         if not v['output']:
             v['output'] = time.strftime('sphere_bag_%Y_%m_%d-%H_%M_%S')
         try:
@@ -105,20 +98,10 @@ class RecorderNode(Node):
         self.create_timer(v['flush_interval'], self.flush)
         self.create_timer(1.0, self.report)
         self.discover()
-        self._wait_set, self._wait_members = None, ()
-        self.receive = ReceiveLoop(self.lock, self._sources, self._wait, self._take,
+        self.receive = ReceiveLoop(self.lock, self._sources, self.raw.wait, self.raw.take,
                                    self.on_messages, lambda rec: rec.name, self.stop)
         self.reader = threading.Thread(target=self.receive.run, daemon=True)
         self.reader.start()
-
-    def selected(self, name: str) -> bool:
-        if self.exclude is not None and self.exclude.search(name):
-            return False
-        if self.include is not None and self.include.search(name):
-            return True
-        if self.wanted:
-            return name in self.wanted
-        return self.include is None
 
     def fail(self, message: str) -> None:
         """Stop writing, keep running, say why (once in the log, always on /diagnostics)."""
@@ -130,7 +113,7 @@ class RecorderNode(Node):
         if self.writer is None or self.error:
             return
         for name, types in self.get_topic_names_and_types():
-            if name in self.recorded or not self.selected(name):
+            if name in self.recorded or not self.filter.selected(name):
                 continue
             publishers = self.get_publishers_info_by_topic(name)
             if not publishers:
@@ -150,10 +133,7 @@ class RecorderNode(Node):
                 continue
             sub_qos = conv.dict_to_profile(qos.subscription_profile(
                 offered, self.values['queue_depth']))
-            check_is_valid_msg_type(cls)     # loads its type support
-            with self.handle:
-                handle = _rclpy.Subscription(self.handle, cls, name,
-                                             sub_qos.get_c_qos_profile())
+            handle = self.raw.subscribe(name, cls, sub_qos)
             with self.lock:
                 self.recorded[name] = Recorded(name, type_name, cls, handle,
                                                len(publishers) == 1)
@@ -166,44 +146,6 @@ class RecorderNode(Node):
             return ()
         with self.lock:
             return tuple(self.recorded.values())
-
-    def _wait(self, recs: tuple[Recorded, ...], timeout: float) -> None:
-        """Block on an rcl wait set of ``recs`` for at most ``timeout`` [s] (reader thread)."""
-        if self._wait_members != recs:
-            self._wait_set = _rclpy.WaitSet(len(recs), 0, 0, 0, 0, 0, self.context.handle)
-            self._wait_members = recs
-        wait_set = self._wait_set
-        wait_set.clear_entities()
-        for rec in recs:
-            wait_set.add_subscription(rec.handle)
-        try:
-            wait_set.wait(int(timeout * 1e9))
-        except Exception:   # the context is shutting down: stop (what is pending is written)
-            self.stop.set()
-
-    def _take(self, rec: Recorded, limit: int = 20000) -> list:
-        """Take everything queued on one subscription.
-
-        [(data, received ns, source ns, publication sequence)], by one rcl call (``_rawio``) or
-        through rclpy.
-        """
-        try:
-            if _rawio is not None:
-                return _rawio.take_batch(rec.handle.pointer, limit)
-            take, cls, batch = rec.handle.take_message, rec.msg_class, []
-            for _ in range(limit):
-                taken = take(cls, True)
-                if taken is None:
-                    break
-                data, info = taken
-                batch.append((data, info.get('received_timestamp') or 0,
-                              info.get('source_timestamp') or 0,
-                              info.get('publication_sequence_number') or 0))
-            return batch
-        except Exception as exc:  # a destroyed subscription at shutdown
-            if not self.stop.is_set():
-                self.fail(f'cannot take from {rec.name}: {exc}')
-            return []
 
     def on_messages(self, rec: Recorded, batch: list[Taken]) -> None:
         """Count sequence gaps (drops) and write, the lock held (:mod:`sphere_log.receiving`)."""
@@ -233,7 +175,7 @@ class RecorderNode(Node):
         w = self.writer
         values: dict[str, Any] = {'output': self.values['output'],
                                   'topics': len(self.recorded),
-                                  'receive_path': 'rcl batch take' if _rawio else 'rclpy take'}
+                                  'receive_path': RECEIVE_PATH}
         with self.lock:
             self._report_values(w, values)
         if self.error:
@@ -274,7 +216,7 @@ class RecorderNode(Node):
         if self.writer is None:
             return
         for rec in tuple(self.recorded.values()):
-            batch = self._take(rec)
+            batch = self.raw.take(rec)
             if batch and not self.error:
                 with self.lock:
                     self.on_messages(rec, batch)
