@@ -91,11 +91,16 @@ def test_commands_read_by_the_simulator():
 def test_planned_path_and_pose_round_trips(sphere_robot):
     plan = plan_waypoints(np.array([[0.0, 0.0], [0.2, 0.2], [0.4, 0.0]]), sphere_robot)
     table = plan.sample(plan.times(0.05))
-    msg = _cdr(planner.planned_path_to_msg(table, 'odom', planner.goal_to_msg(
-        [], 'odom').header.stamp), Path)
+    start_ns = 12 * 10**9 + 345
+    msg = _cdr(planner.planned_path_to_msg(table, 'odom', start_ns), Path)
     xy, q = planner.planned_path_from_msg(msg)
     np.testing.assert_array_equal(xy, table.position)
     np.testing.assert_array_equal(q, table.quat)
+    # each pose carries its planned time: the plan's start + t, to the nanosecond
+    stamps = [p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in msg.poses]
+    assert stamps == [start_ns + int(round(t * 1e9)) for t in table.t]
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345)
     xy0, q0 = planner.pose_from_msg(planner.pose_to_msg(np.array([1.5, -2.0]), q[3]))
     np.testing.assert_array_equal(xy0, [1.5, -2.0])
     np.testing.assert_array_equal(q0, q[3])
+

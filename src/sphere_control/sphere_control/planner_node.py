@@ -301,13 +301,13 @@ class PlannerNode(Node):
         """Send a started plan's first command at once, then its messages from a helper thread."""
         self.tick_timer.reset()
         self.on_tick()
-        stamp = self.get_clock().now().to_msg()
+        start_ns = int(round(self.goals.execution.t0 * 1e9))   # the plan's t = 0
         self.plan_publisher = threading.Thread(
             target=self.publish_plan, daemon=True,
-            args=(event.plan, event.trajectory_rate, stamp))
+            args=(event.plan, event.trajectory_rate, start_ns))
         self.plan_publisher.start()
 
-    def publish_plan(self, plan: Plan, trajectory_rate: float | None, stamp: Any) -> None:
+    def publish_plan(self, plan: Plan, trajectory_rate: float | None, start_ns: int) -> None:
         """Publish the timed plan (open loop), the planned path and ball trace (helper thread)."""
         if trajectory_rate is not None:
             # (closed loop: the simulator must follow the stream, so no timed plan is sent)
@@ -316,8 +316,9 @@ class PlannerNode(Node):
                 table, self.joints, plan.robot.rotor_inertia, plan.robot.N))
         table = plan.sample(plan.times(1.0 / self.values['command_rate_hz']))
         frame = self.values['frame_id']
-        self.path_pub.publish(conv.planned_path_to_msg(table, frame, stamp))
-        self.trace_pub.publish(conv.ball_trace_to_msg(table, plan.robot.radius, stamp))
+        self.path_pub.publish(conv.planned_path_to_msg(table, frame, start_ns))
+        self.trace_pub.publish(conv.ball_trace_to_msg(table, plan.robot.radius,
+                                                      conv.stamp_from_ns(start_ns)))
 
     # -- commands -----------------------------------------------------------------------------
     def on_tick(self) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import struct
 from typing import Sequence
 
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
@@ -199,19 +199,30 @@ def joint_trajectory_to_msg(table: PlanTable, joints: Sequence[str], rotor_inert
     return msg
 
 
-def planned_path_to_msg(table: PlanTable, frame: str, stamp: object) -> Path:
-    """Return the planned contact path as nav_msgs/Path (positions and orientations)."""
+def planned_path_to_msg(table: PlanTable, frame: str, start_ns: int) -> Path:
+    """Return the planned contact path as nav_msgs/Path (positions and orientations).
+
+    The header is stamped with the plan's start, each pose with its planned time (start + t),
+    so that a viewer can tell where the ball should be when.
+    """
     msg = Path()
     msg.header.frame_id = frame
-    msg.header.stamp = stamp
-    for (x, y), q in zip(table.position, table.quat):
+    msg.header.stamp = stamp_from_ns(start_ns)
+    for t, (x, y), q in zip(table.t, table.position, table.quat):
         pose = PoseStamped()
-        pose.header = msg.header
+        pose.header.frame_id = frame
+        pose.header.stamp = stamp_from_ns(start_ns + int(round(t * 1e9)))
         pose.pose.position.x, pose.pose.position.y = float(x), float(y)
         pose.pose.orientation.w, pose.pose.orientation.x = float(q[0]), float(q[1])
         pose.pose.orientation.y, pose.pose.orientation.z = float(q[2]), float(q[3])
         msg.poses.append(pose)
     return msg
+
+
+def stamp_from_ns(t_ns: int) -> Time:
+    """builtin_interfaces/Time of integer nanoseconds (t_ns >= 0)."""
+    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def planned_path_from_msg(msg: Path) -> tuple[Vec, Vec]:
