@@ -5,7 +5,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PKGS := src/sphere_common src/sphere_control src/sphere_sim src/sphere_log src/sphere_harness
+PKGS := src/sphere_common src/sphere_control src/sphere_sim src/sphere_log src/sphere_harness \
+	src/sphere_viz
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml) \
 	$(wildcard src/*/*/*.c) $(wildcard src/sphere_interfaces/*.* src/sphere_interfaces/*/*.*) \
 	scripts/build_interfaces.py
@@ -40,7 +41,7 @@ test: lint $(STAMP)
 	$(BIN)/python -m pytest -p no:cacheprovider tests
 
 demo: $(STAMP)
-	$(BIN)/python scripts/demo.py
+	$(BIN)/python scripts/demo.py $(DEMO_ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py

@@ -20,29 +20,18 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-import subprocess
 import sys
 import time
 
 import domain_coordinator
 import numpy as np
 
-from sphere_harness.processes import stop_processes
+from sphere_harness.processes import cpu_seconds, start_node, stop_processes
 
 ROOT = Path(__file__).resolve().parent.parent
-BIN = Path(sys.executable).parent
 
 
-def start(exe: str, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([str(BIN / exe), '--ros-args', '--params-file',
-                             str(ROOT / 'config/sphere.yaml'), *args], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far [s]."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+start = start_node
 
 
 def cpu_share(pid: int, spin, seconds: float) -> float:

@@ -58,10 +58,11 @@ def param_tables() -> dict[str, str]:
     from sphere_control.planner_params import PLANNER_TABLE
     from sphere_log.log_params import RECORDER_TABLE, REPLAY_TABLE
     from sphere_sim.sim_params import SIM_TABLE
+    from sphere_viz.viz_params import BRIDGE_TABLE
     n = len(ROBOT_TABLE)
     return {'robot': markdown_table(ROBOT_TABLE), 'planner': markdown_table(PLANNER_TABLE[n:]),
             'sim': markdown_table(SIM_TABLE[n:]), 'recorder': markdown_table(RECORDER_TABLE),
-            'replay': markdown_table(REPLAY_TABLE)}
+            'replay': markdown_table(REPLAY_TABLE), 'bridge': markdown_table(BRIDGE_TABLE[n:])}
 
 
 def _param_tables(text: str) -> str:

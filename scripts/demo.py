@@ -2,7 +2,8 @@
 
 1. Offline: plan the paper's two examples (Sec. 5.1, 5.2), draw Figures 3 and 4, simulate the
    slalom with the full dynamics and draw the tracking and health plot.
-2. Over ROS: start ``sphere_recorder``, ``sphere_sim`` and ``sphere_planner`` as processes with
+2. Over ROS: start ``sphere_recorder``, ``sphere_bridge`` (the Foxglove live view; its URL is
+   printed, nothing waits for a viewer), ``sphere_sim`` and ``sphere_planner`` as processes with
    config/sphere.yaml (isolated DDS domain, sim time), publish a preset goal, wait for
    ``succeeded``, print a summary and shut everything down (also on Ctrl-C). The run is
    recorded into an MCAP bag (``demo_output/<preset>_bag``), described as ``ros2 bag info``
@@ -15,6 +16,7 @@ import argparse
 import os
 from pathlib import Path
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -34,6 +36,18 @@ def run(cmd: list[str]) -> None:
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     if done.returncode != 0:
         raise SystemExit(f'demo: {Path(cmd[0]).name} failed: {done.stderr.strip()}')
+
+
+def free_port(preferred: int) -> int:
+    """Return ``preferred`` if nothing listens on it, else a free port the system picks."""
+    for port in (preferred, 0):
+        with socket.socket() as s:
+            try:
+                s.bind(('0.0.0.0', port))
+            except OSError:
+                continue
+            return s.getsockname()[1]
+    raise SystemExit('demo: no free TCP port for the live view')
 
 
 def offline(out: Path) -> None:
@@ -57,7 +71,7 @@ def offline(out: Path) -> None:
           f'plan; |M| <= {np.sqrt(r["M_x"]**2 + r["M_y"]**2 + r["M_z"]**2).max():.1e}')
 
 
-def online(out: Path, preset: str, timeout: float, source: str) -> None:
+def online(out: Path, preset: str, timeout: float, source: str, hold: float) -> None:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
@@ -81,6 +95,14 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
                                  'exclude_regex:=^/(rosout|parameter_events)$'], cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     time.sleep(0.5)
+    port = free_port(8765)
+    bridge = subprocess.Popen([str(BIN / 'sphere_bridge'), '--ros-args', *params, '-p',
+                               f'port:={port}'], cwd=ROOT, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.STDOUT)
+    print(f'live view: sphere_bridge on port {port}: in the Foxglove app, Open connection -> '
+          f'ws://localhost:{port} (layout: docs/foxglove_layout.json), or open '
+          f'https://app.foxglove.dev/?ds=foxglove-websocket&ds.url=ws://localhost:{port}',
+          flush=True)
     procs = [subprocess.Popen([str(BIN / 'sphere_sim'), '--ros-args', *params,
                                '-p', f'speed_source:={source}'], cwd=ROOT,
                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT),
@@ -100,6 +122,9 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
+            if st.name.endswith('sphere_bridge'):
+                seen['viewers'] = {k.key: k.value for k in st.values}.get(
+                    'connections_total', '0')
             if st.name.endswith('sphere_planner'):
                 kv = {k.key: k.value for k in st.values}
                 seen['state'], seen['message'] = kv.get('state'), st.message
@@ -143,7 +168,10 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
                 raise SystemExit(f'demo: no result after {timeout:.0f} s (planner state '
                                  f'{seen["state"]}: {seen["message"]})')
         elapsed = time.monotonic() - start
-        end = time.monotonic() + 1.5
+        if hold > 0:
+            print(f'holding the stack (and the live view) for {hold:.0f} s; Ctrl-C ends it',
+                  flush=True)
+        end = time.monotonic() + max(1.5, hold)
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         o = seen['odom'].pose.pose
@@ -165,13 +193,15 @@ def online(out: Path, preset: str, timeout: float, source: str) -> None:
               f'({mode.replace("_", " ")}, {source} commands), final orientation error '
               f'{angle:.1e} rad against the plan (free final orientation); peak rotor speed '
               f'{seen["w"]:.1f} rad/s, peak voltage {seen["u"]:.2f} V')
+        print(f'live view: {seen.get("viewers", "0")} Foxglove clients connected during the run')
     finally:
         node.destroy_node()
         ex.shutdown()
         rclpy.try_shutdown(context=ctx)
         stop_processes(procs)
+        stop_processes([bridge])
         stop_processes([recorder])       # the recorder last: it sees everything
-        print('stopped sphere_sim, sphere_planner and sphere_recorder')
+        print('stopped sphere_sim, sphere_planner, sphere_bridge and sphere_recorder')
     if (bag / 'metadata.yaml').exists():
         info = subprocess.run([str(BIN / 'sphere_replay'), '--info', str(bag)], cwd=ROOT,
                               capture_output=True, text=True)
@@ -191,6 +221,9 @@ def main() -> int:
     parser.add_argument('--source', choices=('stream', 'trajectory'), default='stream',
                         help='which planner output drives the simulated rotors: the 100 Hz '
                         'stream of the closed loop (default) or the open loop timed plan')
+    parser.add_argument('--hold', type=float, default=0.0,
+                        help='keep the nodes and the live view running this long after the '
+                        'goal [s] (the demo never waits for a viewer otherwise)')
     args = parser.parse_args()
     out = (ROOT / args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -201,7 +234,7 @@ def main() -> int:
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         os.environ.pop('ROS_LOCALHOST_ONLY', None)
         try:
-            online(out, args.preset, args.timeout, args.source)
+            online(out, args.preset, args.timeout, args.source, args.hold)
         except KeyboardInterrupt:
             print('demo: interrupted; nodes stopped')
             return 130

@@ -13,6 +13,8 @@
   <exec_depend>sphere_log</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- the Foxglove client of the live-view tests and benchmark (PyPI: websockets) -->
+  <exec_depend>python3-websockets</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -12,10 +12,12 @@ from sphere_common.robot import robot_from_flat, RobotParams
 from sphere_control.planner_params import check_planner, PLANNER_TABLE
 from sphere_log.log_params import RECORDER_TABLE, REPLAY_TABLE
 from sphere_sim.sim_params import check_sim, SIM_TABLE
+from sphere_viz.viz_params import BRIDGE_TABLE
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 TABLES = {'sphere_planner': (PLANNER_TABLE, check_planner), 'sphere_sim': (SIM_TABLE, check_sim),
-          'sphere_recorder': (RECORDER_TABLE, None), 'sphere_replay': (REPLAY_TABLE, None)}
+          'sphere_recorder': (RECORDER_TABLE, None), 'sphere_replay': (REPLAY_TABLE, None),
+          'sphere_bridge': (BRIDGE_TABLE, None)}
 GOOD = {'radius': 0.15, 'mass': 3.0, 'inertia': (0.0135, 0.02025, 0.027), 'rotor_inertia': 5.7e-4}
 
 

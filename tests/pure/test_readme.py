@@ -30,7 +30,8 @@ def test_readme_is_short_and_links_its_details():
     readme = (ROOT / 'README.md').read_text()
     assert len(readme.splitlines()) <= 300
     for doc in ('docs/model.md', 'docs/nodes.md', 'docs/parameters.md', 'docs/benchmarks.md',
-                'docs/testing.md', 'docs/recording.md', 'docs/tools.md', 'docs/planning.md'):
+                'docs/testing.md', 'docs/recording.md', 'docs/tools.md', 'docs/planning.md',
+                'docs/live_view.md', 'docs/foxglove_layout.json'):
         assert doc in readme and (ROOT / doc).exists(), doc
 
 

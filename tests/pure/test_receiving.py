@@ -2,6 +2,8 @@
 
 import threading
 
+import pytest
+
 from sphere_log.receiving import bag_items, DropCounter, ReceiveLoop
 
 
@@ -103,3 +105,28 @@ def test_with_nothing_to_read_the_loop_neither_waits_on_rcl_nor_takes():
     loop.stop.set()                         # the idle wait returns at once
     loop.step()
     assert topics.waits == [] and topics.written == []
+
+
+def test_min_period_gathers_messages_into_fewer_takes():
+    """With min_period the loop waits out the rest of the period before it takes again."""
+    topics = FakeTopics(['/a'])
+    now = [100.0]
+    pauses = []
+
+    def pause(seconds):
+        pauses.append(seconds)
+        now[0] += seconds
+    loop = ReceiveLoop(topics.lock, lambda: ('/a',), topics.wait, topics.take, topics.write,
+                       lambda name: name, min_period=0.01, clock=lambda: now[0], pause=pause)
+    topics.publish('/a', 1)
+    loop.step()                     # the first take is at once
+    assert pauses == []
+    now[0] += 0.004
+    topics.publish('/a', 2, 3)
+    loop.step()                     # 4 ms later: waits the other 6 ms, then takes both
+    assert pauses == [pytest.approx(0.006)]
+    now[0] += 0.02
+    topics.publish('/a', 4)
+    loop.step()                     # a period later: at once
+    assert len(pauses) == 1
+    assert topics.written == [('/a', [b'/a1']), ('/a', [b'/a2', b'/a3']), ('/a', [b'/a4'])]

@@ -112,7 +112,17 @@ def processes():
         return p
 
     yield start
+    # SIGINT first, so that every node leaves the graph cleanly: a killed node stays in the
+    # others' graph (and its readers matched to their writers) until its lease runs out, which
+    # can disturb the next test in the same domain
     for p in started:
+        if p.proc.poll() is None:
+            p.proc.send_signal(signal.SIGINT)
+    for p in started:
+        try:
+            p.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            pass
         p.kill()
 
 

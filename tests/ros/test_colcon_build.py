@@ -32,7 +32,8 @@ def test_colcon_build_and_run_installed_executable(tmp_path):
     install = tmp_path / 'install'
     for pkg, exes in (('sphere_control', ('sphere_planner', 'sphere_plan', 'sphere_goal')),
                       ('sphere_sim', ('sphere_sim', 'sphere_simulate')),
-                      ('sphere_log', ('sphere_recorder', 'sphere_replay', 'sphere_plot'))):
+                      ('sphere_log', ('sphere_recorder', 'sphere_replay', 'sphere_plot')),
+                      ('sphere_viz', ('sphere_bridge',))):
         assert (install / pkg / 'share/ament_index/resource_index/packages' / pkg).exists()
         for exe in exes:
             assert (install / pkg / 'lib' / pkg / exe).exists(), exe

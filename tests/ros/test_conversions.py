@@ -104,3 +104,13 @@ def test_planned_path_and_pose_round_trips(sphere_robot):
     np.testing.assert_array_equal(xy0, [1.5, -2.0])
     np.testing.assert_array_equal(q0, q[3])
 
+
+def test_bridge_reads_the_time_of_a_serialized_clock():
+    """sphere_viz.relay.clock_ns against rclpy's serialization of rosgraph_msgs/Clock."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from sphere_viz.relay import clock_ns
+    for sec, nanosec in ((0, 0), (1797326099, 244_000_001), (2**31 - 1, 999_999_999)):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = sec, nanosec
+        assert clock_ns(serialize_message(msg)) == sec * 10**9 + nanosec

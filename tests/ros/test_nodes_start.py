@@ -5,13 +5,15 @@ import rclpy
 
 from tests.ros.conftest import spin_until
 
-NODES = ['sphere_planner', 'sphere_sim', 'sphere_recorder', 'sphere_replay']
+NODES = ['sphere_planner', 'sphere_sim', 'sphere_recorder', 'sphere_replay', 'sphere_bridge']
 
 
 def node_args(exe, tmp_path):
     """Return what each executable needs to start: a fresh output, a bag to play."""
     if exe == 'sphere_recorder':
         return ['-p', f'output:={tmp_path / "bag"}']
+    if exe == 'sphere_bridge':
+        return ['-p', 'port:=0']       # any free port: the tests may run beside a live view
     if exe == 'sphere_replay':
         from rclpy.serialization import serialize_message
         from std_msgs.msg import Float64MultiArray

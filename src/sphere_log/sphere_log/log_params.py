@@ -4,15 +4,23 @@ from __future__ import annotations
 
 from sphere_common.param_table import ParamSpec
 
+
+def topic_selection(verb: str) -> tuple[ParamSpec, ...]:
+    """Return the parameters of :class:`sphere_log.topic_filter.TopicFilter` ("record", ...)."""
+    return (
+        ParamSpec('topics', (), f'topics to {verb}, empty for all [-]', kind='string_array',
+                  read_only=True),
+        ParamSpec('include_regex', '', f'{verb} topics matching this regex too [-]',
+                  kind='string', read_only=True),
+        ParamSpec('exclude_regex', '', f'never {verb} topics matching this regex [-]',
+                  kind='string', read_only=True),
+    )
+
+
 RECORDER_TABLE: tuple[ParamSpec, ...] = (
     ParamSpec('output', '', 'bag directory to create; empty: sphere_bag_<date>-<time> in the '
               'working directory [-]', kind='string', read_only=True),
-    ParamSpec('topics', (), 'topics to record, empty for all [-]', kind='string_array',
-              read_only=True),
-    ParamSpec('include_regex', '', 'record topics matching this regex too [-]', kind='string',
-              read_only=True),
-    ParamSpec('exclude_regex', '', 'never record topics matching this regex [-]',
-              kind='string', read_only=True),
+    *topic_selection('record'),
     ParamSpec('max_bag_size', 0, 'split files above this size, 0 for no split [bytes]',
               kind='integer', low=0),
     ParamSpec('max_bag_duration', 0.0, 'split files longer than this, 0 for no split [s]',

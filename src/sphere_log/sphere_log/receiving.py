@@ -12,7 +12,9 @@ arrival order per topic, as soon as the lock is free. At stop, what is pending i
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 import threading
+import time
 from typing import Any, Callable, Iterable, Sequence
 
 #: one taken message: (serialized data, received ns, source ns, publication sequence number)
@@ -79,6 +81,12 @@ class ReceiveLoop:
     name: Callable[[Any], str]
     stop: threading.Event = field(default_factory=threading.Event)
     pending: dict[str, tuple[Any, list[Taken]]] = field(default_factory=dict)
+    #: shortest time between two takes [s]: 0 takes at once; more lets messages gather in the
+    #: subscriptions' queues and be taken in fewer, larger batches (less CPU per message)
+    min_period: float = 0.0
+    clock: Callable[[], float] = time.monotonic
+    pause: Callable[[float], object] | None = None     #: default: ``stop.wait``
+    last_take: float = -math.inf
 
     def step(self) -> None:
         """Wait once, take from every subscription, and write if the lock is free."""
@@ -87,6 +95,10 @@ class ReceiveLoop:
             self.stop.wait(IDLE_WAIT)
             return
         self.wait(sources, PENDING_WAIT if self.pending else IDLE_WAIT)
+        early = self.last_take + self.min_period - self.clock()
+        if early > 0:
+            (self.pause or self.stop.wait)(early)
+        self.last_take = self.clock()
         for source in sources:
             batch = self.take(source)
             if batch:

@@ -1,0 +1,294 @@
+"""The live view's pure parts: the scene, the relay's time and counts, the layout file."""
+
+import json
+import logging
+from pathlib import Path
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sphere_common.errors import ParameterError
+from sphere_common.rotations import quat_to_matrix
+from sphere_log.topic_filter import TopicFilter
+from sphere_viz import layout, scene
+from sphere_viz.channels import DERIVED
+from sphere_viz.client_health import ClientHealth
+from sphere_viz.relay import clock_ns, log_times, RelayCounts
+
+ROOT = Path(__file__).resolve().parents[2]
+RNG = np.random.default_rng(14)
+AXES = ((0.816496580927726, 0.0, 0.5773502691896258),
+        (-0.408248290463863, 0.7071067811865476, 0.5773502691896258),
+        (-0.408248290463863, -0.7071067811865476, 0.5773502691896258))
+LOOK = scene.RobotLook(0.15, AXES, 550.0, 24.0)
+
+
+def _q(d):
+    return np.array([d['w'], d['x'], d['y'], d['z']])
+
+
+def _v(d):
+    return np.array([d['x'], d['y'], d['z']])
+
+
+@pytest.mark.parametrize('n', [*RNG.normal(size=(20, 3)), (-1.0, 0.0, 0.0), (1.0, 0.0, 0.0),
+                               (-1.0, 1e-12, 0.0)])
+def test_x_to_turns_x_onto_the_direction(n):
+    n = np.asarray(n, dtype=float)
+    q = scene.x_to(n)
+    assert abs(np.linalg.norm(q) - 1.0) < 1e-12
+    np.testing.assert_allclose(quat_to_matrix(q) @ [1.0, 0.0, 0.0], n / np.linalg.norm(n),
+                               atol=1e-9)
+
+
+def test_transform_is_the_odometry_and_the_ball_turns_with_it():
+    s = scene.LiveScene(LOOK)
+    assert s.transform() is None and s.ball() is None and s.tracking() is None
+    q = RNG.normal(size=4)
+    q /= np.linalg.norm(q)
+    s.on_odometry(12_345_678_901, (0.25, -0.5, 0.15), q, 'odom', 'base_link')
+    tf = s.transform()
+    assert tf['timestamp'] == {'sec': 12, 'nsec': 345_678_901}
+    assert (tf['parent_frame_id'], tf['child_frame_id']) == ('odom', 'base_link')
+    np.testing.assert_array_equal(_v(tf['translation']), [0.25, -0.5, 0.15])
+    np.testing.assert_array_equal(_q(tf['rotation']), q)       # unchanged, to the last digit
+    ball = s.ball()['entities'][0]
+    assert ball['frame_id'] == 'base_link' and ball['frame_locked']
+    # body axes e1, e2, e3 drawn from the centre along x, y, z of base_link
+    for k, arrow in enumerate(ball['arrows']):
+        np.testing.assert_allclose(quat_to_matrix(_q(arrow['pose']['orientation']))[:, 0],
+                                   np.eye(3)[k], atol=1e-12)
+    # a quaternion that is not unit is normalised; NaN odometry is ignored
+    s.on_odometry(2, (0.0, 0.0, 0.15), 2.0 * q, 'odom', 'base_link')
+    np.testing.assert_allclose(_q(s.transform()['rotation']), q, atol=1e-15)
+    s.on_odometry(3, (np.nan, 0.0, 0.15), q, 'odom', 'base_link')
+    assert s.transform()['timestamp'] == {'sec': 0, 'nsec': 2}
+
+
+def test_speed_bars_point_along_the_rotor_axes_and_scale_with_the_limit():
+    s = scene.LiveScene(LOOK)
+    s.on_odometry(1, (0.0, 0.0, 0.15), (1.0, 0.0, 0.0, 0.0), 'odom', 'base_link')
+    speeds = np.array([275.0, -550.0, 2000.0])
+    s.on_rotor_speeds(speeds)
+    cubes = s.ball()['entities'][0]['cubes']
+    for cube, w, n in zip(cubes, speeds, np.array(AXES)):
+        direction = np.sign(w) * n
+        np.testing.assert_allclose(quat_to_matrix(_q(cube['pose']['orientation']))[:, 0],
+                                   direction, atol=1e-12)
+        length = min(abs(w) / 550.0, 1.2) * 0.9 * 0.15      # clipped past 120 % of the limit
+        assert cube['size']['x'] == pytest.approx(length, rel=1e-12)
+        np.testing.assert_allclose(_v(cube['pose']['position']), direction * length / 2,
+                                   atol=1e-15)
+    assert cubes[0]['color']['r'] == pytest.approx(1.0) and cubes[1]['color']['g'] == 0.0
+    rotors = s.rotors()
+    assert rotors['fraction_of_limit'] == pytest.approx([0.5, 1.0, 2000 / 550])
+    assert rotors['speed_limit'] == 550.0 and rotors['negative_voltage_limit'] == -24.0
+
+
+def test_tracking_error_against_the_timed_plan_and_the_path():
+    """A plan along x at 0.1 m/s from t = 10 s; the ball 3 mm to the side and 5 mm behind."""
+    s = scene.LiveScene(LOOK)
+    t = np.linspace(0.0, 10.0, 101)
+    xy = np.column_stack([0.1 * t, np.zeros_like(t)])
+    s.on_plan(xy, 10.0 + t, 'odom')
+    s.on_odometry(14_000_000_000, (0.4 - 0.005, 0.003, 0.15), (1, 0, 0, 0), 'odom', 'base_link')
+    out = s.tracking()
+    assert out['error'] == pytest.approx(np.hypot(0.005, 0.003), rel=1e-12)
+    assert out['cross_track'] == pytest.approx(0.003, rel=1e-12)
+    assert out['distance_to_goal'] == pytest.approx(np.hypot(1.0 - 0.395, 0.003), rel=1e-12)
+    # before the plan's start: its first pose; poses without times: no time-based error
+    s.on_odometry(5_000_000_000, (0.0, 0.002, 0.15), (1, 0, 0, 0), 'odom', 'base_link')
+    assert s.tracking()['error'] == pytest.approx(0.002, rel=1e-12)
+    s.on_plan(xy, None, 'odom')
+    assert s.tracking()['error'] is None and s.tracking()['cross_track'] == pytest.approx(0.002)
+    json.dumps(s.tracking(), allow_nan=False)       # JSON without NaN: the app reads it
+
+
+def trace_points(updates):
+    """Return the trace a viewer holds after these floor updates (deletions applied)."""
+    chunks = {}
+    for update in updates:
+        for d in update['deletions']:
+            chunks.pop(d['id'], None)
+        for e in update['entities']:
+            if e['id'].startswith('trace/'):
+                chunks[e['id']] = [(p['x'], p['y'], p['z']) for p in e['lines'][0]['points']]
+    out = []
+    for name in sorted(chunks, key=lambda n: int(n.split('/')[1])):
+        out += chunks[name][1:] if out and out[-1] == chunks[name][0] else chunks[name]
+    return out
+
+
+def test_trace_keeps_spaced_points_and_the_floor_draws_it_with_the_plan():
+    s = scene.LiveScene(LOOK, trace_length=50, trace_spacing=0.01)
+    assert s.floor() is None
+    for k in range(200):
+        s.on_odometry(k, (0.001 * k, 0.0, 0.15), (1, 0, 0, 0), 'odom', 'base_link')
+    assert 18 <= len(s.trace) <= 20 and s.trace[1][0] - s.trace[0][0] >= 0.01 - 1e-12
+    for k in range(200, 2000):
+        s.on_odometry(k, (0.001 * k, 0.0, 0.15), (1, 0, 0, 0), 'odom', 'base_link')
+    xs = np.array(s.trace)[:, 0]
+    assert len(xs) == 50 and xs[-1] > 1.98 and np.all(np.diff(xs) >= 0.01 - 1e-12)
+    s.on_plan(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, np.nan], [2.0, 1.0]]), None, 'map')
+    entities = {e['id']: e for e in s.floor()['entities']}
+    assert entities['planned_path']['frame_id'] == 'map'
+    assert len(entities['planned_path']['lines'][0]['points']) == 3     # the NaN pose dropped
+    assert trace_points([s.floor()]) == list(s.trace)
+    assert not s.floor_changed
+
+
+def test_floor_updates_send_only_what_grew_and_delete_what_fell_out():
+    """A viewer that takes every update (and one that takes a full one) holds the trace."""
+    s = scene.LiveScene(LOOK, trace_length=3 * scene.TRACE_CHUNK + 17, trace_spacing=0.001)
+    s.on_plan(np.array([[0.0, 0.0], [5.0, 0.0]]), None, 'odom')
+    updates = []
+    for k in range(12 * scene.TRACE_CHUNK):
+        s.on_odometry(k, (0.002 * k, 0.01 * np.sin(k), 0.15), (1, 0, 0, 0), 'odom', 'base_link')
+        if k % 37 == 0:
+            update = s.floor(full=False)
+            updates.append(update)
+            # an update carries at most the chunk that grew and one new one, the plan once
+            assert len([e for e in update['entities'] if e['id'].startswith('trace/')]) <= 2
+            assert ('planned_path' in {e['id'] for e in update['entities']}) == (k == 0)
+    updates.append(s.floor(full=False) or {'deletions': [], 'entities': []})
+    # the viewer holds the kept trace, and of the oldest chunk what has fallen out of it since
+    held, kept = trace_points(updates), list(s.trace)
+    assert held[-len(kept):] == kept and len(held) - len(kept) < scene.TRACE_CHUNK
+    held = trace_points([s.floor(full=True)])
+    assert held[-len(kept):] == kept and len(held) - len(kept) < scene.TRACE_CHUNK
+    deleted = {d['id'] for u in updates for d in u['deletions']}
+    assert len(deleted) >= 8 and all(d.startswith('trace/') for d in deleted)
+
+
+def test_polyline_distance_closed_forms():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    assert scene.polyline_distance(np.array([0.5, -0.2]), square) == pytest.approx(0.2)
+    assert scene.polyline_distance(np.array([1.3, 0.5]), square) == pytest.approx(0.3)
+    assert scene.polyline_distance(np.array([-3.0, -4.0]), square) == pytest.approx(5.0)
+    assert scene.polyline_distance(np.array([1.0, 2.0]), square[:1]) == pytest.approx(
+        np.sqrt(5.0))
+
+
+@pytest.mark.parametrize('sec, nsec', [(0, 0), (12, 999_999_999), (2**31 - 1, 5)])
+def test_clock_from_cdr_both_byte_orders(sec, nsec):
+    little = b'\x00\x01\x00\x00' + struct.pack('<iI', sec, nsec)
+    big = b'\x00\x00\x00\x00' + struct.pack('>iI', sec, nsec)
+    assert clock_ns(little) == clock_ns(big) == sec * 10**9 + nsec
+
+
+def test_clock_from_cdr_rejects_what_is_not_a_clock():
+    assert clock_ns(b'\x00\x01\x00\x00\x01') is None
+    assert clock_ns(b'\x07\x01\x00\x00' + struct.pack('<iI', 1, 2)) is None
+    assert clock_ns(b'\x00\x01\x00\x00' + struct.pack('<iI', 1, 10**9)) is None
+    assert clock_ns(b'\x00\x01\x00\x00' + struct.pack('<iI', -1, 0)) is None
+
+
+def test_message_times_and_drop_counts():
+    batch = [(b'a', 100, 90, 1), (b'b', 0, 95, 2), (b'c', 120, 110, 5)]
+    assert log_times(batch, None) == [100, 95, 120]
+    assert log_times(batch, 7_000) == [7_000] * 3
+    counts = RelayCounts()
+    counts.count(batch, single_publisher=True)
+    assert (counts.messages, counts.drops.drops) == (3, 2)
+    counts.count([(b'd', 1, 1, 9)], single_publisher=False)    # several publishers: no gaps
+    assert (counts.messages, counts.drops.drops) == (4, 2)
+
+
+def test_client_health_counts_what_the_server_logs():
+    health = ClientHealth()
+    logger = logging.getLogger('foxglove.test_client_health')
+    health.attach(logger.name)
+    try:
+        logger.info('Registered client 127.0.0.1:5000')
+        logger.info('Registered client 127.0.0.1:5001')
+        logger.info('outbox for client 127.0.0.1:5001 full')
+        logger.info('outbox for client 127.0.0.1:5001 full')
+        logger.warning('Client 127.0.0.1:5000 attempted to subscribe to unknown channel: 9')
+        logger.info('Unregistered client 127.0.0.1:5000')
+        logger.debug('ignored')
+    finally:
+        health.detach(logger.name)
+    snap = health.snapshot()
+    assert snap['clients_connected'] == 1 and snap['connections_total'] == 2
+    assert snap['slow_client_reports'] == 2 and snap['slow_clients'] == '127.0.0.1:5001'
+    assert snap['server_problems'] == 1 and 'unknown channel' in snap['last_server_problem']
+
+
+def test_topic_filter():
+    everything = TopicFilter.from_values([], '', '')
+    assert everything.selected('/odom') and everything.selected('/rosout')
+    listed = TopicFilter.from_values(['odom', '/clock'], '', '^/clock$')
+    assert listed.selected('/odom') and not listed.selected('/clock')
+    assert not listed.selected('/joint_states')
+    regex = TopicFilter.from_values([], '^/sphere', '')
+    assert regex.selected('/sphere/x') and not regex.selected('/odom')
+    with pytest.raises(ParameterError, match='include_regex'):
+        TopicFilter.from_values([], '(', '')
+
+
+def test_layout_file_is_the_generated_one_and_names_real_topics():
+    """docs/foxglove_layout.json is what sphere_viz.layout writes; every panel is placed."""
+    assert (ROOT / 'docs/foxglove_layout.json').read_text() == layout.text()
+    data = layout.layout()
+    placed = []
+
+    def walk(node):
+        if isinstance(node, str):
+            placed.append(node)
+        else:
+            walk(node['first'])
+            walk(node['second'])
+    walk(data['layout'])
+    assert sorted(placed) == sorted(data['configById'])
+    kinds = {panel_id.split('!')[0] for panel_id in placed}
+    assert kinds == {'3D', 'Plot', 'DiagnosticSummary', 'RawMessages'}
+    stack_topics = {'/joint_states', layout.VOLTAGE_TOPIC, '/odom', '/diagnostics'}
+    for panel in data['configById'].values():
+        for series in panel.get('paths', []):
+            topic = series['value'].split('.')[0]
+            assert topic in DERIVED or topic in stack_topics, topic
+    assert set(data['configById']['3D!sphere']['topics']) >= {scene.BALL_TOPIC,
+                                                              scene.FLOOR_TOPIC}
+
+
+CHILD = """
+import json, os, sys, threading
+from sphere_viz.priority import lower_priority
+def state(tid):
+    return [os.sched_getscheduler(tid), os.getpriority(os.PRIO_PROCESS, tid)]
+before = state(0)
+ready, done = threading.Event(), threading.Event()
+old = threading.Thread(target=lambda: (ready.set(), done.wait()))
+old.start()
+ready.wait()
+count = lower_priority(sys.argv[1])
+new = []
+later = threading.Thread(target=lambda: new.append(state(0)))
+later.start()
+later.join()
+states = [state(int(t)) for t in os.listdir('/proc/self/task')] + new
+done.set()
+old.join()
+print(json.dumps({'before': before, 'count': count, 'states': states}))
+"""
+
+
+def test_lower_priority_sets_every_thread_and_new_threads_inherit_it():
+    """In a child process: every running thread set, and a thread started afterwards too."""
+    out = subprocess.run([sys.executable, '-c', CHILD, 'low'], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    policy, nice = data['before']
+    assert data['count'] >= 2
+    assert all(state == [policy, min(19, nice + 10)] for state in data['states']), data
+
+
+def test_lower_priority_refuses_an_unknown_mode():
+    from sphere_viz.priority import lower_priority
+    with pytest.raises(ValueError, match='low or normal'):
+        lower_priority('idle')
+    assert lower_priority('normal') == 0
