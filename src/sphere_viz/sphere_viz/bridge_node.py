@@ -277,10 +277,15 @@ class BridgeNode(Node):
             self.derived[topic].log(message, log_time=_ns(message))
 
     def publish_scene(self) -> None:
+        """Send the ball, its transform and the plot channels (built only for a listener)."""
         s = self.scene
+        build = ((scene.TRANSFORM_TOPIC, s.transform), (scene.BALL_TOPIC, s.ball),
+                 (scene.TRACKING_TOPIC, s.tracking), (scene.ROTORS_TOPIC, s.rotors))
+        wanted = [(topic, make) for topic, make in build if self.derived[topic].has_sinks()]
+        if not wanted:
+            return
         with self.scene_lock:
-            messages = ((scene.TRANSFORM_TOPIC, s.transform()), (scene.BALL_TOPIC, s.ball()),
-                        (scene.TRACKING_TOPIC, s.tracking()), (scene.ROTORS_TOPIC, s.rotors()))
+            messages = [(topic, make()) for topic, make in wanted]
         for topic, message in messages:
             self._send(topic, message)
 
