@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from sphere_control.execution import Execution, Feedback
-from sphere_control.feedback import Gains, measured_motion, Measurement, REST_MOTION, Tracker
+from sphere_control.feedback import Gains, LAMBDA_MIN, measured_motion, Measurement
+from sphere_control.feedback import REST_MOTION, RestAverage, Tracker
 from sphere_control.planning import plan_waypoints, PlanOptions
 from sphere_harness.closed_loop import PATH, run
 from sphere_sim.dynamics import momentum_fixed, rest_state, rotation
@@ -58,8 +59,13 @@ def test_saturation_is_clipped_and_reported(sphere_robot):
     assert np.abs(w).max() == pytest.approx(sphere_robot.rotor_speed_limit)
     assert np.abs(u).max() <= sphere_robot.voltage_limit
     assert ex.saturated == 1
-    ex.command(ex.duration + 1.0, far)
+    # the plan's clock runs at LAMBDA_MIN at least, so the goal ends (missed) in bounded time
+    t = 0.5
+    while ex.state == 'executing' and t < 0.5 + ex.duration / LAMBDA_MIN + 1.0:
+        t += 0.01
+        ex.command(t, replace(far, t=t))
     assert ex.state == 'aborted' and 'saturated in' in ex.message
+    assert 'slowed down along the path' in ex.message
     assert ex.holding
 
 
@@ -161,3 +167,121 @@ def test_a_goal_counts_as_reached_only_at_rest_until_the_settle_time_is_over(sph
     assert at_goal(t_end + 0.1, measured_motion(0.004, 0.0, 0.001)).state == 'succeeded'
     assert at_goal(t_end + 0.1, REST_MOTION / 2).state == 'succeeded'
     assert at_goal(t_end + 1.1, 2 * REST_MOTION).state == 'succeeded'
+
+
+def _random_quats(n, seed):
+    q = np.random.default_rng(seed).normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize('scenario', ['resistance', 'noise'])
+def test_arbitrary_required_orientations_within_half_a_degree(scenario):
+    """Meet issue 12's closed-loop target on the two hardest scenarios, orientations not picked.
+
+    Rolling resistance leaves momentum in the rotors that the plan's 20 % reserve cannot hold
+    near the end (the rotors would saturate and the ball leave its path by centimetres and
+    tens of degrees): path-velocity control slows the ball along its path instead. With noise
+    (and 2-4), the end is judged from the pose averaged at rest. The simulator judges: within
+    1 mm of the goal and 0.5 degree of the required orientation.
+    """
+    for q in _random_quats(2, 11):
+        out = run(scenario, 'closed_loop', qf=q)
+        assert out.final_position_error <= 1e-3, out
+        assert out.final_orientation_error <= np.radians(0.5), out
+        assert out.saturated_ticks == 0, out
+    if scenario == 'resistance':
+        assert out.slowed_ticks > 0 and out.min_rate < 1.0
+
+
+def test_path_velocity_control_slows_the_plan_instead_of_clipping(sphere_robot):
+    """Stay within the speed limit by slowing the plan's clock when the rotors hold momentum.
+
+    The measured rotors already hold a large momentum (as a rolling resistance leaves): the
+    plan's K would need more than the limit. The command stays within SPEED_MARGIN of the
+    limit unclipped, the plan's clock runs slower (tau advances less than the node clock), and
+    once the momentum is gone the rate recovers to 1 at LAMBDA_RECOVERY per second.
+    """
+    from sphere_control.feedback import LAMBDA_RECOVERY, SPEED_MARGIN
+    plan = plan_waypoints(PATH, sphere_robot)
+    dt = 0.01
+    tracker = Tracker(plan, 0.0, dt, Gains(position=0.0, integral=0.0, orientation=0.0,
+                                           heading=0.0))
+    t = 0.5 * plan.duration
+    tab = plan.sample(np.array([t]))
+    w_plan = tab.rotor_speed[0]
+    limit = sphere_robot.rotor_speed_limit
+    k = int(np.argmax(np.abs(w_plan)))
+    held = w_plan.copy()
+    # momentum stored in the busiest rotor: the plan's K would need 1.2 times its limit
+    held[k] += np.sign(w_plan[k]) * (1.2 * limit - abs(w_plan[k]))
+    m = Measurement(t, tab.position[0], tab.quat[0], tab.omega[0], held, 1.0)
+    w, _, saturated = tracker.command(t, m)
+    assert tracker.rate < 1.0 and not saturated
+    assert np.abs(w).max() <= SPEED_MARGIN * limit * (1 + 1e-4)   # affine to first order
+    tau = tracker.tau
+    tracker.command(t + dt, replace(m, t=t + dt))
+    assert tracker.tau - tau < dt           # the plan's clock runs slower than the node's
+    rates = []
+    for j in range(2, 200):
+        s = t + j * dt
+        ref = plan.sample(np.array([tracker.plan_time(s)]))
+        tracker.command(s, Measurement(s, ref.position[0], ref.quat[0], ref.omega[0],
+                                       ref.rotor_speed[0], 1.0))
+        rates.append(tracker.rate)
+    assert rates[-1] == 1.0
+    assert np.all(np.diff(rates) <= LAMBDA_RECOVERY * dt + 1e-12)
+
+
+def test_the_mean_at_rest_is_better_than_one_sample_and_starts_again_on_motion():
+    """RestAverage: sigma / sqrt(n) where one sample is sigma off; needs 150 (sigma/tol)^2."""
+    rng = np.random.default_rng(5)
+    q_true = np.array([0.8, 0.36, 0.3, 0.3741657])
+    q_true /= np.linalg.norm(q_true)
+    sigma, tol = np.radians(0.5), np.radians(0.5)
+    avg = RestAverage()
+    from sphere_common.rotations import angle_between, quat_multiply, rotvec_to_quat
+    singles = []
+    for _ in range(300):
+        q = quat_multiply(rotvec_to_quat(rng.normal(0.0, sigma, 3)), q_true)
+        q = -q if rng.random() < 0.5 else q          # either sign of the same rotation
+        singles.append(angle_between(q_true, q))
+        avg.add(Measurement(0.0, np.array([1.0, 2.0]) + rng.normal(0, 1e-3, 2), q, np.zeros(3),
+                            np.zeros(3), 0.0, 1e-3, sigma), 0.005, tol)
+    assert avg.needed == 150 and avg.ready
+    xy, q = avg.pose()
+    assert angle_between(q_true, q) < 0.2 * np.median(singles)
+    assert np.linalg.norm(xy - [1.0, 2.0]) < 3e-4
+    avg.add(Measurement(0.0, xy, q, np.zeros(3), np.zeros(3), 2 * REST_MOTION), 0.005, tol)
+    assert avg.count == 0 and not avg.ready
+
+
+def test_a_held_ball_comes_to_rest_with_odometry_slower_than_the_commands(sphere_robot):
+    """Hold the goal exactly when every other command sees a 10 ms old measurement.
+
+    Odometry at 50 Hz, commands at 100 Hz, as over ROS: the reference for a measurement is the
+    plan at the measurement's own time, held at the end once the plan's clock got there (taken
+    before the end, it alternated between two points 8 um apart and the held ball never came
+    to rest). Judged by the simulator: at rest at the goal to 1e-9.
+    """
+    from sphere_sim.dynamics import Floor
+    from sphere_sim.realtime import RealTimeSim, SimSettings
+    square = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.3], [0.0, 0.3]])
+    ex = Execution()
+    plan = ex.start(square, square[0], np.array([1.0, 0, 0, 0]), None, sphere_robot,
+                    PlanOptions(), 0.0, Feedback(Gains(), 0.01, 3.0))
+    sim = RealTimeSim(sphere_robot, Floor(), SimSettings(
+        input_mode='speed', stream_follow='ideal', physics_rate_hz=1000.0, command_timeout=0.0))
+    t, m = 0.0, None
+    for k in range(int(round((plan.duration + 8.0) / 0.01))):
+        if k % 2 == 0:
+            y = sim.y
+            m = Measurement(t, y[0:2].copy(), y[2:6] / np.linalg.norm(y[2:6]), y[6:9].copy(),
+                            y[12:15].copy(), 0.0)
+        command = ex.command(t, m)
+        if command is not None:
+            sim.command_speeds(command[0])
+        sim.advance(0.01)
+        t += 0.01
+    assert ex.state == 'succeeded'
+    assert np.linalg.norm(sim.y[0:2] - square[-1]) < 1e-9
+    assert np.linalg.norm(sim.y[6:9]) < 1e-9

@@ -343,3 +343,30 @@ def test_a_reached_required_orientation_succeeds_with_its_error(sphere_robot):
     assert h.run_until(lambda: not rec.active, xy=LINE[-1], quat=_off(q_req, 0.2))
     assert rec.state == GoalState.SUCCEEDED and rec.corrections == 0
     assert '0.20 deg off the required one' in rec.message
+
+
+def test_a_required_orientation_is_judged_from_the_pose_averaged_at_rest(sphere_robot):
+    """Judge the end from the mean of the noisy odometry at rest, not from one sample.
+
+    The fake ball is at the goal, at rest, 0.2 degree off the required orientation; its
+    odometry jitters by 0.5 degree per angle (declared in its covariance). One sample is
+    0.5-1.5 degrees off, more than the tolerance; the goal waits for the samples the average
+    needs (150 (sigma / tolerance)^2) and succeeds without a corrective loop, with the mean's
+    error (0.2 degree, to 0.1).
+    """
+    h, rec, q_req = _required_goal(sphere_robot)
+    rng = np.random.default_rng(3)
+    q_true = _off(q_req, 0.2)
+    sigma = np.radians(0.5)
+    samples = 0
+    while rec.active and h.now < 60.0:
+        q = quat_multiply(rotvec_to_quat(rng.normal(0.0, sigma, 3)), q_true)
+        h.ex.on_odometry(OdomSample(h.now, np.asarray(LINE[-1], float), q, np.zeros(3), 0.0,
+                                    h.now, 0.0, sigma))
+        h.tick()
+        samples += h.ex.execution.tracker is not None and h.ex.execution.tracker.ended_at \
+            is not None
+    assert rec.state == GoalState.SUCCEEDED and rec.corrections == 0, rec.message
+    assert samples >= 150
+    error = float(rec.message.split('orientation ')[1].split(' deg')[0])
+    assert abs(error - 0.2) < 0.1, rec.message

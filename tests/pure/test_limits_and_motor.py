@@ -139,3 +139,27 @@ class _VoltageView:
 class _Swap:
     def __init__(self, rotor_speed):
         self.rotor_speed = rotor_speed
+
+
+def test_first_crossing_is_exact_when_the_quadratic_term_is_tiny():
+    """The voltage bound of a time-scaled phase: |a x^2 + b x| <= U up to x, x = 1 / T.
+
+    Against brute force on random coefficients over 17 decades of a; and the case that went
+    wrong with the textbook root formula: a plan cruising at its rotor-speed limit has
+    a ~ 1e-15 next to b ~ 40, and the bound is U / |b| (it came out 20 % tighter).
+    """
+    from sphere_control.timing import first_crossing
+    rng = np.random.default_rng(1)
+    for _ in range(500):
+        a = rng.normal(size=3) * 10.0 ** rng.uniform(-15, 2, 3)
+        b = rng.normal(size=3) * 10.0 ** rng.uniform(-3, 2, 3)
+        x = first_crossing(a, b, 19.2)
+        xs = np.linspace(0.0, 1.5 * x if np.isfinite(x) else 1e3, 20001)
+        load = np.abs(a[None] * xs[:, None] ** 2 + b[None] * xs[:, None]).max(axis=1)
+        over = xs[load > 19.2 * (1 + 1e-9)]
+        if np.isfinite(x):
+            assert over.size and abs(over.min() - x) <= 2 * xs[1], (a, b, x)
+        else:
+            assert not over.size
+    a, b = np.array([-1.3e-14, 0.0, 1.1e-15]), np.array([-37.98, 0.0, 37.98])
+    assert first_crossing(a, b, 19.2) == pytest.approx(19.2 / 37.98, rel=1e-12)

@@ -95,13 +95,13 @@ def test_non_orthogonal_rotor_axes(sphere_robot):
 def test_time_optimal_plan_follows_dynamics(sphere_robot, qf):
     """A time-optimal plan (the default law), free and with a spin spread along the roll.
 
-    Its law is a quintic Hermite spline in time (C2 at knots 0.5 % of the phase apart), which
-    the simulator's adaptive integrator follows to about 1e-7 of the path length, not 1e-9
-    as for the analytic fixed shapes.
+    Its law is the phase-plane solution smoothed by an exact convolution (C4 in time), which
+    the simulator's adaptive integrator follows along the whole plan to 1e-8 of the path
+    length (the fixed shapes: 1e-9 here).
     """
     plan = plan_waypoints(SQUARE[:2], sphere_robot, qf=qf)
     assert all(p.profile.name == 'topp' for p in plan.phases)
-    check(plan, tol_rel=1e-6, rtol=1e-11)
+    check(plan, tol_rel=1e-8, rtol=1e-12)
 
 
 def test_a_barely_long_enough_path_falls_back_and_says_so(sphere_robot):

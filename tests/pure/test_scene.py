@@ -259,9 +259,18 @@ import json, os, sys, threading
 from sphere_viz.priority import lower_priority
 def state(tid):
     return [os.sched_getscheduler(tid), os.getpriority(os.PRIO_PROCESS, tid)]
+def listed():
+    # a thread just joined may still be listed for a moment, then vanish
+    out = []
+    for t in os.listdir('/proc/self/task'):
+        try:
+            out.append(state(int(t)))
+        except ProcessLookupError:
+            pass
+    return out
 before = state(0)
 ready, done = threading.Event(), threading.Event()
-old = threading.Thread(target=lambda: (ready.set(), done.wait()))
+old = threading.Thread(target=lambda: (ready.set(), done.wait()), daemon=True)
 old.start()
 ready.wait()
 count = lower_priority(sys.argv[1])
@@ -269,8 +278,10 @@ new = []
 later = threading.Thread(target=lambda: new.append(state(0)))
 later.start()
 later.join()
-states = [state(int(t)) for t in os.listdir('/proc/self/task')] + new
-done.set()
+try:
+    states = listed() + new
+finally:
+    done.set()
 old.join()
 print(json.dumps({'before': before, 'count': count, 'states': states}))
 """

@@ -48,7 +48,7 @@ def test_plan_path_simulate_and_plot(tmp_path):
     plan = tmp_path / 'plan.csv'
     done = tool('sphere_plan', '--params', 'config/sphere.yaml', '--path', path,
                 '--initial-orientation', '0.8,0.6,0,0', '--final-orientation', '0,0,0,1',
-                '--dt', '0.01', '--out', plan)
+                '--dt', '0.001', '--out', plan)
     assert done.returncode == 0, done.stderr
     header, rows = read(plan)
     phases = [r[1] for r in rows]
@@ -64,7 +64,9 @@ def test_plan_path_simulate_and_plot(tmp_path):
                   'K_1', 'K_2', 'K_3', 'w_1', 'w_2', 'w_3', 'M_x', 'M_y', 'M_z', 'slip']
     xy_plan = np.array([[float(r[2]), float(r[3])] for r in rows])
     xy_run = np.array([[float(r[1]), float(r[2])] for r in rr])
-    assert np.abs(xy_plan - xy_run).max() < 1e-5
+    # sampled at 1 kHz, the plan is followed to 1e-8 of its length (issue 12's target)
+    length = np.hypot(*np.diff(xy_plan, axis=0).T).sum()
+    assert np.abs(xy_plan - xy_run).max() < 1e-8 * length
     from sphere_log.figures import DPI, KINDS, SIZES
     for kind in KINDS:
         png = tmp_path / f'{kind}.png'

@@ -61,6 +61,8 @@ PLANNER_CHECKS = {
     'feedback.heading_gain': (1.5, lambda n: _goal(n).feedback.gains.heading == 1.5),
     'feedback.max_correction': (0.1, lambda n: _goal(n).feedback.gains.max_correction == 0.1),
     'feedback.orientation_gain': (0.5, lambda n: _goal(n).feedback.gains.orientation == 0.5),
+    'feedback.rotor_time_constant': (
+        0.02, lambda n: _goal(n).feedback.gains.rotor_time_constant == 0.02),
     'orientation_tolerance_deg': (5.0, lambda n: abs(
         _goal(n).feedback.orientation_tolerance - np.radians(5.0)) < 1e-12),
     'settle_time': (7.0, lambda n: _goal(n).feedback.settle_time == 7.0),

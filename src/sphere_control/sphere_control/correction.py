@@ -38,6 +38,16 @@ def orientation_error(q: ArrayLike, q_required: ArrayLike) -> float:
     return angle_between(q_required, q)
 
 
+def orientation_reached(error: float, uncertainty: float, tolerance: float) -> bool:
+    """Say whether a measured final orientation error counts as within the tolerance.
+
+    ``uncertainty`` is the rms error of the measurement (of the pose averaged at rest,
+    :attr:`sphere_control.feedback.RestAverage.angle_uncertainty`): the error must be within
+    the tolerance with two of them to spare, so that the true error is within it too.
+    """
+    return error + 2.0 * uncertainty <= tolerance
+
+
 def loop_path(goal: ArrayLike, direction: ArrayLike, ball_radius: float) -> Vec:
     """Return waypoints (n, 2) once round a circle through ``goal``, leaving along ``direction``.
 

@@ -16,10 +16,15 @@ States: ``idle``, ``executing``, ``stopping`` (a stop ramp asked for by :meth:`E
 - A command that is not finite or exceeds a limit is never returned: the execution aborts and
   ramps to zero.
 - Closed loop (``start(..., feedback=...)``): the commands come from a
-  :class:`sphere_control.feedback.Tracker` fed with measurements; after the plan's time the
+  :class:`sphere_control.feedback.Tracker` fed with measurements; after the plan's time (the
+  end of the plan's own clock, which runs slower while the rotors are at their limit) the
   tracker holds the goal until the ball is within ``tolerance`` of it and at rest, or
-  ``settle_time`` has passed (``succeeded`` or, missed, ``aborted``); then it keeps holding the
-  ball there (station keeping: after a push the rotors must keep K = M) until the next goal.
+  ``settle_time`` has passed (``succeeded`` or, missed, ``aborted``); then it keeps holding
+  the ball there (station keeping: after a push the rotors must keep K = M) until the next
+  goal. Meanwhile the pose is averaged while the ball is at rest
+  (:class:`sphere_control.feedback.RestAverage`, :meth:`Execution.rest_pose`); a plan that
+  ends in a required orientation waits for that average (past the settle time if the ball is
+  at rest), so that the goal is judged, and a corrective loop planned, from it.
 """
 
 from __future__ import annotations
@@ -32,7 +37,8 @@ from numpy.typing import ArrayLike, NDArray
 from sphere_common.robot import RobotParams
 from sphere_control.correction import ORIENTATION_TOLERANCE
 from sphere_control.curves.waypoints import clean_points
-from sphere_control.feedback import at_rest, Gains, Measurement, Tracker
+from sphere_control.feedback import at_rest, Gains, Measurement, RestAverage
+from sphere_control.feedback import samples_needed, Tracker
 from sphere_control.maneuver import Plan
 from sphere_control.motor import voltages
 from sphere_control.planning import plan_waypoints, PlanOptions
@@ -148,6 +154,8 @@ class Execution:
         self.tracker: Tracker | None = None
         self.holding = False
         self.motor_law = 'exact'
+        #: the pose averaged while the ball is at rest after a closed-loop plan
+        self.rest = RestAverage()
 
     @property
     def duration(self) -> float:
@@ -184,6 +192,7 @@ class Execution:
         self.ramp = None
         self.feedback = feedback
         self.tracker = Tracker(plan, now, feedback.dt, feedback.gains) if feedback else None
+        self.rest = RestAverage()
         self.holding = False
         self.state = 'executing'
         loop = 'closed loop' if feedback else 'open loop'
@@ -242,6 +251,8 @@ class Execution:
         assert self.tracker is not None and self.feedback is not None
         if m is None:
             return self.last.copy(), np.zeros(3)
+        fb = self.feedback
+        self.tracker.noisy = samples_needed(m, fb.tolerance, fb.orientation_tolerance) > 1
         w, u, saturated = self.tracker.command(now, m)
         plan = self.tracker.plan
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
@@ -250,16 +261,27 @@ class Execution:
             return self._ramp_command(now) if self.ramp is not None else (np.zeros(3),
                                                                           np.zeros(3))
         self.last = w.copy()
-        if self.state == 'executing' and now - self.t0 >= plan.duration:
+        ended = self.tracker.ended_at
+        if ended is not None:
+            self.rest.add(m, self.feedback.tolerance, self.feedback.orientation_tolerance)
+        if self.state == 'executing' and ended is not None:
             fb = self.feedback
-            err = float(np.hypot(*(m.xy - self.goal)))
-            over = now - self.t0 >= plan.duration + fb.settle_time
-            if (err <= fb.tolerance and at_rest(m.motion)) or over:
+            xy = self.rest.pose()[0] if self.rest.count else m.xy
+            err = float(np.hypot(*(xy - self.goal)))
+            # a required orientation is judged from the pose averaged at rest: wait for it
+            # (at most REST_SAMPLES_MAX samples past the settle time while the ball is at rest)
+            settled = self.rest.ready or not plan.required_orientation
+            over = now - ended >= fb.settle_time and (settled or not at_rest(m.motion))
+            if (err <= fb.tolerance and at_rest(m.motion) and settled) or over:
                 ok = err <= fb.tolerance
                 self.state = 'succeeded' if ok else 'aborted'
                 self.message = (f'goal reached (closed loop): {err * 1000:.2f} mm from the goal'
                                 if ok else f'goal missed (closed loop): {err * 1000:.2f} mm '
                                 f'from the goal after the settle time')
+                if self.tracker.slowed:
+                    self.message += (f'; slowed down along the path in {self.tracker.slowed} '
+                                     f'commands (to {self.tracker.min_rate:.2f} of the plan '
+                                     'speed) to stay within the rotor speed limit')
                 if self.tracker.saturated:
                     self.message += (f'; rotor speeds saturated in {self.tracker.saturated} '
                                      'commands')
@@ -269,6 +291,19 @@ class Execution:
                 self.holding = True
                 self._finished = True
         return w, u
+
+    @property
+    def rest_uncertainty(self) -> float:
+        """Rms angle error [rad] of :meth:`rest_pose`'s orientation (0 without noise)."""
+        return self.rest.angle_uncertainty
+
+    def rest_pose(self) -> tuple[Vec, Vec] | None:
+        """Return the pose (contact point, orientation) averaged at rest after the plan, or None.
+
+        Closed loop only; the average runs from the plan's end while the ball stays at rest
+        (:class:`sphere_control.feedback.RestAverage`).
+        """
+        return self.rest.pose() if self.rest.count else None
 
     @property
     def saturated(self) -> int:
@@ -301,11 +336,23 @@ class Execution:
         done, self._finished = self._finished, False
         return done
 
+    def plan_time(self, now: float) -> float:
+        """Return where on the plan's clock the execution is at ``now`` [s], in [0, duration].
+
+        Open loop: ``now`` less the start; closed loop: the tracker's clock, which runs slower
+        while the rotors are at their limit (:class:`sphere_control.feedback.Tracker`).
+        """
+        if self.plan is None:
+            return 0.0
+        if self.tracker is not None:
+            return self.tracker.plan_time(now)
+        return float(np.clip(now - self.t0, 0.0, self.plan.duration))
+
     def progress(self, now: float) -> float:
         """Fraction of the plan's time elapsed, in [0, 1]."""
         if self.plan is None:
             return 1.0 if self.state == 'succeeded' else 0.0
-        return float(np.clip((now - self.t0) / self.plan.duration, 0.0, 1.0))
+        return float(np.clip(self.plan_time(now) / self.plan.duration, 0.0, 1.0))
 
     def distance_to_goal(self, xy: Vec | None) -> float:
         """Distance from the ball to the goal's last point [m] (NaN when unknown)."""

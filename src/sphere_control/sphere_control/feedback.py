@@ -12,9 +12,19 @@ the floor and pushes change it). So, each command period,
   to the plan: v_c = k_p (r_ref - r) + k_i integral(r_ref - r) (the contact point moves with
   R (Omega_y, -Omega_x) in fixed axes), plus a spin k_psi e_z that turns the heading toward the
   plan's (e_z: vertical part of the orientation error's rotation vector);
-- K = M - A(gamma) R^T Omega_d, rotor speeds omega = N^-T K / i, clipped to the speed limit
-  (saturation is reported), voltages by the exact motor law from the change of the commanded
-  omega and the plan's Omega' (for a simulator or robot driven by voltage).
+- K = M - A(gamma) R^T Omega_d, rotor speeds omega = N^-T K / i, voltages by the exact motor
+  law from the change of the commanded omega and the plan's Omega' (for a simulator or robot
+  driven by voltage);
+- path-velocity control: the plan is followed on its own clock tau, which advances at a rate
+  lambda in [LAMBDA_MIN, 1] of the node clock, and the plan's part of Omega_d is lambda
+  Omega_ref(tau). Rolling without slipping is rate independent (the same path, orientation and
+  spin along it, only slower), so when the rotors cannot give the plan's K (the momentum a
+  rolling resistance leaves in the rotors, a push, a model error) the ball slows down along its
+  path instead of leaving it: each period lambda is the largest value in [LAMBDA_MIN, 1] for
+  which every rotor speed stays within SPEED_MARGIN of the limit (omega is affine in lambda to
+  first order; the final command is computed again at that lambda), and it recovers at
+  LAMBDA_RECOVERY per second. Only what is still out of bounds at LAMBDA_MIN is clipped and
+  counted as saturated; the integral term does not wind up meanwhile.
 
 The orientation is the non-holonomic part: tilts cannot be corrected while the contact point is
 held on the plan. When the plan requires a final orientation, the tracker hands back to the
@@ -29,8 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sphere_common.rotations import matrix_to_quat, quat_multiply, quat_to_matrix
-from sphere_common.rotations import rotvec_to_quat
+from sphere_common.rotations import angle_between, matrix_to_quat, quat_multiply
+from sphere_common.rotations import quat_to_matrix, rotvec_to_quat
 from sphere_control.control_law import contact_matrix
 from sphere_control.maneuver import Plan
 from sphere_control.motor import voltages
@@ -41,6 +51,12 @@ Vec = NDArray[np.float64]
 #: rad/s, less what the odometry's noise explains) is at most this. A plan starts only from
 #: rest, and a closed-loop goal counts as reached (before its settle time is over) only at rest.
 REST_MOTION = 1e-3
+#: Slowest rate of the plan's clock against the node clock (path-velocity control).
+LAMBDA_MIN = 0.25
+#: Fastest recovery of the rate [1/s] (from LAMBDA_MIN back to 1 in 0.75 s).
+LAMBDA_RECOVERY = 1.0
+#: Fraction of the rotor speed limit path-velocity control keeps the commands within.
+SPEED_MARGIN = 0.98
 
 
 def measured_motion(speed: float, rate: float, speed_sigma: float = 0.0,
@@ -71,14 +87,27 @@ class Gains:
     :param orientation: k_o [1/s], predicted final orientation error to spin rate (plans that
         end in a required orientation).
     :param max_spin: largest spin correction [rad/s].
+    :param hold_noise_gain: [1/s] the position and spin gains while the ball is held after the
+        plan with noisy odometry (a pose covariance declared): each command then moves the
+        ball by gain x noise x dt, so the held ball wanders by sigma sqrt(gain dt / 2) (0.1 mm,
+        0.04 degree for 2 mm noise at 0.5/s and 100 Hz instead of 0.3 mm at 4/s, plus the
+        integral's share); no integral term then (a ball at rest meets no rolling resistance).
+    :param rotor_time_constant: tau_r [s] of the rotors' first-order speed servo
+        (omega' = (omega_c - omega) / tau_r), 0 for rotors that follow a command at once. With
+        tau_r > 0 the command is pre-compensated so that the rotor speed averaged over the
+        period is the one asked for: omega_c = omega + (omega* - omega) / (1 - beta),
+        beta = (tau_r / dt) (1 - exp(-dt / tau_r)), omega the speed the servo model predicts
+        from the commands sent (started from the measured speeds).
     """
 
-    position: float = 3.0
-    integral: float = 1.0
+    position: float = 4.0
+    integral: float = 4.0
     heading: float = 2.0
     max_correction: float = 0.3
     orientation: float = 2.0
     max_spin: float = 1.0
+    rotor_time_constant: float = 0.0
+    hold_noise_gain: float = 0.5
 
 
 @dataclass
@@ -95,6 +124,115 @@ class Measurement:
     omega: Vec
     rotor_speed: Vec
     motion: float
+    #: standard deviations of the measured position [m] and of one orientation angle [rad]
+    #: (the odometry's pose covariance; 0 when it declares none)
+    position_sigma: float = 0.0
+    angle_sigma: float = 0.0
+
+
+#: The pose averaged at rest is trusted once its error is 1/7 of the tolerance or less (rms of
+#: three angles), i.e. over the last 150 (sigma / tolerance)^2 samples, and once the two halves
+#: of those samples agree (the held ball has stopped settling); at most this many samples.
+REST_SAMPLES_MAX = 500
+#: Samples per (sigma / tolerance)^2.
+REST_SAMPLES = 150.0
+
+
+def samples_needed(m: Measurement, position_tolerance: float, angle_tolerance: float) -> int:
+    """Return how many samples at rest make the mean pose good enough for the tolerances.
+
+    REST_SAMPLES (sigma / tolerance)^2 for the position and for the orientation, the larger,
+    at least 1 and at most REST_SAMPLES_MAX. One means the odometry is precise enough as it
+    is (a simulator without noise still declares a variance of 1e-9).
+    """
+    ratio = max(m.angle_sigma / angle_tolerance if angle_tolerance > 0 else 0.0,
+                m.position_sigma / position_tolerance if position_tolerance > 0 else 0.0)
+    return int(min(REST_SAMPLES_MAX, max(1, np.ceil(REST_SAMPLES * ratio ** 2))))
+
+
+class RestAverage:
+    """The pose of a ball at rest, averaged over the last measurements.
+
+    A held ball does not move, so the mean of its noisy odometry is its pose to sigma / sqrt(n):
+    the planner judges a reached goal's orientation, and plans a corrective maneuver, from this
+    mean rather than from one noisy sample. The mean runs over the last :attr:`needed` samples
+    (REST_SAMPLES (sigma / tolerance)^2, for the position and for the orientation), and counts
+    as :attr:`ready` only when the means of their first and second halves agree within twice
+    their noise: right after a plan the held ball still settles by a millimetre or so, which
+    turns it by a few tenths of a degree (a roll of x turns it by x / R), and a mean over that
+    would be biased. A measurement in motion (:func:`at_rest` false) starts again.
+    Quaternions are averaged with their signs aligned to the first, then normalised.
+    """
+
+    def __init__(self) -> None:
+        self._xy: list[Vec] = []
+        self._quat: list[Vec] = []
+        self.needed = 1
+        self._angle_sigma = 0.0
+        self._position_sigma = 0.0
+
+    @property
+    def count(self) -> int:
+        """Samples in the window."""
+        return len(self._xy)
+
+    def reset(self) -> None:
+        """Forget the samples (the ball moved)."""
+        self._xy, self._quat = [], []
+
+    def add(self, m: Measurement, position_tolerance: float, angle_tolerance: float) -> None:
+        """Add a measurement at rest, or start again when it moves.
+
+        The tolerances set how many samples make the mean good enough (:attr:`ready`).
+        """
+        if not at_rest(m.motion):
+            self.reset()
+            return
+        q = np.asarray(m.quat, dtype=float)
+        if self._quat and q @ self._quat[0] < 0:
+            q = -q
+        self._xy.append(np.asarray(m.xy, dtype=float))
+        self._quat.append(q)
+        self._angle_sigma, self._position_sigma = m.angle_sigma, m.position_sigma
+        self.needed = samples_needed(m, position_tolerance, angle_tolerance)
+        while len(self._xy) > self.needed:
+            self._xy.pop(0)
+            self._quat.pop(0)
+
+    @property
+    def ready(self) -> bool:
+        """Say whether the window is full and stationary (its two halves agree)."""
+        n = self.count
+        if n < self.needed:
+            return False
+        if n < 4:
+            return True
+        half = n // 2
+        xy = np.asarray(self._xy)
+        q = np.asarray(self._quat)
+        q = q * np.where(q @ q[-1] < 0, -1.0, 1.0)[:, None]
+        q1, q2 = q[:half].sum(axis=0), q[half:].sum(axis=0)
+        turn = angle_between(q1 / np.linalg.norm(q1), q2 / np.linalg.norm(q2))
+        shift = float(np.linalg.norm(xy[:half].mean(axis=0) - xy[half:].mean(axis=0)))
+        # the difference of two half means: rms sqrt(3) sigma sqrt(4 / n) (three angles),
+        # sqrt(2) sigma sqrt(4 / n) (two coordinates)
+        spread = np.sqrt(4.0 / n)
+        return bool(turn <= 2.0 * np.sqrt(3.0) * self._angle_sigma * spread + 1e-12
+                    and shift <= 2.0 * np.sqrt(2.0) * self._position_sigma * spread + 1e-15)
+
+    @property
+    def angle_uncertainty(self) -> float:
+        """Return the rms angle error [rad] of the mean orientation, sqrt(3) sigma / sqrt(n)."""
+        return float(np.sqrt(3.0) * self._angle_sigma / np.sqrt(max(self.count, 1)))
+
+    def pose(self) -> tuple[Vec, Vec]:
+        """Return the mean contact point and orientation (needs one sample at least)."""
+        if not self._xy:
+            raise ValueError('no measurement at rest yet')
+        q = np.asarray(self._quat)
+        q = q * np.where(q @ q[-1] < 0, -1.0, 1.0)[:, None]
+        mean = q.sum(axis=0)
+        return np.mean(self._xy, axis=0), mean / np.linalg.norm(mean)
 
 
 def rotation_error(q_ref: Vec, q: Vec) -> Vec:
@@ -119,13 +257,34 @@ class Tracker:
         #: commands clipped to the rotor speed limit / to the voltage limit so far
         self.saturated = 0
         self.voltage_saturated = 0
+        #: commands with the plan slowed down (rate < 1) so far, and the slowest rate
+        self.slowed = 0
+        self.min_rate = 1.0
+        #: the plan's clock tau [s] at the last command, its rate, and that command's time
+        self.tau = 0.0
+        self.rate = 1.0
+        self._last_now: float | None = None
+        #: node time at which tau reached the plan's end (None before)
+        self.ended_at: float | None = None
         self._end = None
         self._end_rq: Vec | None = None
         self.ticks = 0
         self.max_error = 0.0
+        #: the rotor speeds the servo model predicts (rotor_time_constant > 0)
+        self._w_servo: Vec | None = None
+        #: the odometry is noisy against the goal's tolerances (set by the execution from the
+        #: measurements' covariance, :func:`samples_needed`): hold slowly after the plan
+        self.noisy = False
+
+    def plan_time(self, now: float) -> float:
+        """Return the plan's clock tau at node time ``now`` (in [0, duration])."""
+        if self._last_now is None:
+            return float(np.clip(now - self.t0, 0.0, self.plan.duration))
+        tau = self.tau + self.rate * max(0.0, now - self._last_now)
+        return float(min(tau, self.plan.duration))
 
     def reference(self, t: float) -> tuple[Vec, Vec, Vec]:
-        """Return the plan's position, orientation and fixed-axes angular velocity at node time t.
+        """Return the plan's position, orientation and fixed-axes angular velocity at plan time t.
 
         They are held at the ends.
         """
@@ -134,12 +293,12 @@ class Tracker:
         return tab.position[0], tab.quat[0], rq @ tab.omega[0]
 
     def _sample(self, t: Vec):
-        """Return the plan at node times t, clipped to the plan.
+        """Return the plan at plan times t, clipped to the plan.
 
         After its end the (constant) final sample is reused, so holding a goal costs no plan
         evaluation.
         """
-        s = np.clip(np.asarray(t, dtype=float) - self.t0, 0.0, self.plan.duration)
+        s = np.clip(np.asarray(t, dtype=float), 0.0, self.plan.duration)
         if s.min() >= self.plan.duration:
             if self._end is None:
                 self._end = self.plan.sample(np.array([self.plan.duration]))
@@ -163,55 +322,122 @@ class Tracker:
         spin = self.gains.orientation * float(u[:, 2] @ e)
         return float(np.clip(spin, -self.gains.max_spin, self.gains.max_spin))
 
+    def _rotor_speeds(self, om_d: Vec, momentum: Vec, q_now: Vec) -> Vec:
+        """Return the rotor speeds that give the ball Omega_d (fixed axes) half a period ahead.
+
+        M (fixed axes) is conserved while the command is held; there the body has Omega_d when
+        K = M - A(gamma) Omega_d, all in the body axes of that instant (K is fixed in the body
+        while the rotor speeds are held). The present gamma with the midpoint's Omega_d would
+        bias every command by dt/2 A' Omega, which adds up to millimetres along a path.
+        """
+        robot = self.robot
+        rq_mid = quat_to_matrix(quat_multiply(rotvec_to_quat(0.5 * self.dt * om_d), q_now))
+        a = contact_matrix(robot.I, robot.D, rq_mid[2])
+        k = rq_mid.T @ momentum - a @ (rq_mid.T @ om_d)
+        return np.linalg.solve(np.asarray(robot.N).T, k) / robot.rotor_inertia
+
+    def _advance(self, now: float) -> float:
+        """Advance the plan's clock to ``now`` with the last rate; return the elapsed time."""
+        end = self.plan.duration
+        if self._last_now is None:
+            tau, start, rate, elapsed = now - self.t0, self.t0, 1.0, self.dt
+        else:
+            elapsed = max(0.0, now - self._last_now)
+            tau, start, rate = self.tau + self.rate * elapsed, self._last_now, self.rate
+        if self.ended_at is None and tau >= end:
+            # when the clock reached the end, between the last command and this one
+            self.ended_at = min(now, start + max(0.0, end - self.tau) / rate) \
+                if self._last_now is not None else self.t0 + end
+        self.tau = float(np.clip(tau, 0.0, end))
+        self._last_now = now
+        return elapsed
+
     def command(self, now: float, m: Measurement) -> tuple[Vec, Vec, bool]:
         """(rotor speeds, voltages, saturated) to send now (one plan sample per call)."""
         robot, g = self.robot, self.gains
         r = robot.radius
+        elapsed = self._advance(now)
         # row 0: the reference at the measurement's time (position, orientation); row 1: half
         # a period ahead (angular velocity and its rate, held for the period)
-        tab = self._sample(np.array([m.t, now + 0.5 * self.dt]))
+        # the plan's clock at the measurement's time (held at the end once it got there)
+        if self.ended_at is not None:
+            tau_m = self.plan.duration - self.rate * max(0.0, self.ended_at - m.t)
+        else:
+            tau_m = self.tau - self.rate * max(0.0, now - m.t)
+        tab = self._sample(np.array([tau_m, self.tau + 0.5 * self.dt * self.rate]))
         row = min(1, tab.t.size - 1)
         ref_xy, ref_q = tab.position[0], tab.quat[0]
         om_ref = quat_to_matrix(tab.quat[row]) @ tab.omega[row]
         err = ref_xy - m.xy
         self.max_error = max(self.max_error, float(np.hypot(*err)))
-        v_c = g.position * err + g.integral * self.integral
+        # holding at the end with odometry noisy against the tolerances: slow, proportional
+        # feedback only (Gains.hold_noise_gain)
+        noisy_hold = self.ended_at is not None and self.noisy
+        k_p = min(g.position, g.hold_noise_gain) if noisy_hold else g.position
+        v_c = k_p * err + (0.0 if noisy_hold else g.integral) * self.integral
         speed = float(np.hypot(*v_c))
-        if speed > g.max_correction:
+        limited = speed > g.max_correction
+        if limited:
             v_c *= g.max_correction / speed
-        else:
-            self.integral += err * self.dt       # no wind-up while the correction saturates
         rq = quat_to_matrix(m.quat)
         if self.plan.required_orientation:
             spin = self._orientation_spin(ref_q, rq)
         else:
             spin = g.heading * rotation_error(ref_q, m.quat)[2]
-        om_d = om_ref + np.array([-v_c[1] / r, v_c[0] / r, spin])
+        if noisy_hold:
+            spin *= min(1.0, g.hold_noise_gain / max(g.orientation, g.heading, 1e-12))
+        om_fb = np.array([-v_c[1] / r, v_c[0] / r, spin])
         n = np.asarray(robot.N)
         k_meas = robot.rotor_inertia * n.T @ m.rotor_speed
-        # M in fixed axes (conserved while the command is held), and the orientation half a
-        # period ahead: there the body has Omega_d when K = M - A(gamma) Omega_d, all in the
-        # body axes of that instant (K is fixed in the body while the rotor speeds are held).
-        # The present gamma with the midpoint's Omega_d would bias every command by
-        # dt/2 A' Omega, which adds up to millimetres along a path.
         momentum = rq @ (contact_matrix(robot.I, robot.D, rq[2]) @ m.omega + k_meas)
         # the measurement may be older than now (odometry slower than the commands): carry its
         # orientation forward with its own angular velocity first
         age = max(0.0, now - m.t)
         q_now = quat_multiply(rotvec_to_quat(age * (rq @ m.omega)), m.quat)
-        rq_mid = quat_to_matrix(quat_multiply(rotvec_to_quat(0.5 * self.dt * om_d), q_now))
-        a = contact_matrix(robot.I, robot.D, rq_mid[2])
-        k = rq_mid.T @ momentum - a @ (rq_mid.T @ om_d)
-        w = np.linalg.solve(n.T, k) / robot.rotor_inertia
         limit = robot.rotor_speed_limit
+        rate = min(1.0, self.rate + LAMBDA_RECOVERY * elapsed)
+        w = self._rotor_speeds(om_fb + rate * om_ref, momentum, q_now)
+        bound = SPEED_MARGIN * limit
+        if np.abs(w).max() > bound and self.tau < self.plan.duration:
+            # path-velocity control: omega(lambda) ~ w0 + lambda (w - w0); the largest lambda
+            # with every |omega_i| within the bound (where w0 itself is within it)
+            w0 = self._rotor_speeds(om_fb, momentum, q_now)
+            d = (w - w0) / rate
+            best = 1.0
+            for w0_i, d_i in zip(w0, d):
+                if abs(w0_i) > bound or d_i == 0.0:
+                    continue
+                edge = (np.sign(d_i) * bound - w0_i) / d_i
+                best = min(best, max(edge, 0.0))
+            rate = float(np.clip(best, LAMBDA_MIN, rate))
+            w = self._rotor_speeds(om_fb + rate * om_ref, momentum, q_now)
+        tau_r = g.rotor_time_constant
+        if tau_r > 0:
+            # first-order servo: the rotors get to the speed asked for only gradually; ask for
+            # more so that their mean over the period is it. Where they are now comes from the
+            # servo model driven by our own commands (joint_states arrive late and noisy, and
+            # the 1 / (1 - beta) gain would amplify that)
+            if self._w_servo is None:
+                self._w_servo = np.asarray(m.rotor_speed, dtype=float).copy()
+            else:
+                decay = np.exp(-elapsed / tau_r)
+                self._w_servo = self.last_w + (self._w_servo - self.last_w) * decay
+            beta = tau_r / self.dt * (1.0 - np.exp(-self.dt / tau_r))
+            w = self._w_servo + (w - self._w_servo) / (1.0 - beta)
+        self.rate = rate
+        if rate < 1.0:
+            self.slowed += 1
+            self.min_rate = min(self.min_rate, rate)
         saturated = bool(np.abs(w).max() > limit)
         if saturated:
             w = np.clip(w, -limit, limit)
             self.saturated += 1
+        if not (limited or saturated or rate < 1.0):
+            self.integral += err * self.dt       # no wind-up while a limit is reached
         # the plan's motor law (sphere_control.motor), with omega' from the change of the
-        # command and Omega' the plan's (smooth; the measured one is noisy)
+        # command and Omega' the plan's (smooth; the measured one is noisy), scaled to the rate
         dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
-        dom = tab.domega[row]
+        dom = tab.domega[row] * rate ** 2
         u = voltages(robot, (robot.rotor_inertia * n.T @ w)[None],
                      (robot.rotor_inertia * n.T @ dw)[None], dom[None], self.plan.motor_law)[0]
         if np.abs(u).max() > robot.voltage_limit:

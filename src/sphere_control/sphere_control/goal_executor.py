@@ -46,7 +46,7 @@ from sphere_common.errors import PlanningError, SphereError
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion
 from sphere_control.correction import loop_path, MAX_CORRECTIONS
-from sphere_control.correction import orientation_error
+from sphere_control.correction import orientation_error, orientation_reached
 from sphere_control.curves.waypoints import clean_points
 from sphere_control.execution import Execution, Feedback, prepare
 from sphere_control.feedback import at_rest, Measurement
@@ -142,6 +142,10 @@ class OdomSample:
     omega: Vec
     motion: float
     received: float
+    #: standard deviations of the position [m] and of one orientation angle [rad], from the
+    #: pose covariance (0 when it declares none)
+    position_sigma: float = 0.0
+    angle_sigma: float = 0.0
 
 
 @dataclass
@@ -267,6 +271,9 @@ class GoalExecutor:
             return 1.0
         if record.plan_duration <= 0 or math.isnan(record.started):
             return 0.0
+        if record is self.current and self.execution.plan is not None \
+                and self.execution.state == 'executing':
+            return self.execution.progress(now)     # the plan's clock (slower at a limit)
         return float(np.clip((now - record.started) / record.plan_duration, 0.0, 1.0))
 
     def distance_to_goal(self, record: GoalRecord | None) -> float:
@@ -284,7 +291,7 @@ class GoalExecutor:
         ex = self.execution
         if self.odom is None or ex.plan is None or ex.state != 'executing':
             return math.nan
-        t = float(np.clip(now - ex.t0, 0.0, ex.plan.duration))
+        t = ex.plan_time(now)
         xy = ex.plan.sample(np.array([t])).position[0]
         return float(np.linalg.norm(self.odom.xy - xy))
 
@@ -299,7 +306,7 @@ class GoalExecutor:
         o = self.odom
         speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
         return Measurement(o.t, o.xy, o.quat / np.linalg.norm(o.quat), o.omega, speeds,
-                           o.motion)
+                           o.motion, o.position_sigma, o.angle_sigma)
 
     # -- inputs ----------------------------------------------------------------------------
     def on_odometry(self, sample: OdomSample) -> None:
@@ -452,12 +459,16 @@ class GoalExecutor:
         meanwhile), at most MAX_CORRECTIONS times; then aborted, saying how far off it is.
         """
         assert self.odom is not None and record.quat is not None and record.point is not None
-        error = orientation_error(self.odom.quat, record.quat)
+        _, quat = self._rest_pose()
+        error = orientation_error(quat, record.quat)
+        spread = self.execution.rest_uncertainty
         told = (f'{message}; orientation {np.degrees(error):.2f} deg off the required one'
+                + (f' (+- {np.degrees(spread):.2f} deg, the mean of the odometry at rest)'
+                   if spread > 0 else '')
                 + (f' after {record.corrections} corrective loops' if record.corrections
                    else ''))
         assert self.execution.feedback is not None
-        if error <= self.execution.feedback.orientation_tolerance:
+        if orientation_reached(error, spread, self.execution.feedback.orientation_tolerance):
             return GoalState.SUCCEEDED, told
         if record.corrections >= MAX_CORRECTIONS:
             return GoalState.ABORTED, told.replace('goal reached', 'orientation missed', 1)
@@ -474,12 +485,27 @@ class GoalExecutor:
         self._emit(Log('info', record.message))
         return GoalState.PLANNING, record.message
 
+    def _rest_pose(self) -> tuple[Vec, Vec]:
+        """Return the ball's pose: averaged at rest after a closed-loop plan, else the odometry's.
+
+        The average (:class:`sphere_control.feedback.RestAverage`) is sigma / sqrt(n) off where
+        one noisy sample is sigma off.
+        """
+        assert self.odom is not None
+        rest = self.execution.rest_pose() if self.execution.state == 'succeeded' else None
+        if rest is not None:
+            return rest
+        return self.odom.xy, self.odom.quat / np.linalg.norm(self.odom.quat)
+
     def _submit(self, record: GoalRecord, points: Vec, settings: GoalSettings,
                 message: str) -> None:
-        """Plan ``points`` for ``record`` from the latest odometry on the worker (PLANNING)."""
-        assert self.odom is not None
-        o = self.odom
-        args = (points, o.xy.copy(), o.quat.copy(), record.quat, settings.robot,
+        """Plan ``points`` for ``record`` from the ball's pose on the worker (PLANNING).
+
+        The pose is the one averaged at rest after a closed-loop plan (a corrective loop), else
+        the latest odometry's.
+        """
+        xy, quat = self._rest_pose()
+        args = (points, xy.copy(), quat.copy(), record.quat, settings.robot,
                 settings.options, settings.feedback)
 
         def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:

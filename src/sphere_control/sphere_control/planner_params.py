@@ -45,7 +45,7 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               'the closed loop is tuned to its period) [Hz]', low=1.0, high=10000.0,
               read_only=True),
     ParamSpec('trajectory_rate_hz', 1000.0, 'sample rate of the published JointTrajectory '
-              '(cubic Hermite between samples: 1 kHz keeps tracking error near 1e-7 of the '
+              '(cubic Hermite between samples: 1 kHz keeps tracking error near 1e-9 of the '
               'path length) [Hz]', low=1.0, high=100000.0),
     ParamSpec('joints', ('rotor_1', 'rotor_2', 'rotor_3'),
               'rotor joint names, in the order of the command arrays [-]',
@@ -64,16 +64,19 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('mode', 'closed_loop', 'open_loop: stream the plan; closed_loop: track it from '
               'odometry and joint_states (the simulator must follow the stream) [-]',
               kind='string', choices=('open_loop', 'closed_loop')),
-    ParamSpec('feedback.position_gain', 3.0, 'closed loop: contact-point error to rolling '
+    ParamSpec('feedback.position_gain', 4.0, 'closed loop: contact-point error to rolling '
               'speed k_p [1/s]', low=0.0, high=1000.0),
-    ParamSpec('feedback.integral_gain', 1.0, 'closed loop: integral gain k_i [1/s^2]', low=0.0,
-              high=1000.0),
+    ParamSpec('feedback.integral_gain', 4.0, 'closed loop: integral gain k_i [1/s^2] (k_p^2 / '
+              '4: critically damped)', low=0.0, high=1000.0),
     ParamSpec('feedback.heading_gain', 2.0, 'closed loop: heading error to spin rate k_psi '
               '[1/s]', low=0.0, high=1000.0),
     ParamSpec('feedback.max_correction', 0.3, 'closed loop: largest correction speed [m/s]',
               low=0.0),
     ParamSpec('feedback.orientation_gain', 2.0, 'closed loop, required final orientation: '
               'predicted final orientation error to spin rate k_o [1/s]', low=0.0, high=1000.0),
+    ParamSpec('feedback.rotor_time_constant', 0.0, 'closed loop: time constant of the '
+              "rotors' first-order speed servo, pre-compensated in the commands (0: the rotors "
+              'follow a command at once) [s]', low=0.0, high=1.0),
     ParamSpec('orientation_tolerance_deg', 0.5, 'closed loop, required final orientation: '
               'largest final orientation error; beyond it up to three corrective loops round '
               'the goal follow [deg]', low=0.0, high=180.0),
@@ -94,7 +97,8 @@ def feedback_from(values: Mapping[str, Any]):
                   integral=float(values['feedback.integral_gain']),
                   heading=float(values['feedback.heading_gain']),
                   max_correction=float(values['feedback.max_correction']),
-                  orientation=float(values.get('feedback.orientation_gain', 2.0)))
+                  orientation=float(values.get('feedback.orientation_gain', 2.0)),
+                  rotor_time_constant=float(values.get('feedback.rotor_time_constant', 0.0)))
     return Feedback(gains, 1.0 / float(values['command_rate_hz']),
                     float(values['settle_time']), float(values['goal_tolerance']),
                     orientation_tolerance=float(np.radians(

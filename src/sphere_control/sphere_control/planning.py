@@ -28,8 +28,8 @@ from sphere_common.rotations import parse_quaternion, quat_to_matrix, rot_z
 from sphere_control.control_law import aligned_rotation
 from sphere_control.curves.ball import BallCurve, great_circle, NoSpinTrace, ReparamBall
 from sphere_control.curves.connect import connecting_curves
-from sphere_control.curves.orientation import CachedPath, corner_turns, spin_solutions
-from sphere_control.curves.orientation import spin_traces
+from sphere_control.curves.orientation import CachedPath, corner_turns, NoConvergence
+from sphere_control.curves.orientation import polish, spin_solutions, spin_traces
 from sphere_control.curves.plane import CirclePath, PlanePath, SlalomPath
 from sphere_control.curves.waypoints import PATH_MODES, split_pieces
 from sphere_control.maneuver import BallPiece, chain, Phase, Plan, RollPhase
@@ -126,14 +126,20 @@ def plan_pieces(pieces: list[PlanePath], robot: RobotParams, q0: ArrayLike,
                    required_orientation=qf is not None)
 
 
-def _shortest(candidates: list[list[Phase]], robot: RobotParams, options: PlanOptions) -> int:
-    """Return the index of the candidate with the shortest duration under the limits."""
+def _by_duration(candidates: list[list[Phase]], robot: RobotParams, options: PlanOptions
+                 ) -> list[int]:
+    """Return the candidates' indices, shortest duration under the limits first."""
     if options.profile == 'topp':
         durations = [sum(raw_duration(robot, p, options.motor_law) for p in c)
                      for c in candidates]
     else:
         durations = [schedule(robot, c, options.motor_law).duration for c in candidates]
-    return int(np.argmin(durations))
+    return [int(k) for k in np.argsort(durations, kind='stable')]
+
+
+def _shortest(candidates: list[list[Phase]], robot: RobotParams, options: PlanOptions) -> int:
+    """Return the index of the candidate with the shortest duration under the limits."""
+    return _by_duration(candidates, robot, options)[0]
 
 
 def _required_phases(pieces: list[PlanePath], rq0: Vec, rqf: Vec, robot: RobotParams,
@@ -159,15 +165,24 @@ def _required_phases(pieces: list[PlanePath], rq0: Vec, rqf: Vec, robot: RobotPa
         return min(wound, key=_spin_cost), ()
     # the solver and the comparison evaluate the path again and again: remember its jets
     cached = [CachedPath(p, 64) for p in pieces]
-    densities, why = spin_solutions(cached, rq0, rqf, robot.radius)
+    # candidates to 1e-6 rad (coarse trace), compared by duration; only the kept one is
+    # polished to 1e-12 rad with the fine trace (the next one if its polish fails)
+    densities, why = spin_solutions(cached, rq0, rqf, robot.radius, polished=False)
 
-    def roll(paths: list[PlanePath], density) -> list[Phase]:
+    def roll(paths: list[PlanePath], density, end: Vec | None = rqf) -> list[Phase]:
         traces, _ = spin_traces(paths, rq0, robot.radius, density)
-        return chain(list(zip(paths, traces)), rq0, profile, rqf)
+        return chain(list(zip(paths, traces)), rq0, profile, end)
 
     if densities:
-        best = _shortest([roll(cached, d) for d in densities], robot, options)
-        return roll(pieces, densities[best]), ()
+        # (unpolished, a candidate ends ~1e-6 off rqf: compared without the end check)
+        order = _by_duration([roll(cached, d, None) for d in densities], robot, options)
+        reasons = []
+        for k in order:
+            try:
+                return roll(pieces, polish(cached, rq0, rqf, robot.radius, densities[k])), ()
+            except NoConvergence as exc:
+                reasons.append(str(exc))
+        why = '; '.join(sorted(set(reasons + ([why] if why else []))))
     note = (f'no spin spread along the path reaches the required orientation ({why}); '
             'planned with a wound ball curve and spins in place, which is slower')
     return wound[_shortest(wound, robot, options)], (note,)

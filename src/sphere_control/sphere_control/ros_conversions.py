@@ -118,6 +118,14 @@ def goal_from_cdr(data: bytes) -> GoalPath:
     return GoalPath(frame, pts, quat, stamp)
 
 
+def _std(covariance) -> Vec:
+    """Return the six standard deviations of a 6x6 row-major covariance (zeros if unusable)."""
+    cov = np.asarray(covariance, dtype=float)
+    if cov.size == 36 and np.all(np.isfinite(cov)):
+        return np.sqrt(np.clip(np.diag(cov.reshape(6, 6)), 0.0, None))
+    return np.zeros(6)
+
+
 def _odometry_parts(msg: Odometry) -> tuple[Vec, Vec, float]:
     """Return (x, y), quaternion (w, x, y, z) and motion of an odometry message.
 
@@ -127,10 +135,7 @@ def _odometry_parts(msg: Odometry) -> tuple[Vec, Vec, float]:
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
     speed, rate = np.linalg.norm([v.x, v.y, v.z]), np.linalg.norm([w.x, w.y, w.z])
-    cov = np.asarray(msg.twist.covariance, dtype=float)
-    sigma = np.zeros(6)
-    if cov.size == 36 and np.all(np.isfinite(cov)):
-        sigma = np.sqrt(np.clip(np.diag(cov.reshape(6, 6)), 0.0, None))
+    sigma = _std(msg.twist.covariance)
     motion = measured_motion(speed, rate, sigma[:3].max(), sigma[3:].max())
     return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z]), motion
 
@@ -140,13 +145,15 @@ def odometry_from_msg(msg: Odometry, received: float, now: float) -> OdomSample:
 
     One conversion for planning and the closed loop: contact point, orientation, Omega in body axes
     (twist.angular), the motion that decides rest (:func:`_odometry_parts`), its stamp (``now``
-    when it has none) and its arrival time on the steady clock.
+    when it has none), its arrival time on the steady clock, and the position and angle standard
+    deviations of the pose covariance (the averaging at rest needs them).
     """
     xy, q, motion = _odometry_parts(msg)
     w = msg.twist.twist.angular
     stamp = seconds_from_stamp(msg.header.stamp)
+    sigma = _std(msg.pose.covariance)
     return OdomSample(stamp if stamp > 0 else now, xy, q, np.array([w.x, w.y, w.z]), motion,
-                      received)
+                      received, float(sigma[:2].max()), float(sigma[3:].max()))
 
 
 def rotor_speeds_from_msg(msg, joints: Sequence[str]) -> Vec | None:

@@ -32,7 +32,7 @@ from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat
 from sphere_common.rotations import angle_between, quat_multiply, rotvec_to_quat
 from sphere_control.correction import loop_path, MAX_CORRECTIONS
-from sphere_control.correction import orientation_error
+from sphere_control.correction import orientation_error, orientation_reached
 from sphere_control.execution import Execution, Feedback, prepare
 from sphere_control.feedback import Gains, measured_motion, Measurement
 from sphere_control.planning import plan_waypoints, PlanOptions
@@ -60,6 +60,9 @@ class Outcome:
     duration: float
     corrections: int = 0
     total_time: float = 0.0
+    #: closed-loop commands with the plan slowed down (path-velocity control), slowest rate
+    slowed_ticks: int = 0
+    min_rate: float = 1.0
 
 
 def true_robot(scenario: str):
@@ -79,7 +82,7 @@ def floor(scenario: str) -> Floor:
 
 def run(scenario: str, mode: str, required_orientation: bool = True, settle: float = 3.0,
         dt: float = 0.01, seed: int = 7, qf=None, rotors: str = 'ideal',
-        corrections: bool = True) -> Outcome:
+        corrections: bool = True, compensate: bool = False) -> Outcome:
     """One scenario in one mode, through the planner node's own execution logic.
 
     :param qf: the required final orientation; None: the free plan's own (a reachable one).
@@ -88,13 +91,18 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
         simulator driven by the commanded motor voltages, rotor dynamics and back-EMF).
     :param corrections: closed loop with a required orientation: plan corrective loops as the
         planner node does (:mod:`sphere_control.correction`).
+    :param compensate: servo rotors: the planner knows their time constant (parameter
+        ``feedback.rotor_time_constant``) and pre-compensates its commands.
     """
     planner, truth = true_robot(scenario)
     if required_orientation and qf is None:
         free = plan_waypoints(PATH, planner)
         qf = free.sample(np.array([free.duration])).quat[0]
     qf = np.asarray(qf, dtype=float) if required_orientation else None
-    feedback = Feedback(Gains(), dt, settle) if mode == 'closed_loop' else None
+    follow = 'servo' if rotors.startswith('servo') else 'ideal'
+    tau = float(rotors[5:]) * 1e-3 if rotors.startswith('servo') else 0.02
+    gains = Gains(rotor_time_constant=tau if compensate and follow == 'servo' else 0.0)
+    feedback = Feedback(gains, dt, settle) if mode == 'closed_loop' else None
     execution = Execution()
     plan = execution.start(PATH, PATH[0], np.array([1.0, 0.0, 0.0, 0.0]), qf, planner,
                            PlanOptions(), 0.0, feedback)
@@ -109,8 +117,6 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
         side = np.array([-v[1], v[0]]) / np.linalg.norm(v)
         j = 0.2 * np.linalg.norm(v) * m_eff * side
         pushes = (t_push, float(j[0]), float(j[1]))
-    follow = 'servo' if rotors.startswith('servo') else 'ideal'
-    tau = float(rotors[5:]) * 1e-3 if rotors.startswith('servo') else 0.02
     sim = RealTimeSim(truth, floor(scenario), SimSettings(
         input_mode='voltage' if rotors == 'voltage' else 'speed', stream_follow=follow,
         servo_time_constant=tau, physics_rate_hz=1000.0, command_timeout=0.0,
@@ -118,9 +124,11 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
     rng = np.random.default_rng(seed)
     noisy = scenario == 'noise'
     path = plan.sample(plan.times(0.002)).position
-    t, peak, worst, loops = 0.0, 0.0, 0.0, 0
+    t, peak, worst, loops, slowed, min_rate = 0.0, 0.0, 0.0, 0, 0, 1.0
     end = plan.duration + settle
-    while t < end - 1e-9:
+    # past ``end`` as long as the closed loop has not decided (it averages the pose at rest)
+    while t < end - 1e-9 or (feedback is not None and execution.state == 'executing'
+                             and t < end + 10.0):
         y = sim.y
         xy, q, om, w_meas = y[0:2].copy(), y[2:6] / np.linalg.norm(y[2:6]), y[6:9].copy(), \
             y[12:15].copy()
@@ -132,7 +140,10 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
         speed = float(np.linalg.norm(kinematics(truth, y)[0]))     # |v|, not noised here
         motion = measured_motion(speed, float(np.linalg.norm(om)), 0.0,
                                  NOISE['twist'] if noisy else 0.0)
-        command = execution.command(t, Measurement(t, xy, q, om, w_meas, motion))
+        before = execution.state
+        command = execution.command(t, Measurement(
+            t, xy, q, om, w_meas, motion, NOISE['position'] if noisy else 0.0,
+            NOISE['angle'] if noisy else 0.0))
         if command is not None:
             w = command[0]
             if rotors == 'voltage':
@@ -144,15 +155,27 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
         t += dt
         if loops == 0:      # the path's cross-track (a corrective loop leaves it on purpose)
             worst = max(worst, float(cross_track(sim.y[None, 0:2], path)[0]))
-        if corrections and feedback is not None and qf is not None \
-                and execution.state == 'succeeded' and loops < MAX_CORRECTIONS \
-                and orientation_error(q, qf) > feedback.orientation_tolerance:
-            # as the goal executor does: a corrective loop from the measured state
+        tracker = execution.tracker
+        if tracker is not None:
+            slowed = max(slowed, tracker.slowed) if loops == 0 else slowed
+            min_rate = min(min_rate, tracker.min_rate)
+        if tracker is not None and execution.state == 'executing':
+            # the plan's own clock runs slower while the rotors are at their limit
+            end = max(end, (tracker.ended_at if tracker.ended_at is not None else t) + settle)
+        rest = execution.rest_pose()
+        # judged once, when the goal is reached (as the goal executor does)
+        if corrections and feedback is not None and qf is not None and rest is not None \
+                and before == 'executing' and execution.state == 'succeeded' \
+                and loops < MAX_CORRECTIONS \
+                and not orientation_reached(orientation_error(rest[1], qf),
+                                            execution.rest_uncertainty,
+                                            feedback.orientation_tolerance):
+            # as the goal executor does: a corrective loop from the pose averaged at rest
             ends = execution.plan.sample(np.array([execution.plan.duration - 0.05,
                                                    execution.plan.duration]))
             points = loop_path(PATH[-1], ends.position[1] - ends.position[0], planner.radius)
             loops += 1
-            fix, point = prepare(points, xy, q, qf, planner, PlanOptions(), feedback)
+            fix, point = prepare(points, rest[0], rest[1], qf, planner, PlanOptions(), feedback)
             execution.begin(fix, point, t, feedback)
             end = t + fix.duration + settle
     q_end = sim.y[2:6] / np.linalg.norm(sim.y[2:6])
@@ -161,4 +184,4 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
         q_goal = qf
     return Outcome(scenario, mode, float(np.hypot(*(sim.y[0:2] - PATH[-1]))),
                    angle_between(q_goal, q_end), worst, peak, execution.saturated,
-                   plan.duration, loops, t)
+                   plan.duration, loops, t, slowed, min_rate)

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sphere_common.rotations import matrix_to_quat, rot_z
+from sphere_common.rotations import matrix_to_quat, quat_to_matrix, rot_z
 from sphere_control.curves.ball import NoSpinTrace, SpinTrace
 from sphere_control.curves.plane import PlanePath
 
@@ -59,8 +59,6 @@ STARTS = 3
 START_SIZE = 2.0
 #: The short window: the last WINDOW_RADII ball radii of the path.
 WINDOW_RADII = 3.0 * np.pi
-#: Quadrature nodes per ball radius of path for the sensitivity integral.
-NODES_PER_RADIUS = 40
 #: Magnus step of the solver's iterations, in ball radii (the final polish uses the fine one).
 COARSE_STEP = 1.0 / 10.0
 
@@ -92,9 +90,28 @@ class SpinDensity:
             return out
         u = (tau[inside] - self.start) / self.length
         ell = self.length
-        for k, phi in enumerate(basis(u, c.size, self.ramp, order)):
+        for k, phi in enumerate(_cached_basis(u, c.size, self.ramp, order)):
             out[k, inside] = phi @ c / ell ** (k + 1)
         return out
+
+
+_BASIS_CACHE: dict = {}
+#: Entries remembered, and the largest node array remembered (at most ~12 MB in all).
+_BASIS_CACHE_SIZE = 64
+_BASIS_CACHE_NODES = 1024
+
+
+def _cached_basis(u: Vec, m: int, ramp: bool, order: int) -> list[Vec]:
+    """Return :func:`basis`, remembered: the solver evaluates sigma at the same nodes each step."""
+    if u.size > _BASIS_CACHE_NODES:
+        return basis(u, m, ramp, order)
+    key = (u.tobytes(), m, ramp, order)
+    out = _BASIS_CACHE.get(key)
+    if out is None:
+        if len(_BASIS_CACHE) >= _BASIS_CACHE_SIZE:
+            _BASIS_CACHE.pop(next(iter(_BASIS_CACHE)))
+        out = _BASIS_CACHE[key] = basis(u, m, ramp, order)
+    return out
 
 
 def basis(u: Vec, m: int, ramp: bool = False, order: int = 2) -> list[Vec]:
@@ -197,23 +214,29 @@ def _jr_inv(phi: Vec) -> Vec:
 
 
 def _sensitivity(traces: list[SpinTrace], density: SpinDensity, m: int, radius: float) -> Vec:
-    """Return G (3, m): int gamma(tau) phi_j(u) / l dtau over the window (body axes)."""
+    """Return G (3, m): int gamma(tau) phi_j(u) / l dtau over the window (body axes).
+
+    By the trapezoidal rule on each trace's own Magnus knots (R / 10 apart in the solver's
+    coarse iterations, R / 100 in the polish), where the trace already knows its rotation: G
+    only steers the iterations (the residual itself is the exact end rotation), so its
+    O(h^2) quadrature error slows them a little at most.
+    """
     g = np.zeros((3, m))
     a, ell = density.start, density.length
-    x, wts = np.polynomial.legendre.leggauss(20)
     for trace in traces:
-        lo = max(0.0, a - trace.offset)
-        hi = min(trace.end, a + ell - trace.offset)
-        if hi <= lo:
+        tau = trace.knots
+        u = (tau + trace.offset - a) / ell
+        inside = (u > 0.0) & (u < 1.0)
+        if not np.any(inside):
             continue
-        panels = max(1, int(np.ceil((hi - lo) / radius * NODES_PER_RADIUS / 20)))
-        edges = np.linspace(lo, hi, panels + 1)
-        half = 0.5 * (edges[1:] - edges[:-1])
-        tau = ((edges[:-1] + half)[:, None] + half[:, None] * x[None]).ravel()
-        w = (half[:, None] * wts[None]).ravel()
-        gamma = trace.rotation(tau)[:, 2, :]           # Rq^T z: the third row of Rq
-        phi = basis((tau + trace.offset - a) / ell, m, density.ramp, 0)[0]
-        g += gamma.T @ (phi * (w / ell)[:, None])
+        h = np.diff(tau)
+        w = np.zeros(tau.size)
+        w[:-1] += 0.5 * h
+        w[1:] += 0.5 * h
+        # gamma = Rq^T z: the third row of Rq = R(knot quaternion) Rq0
+        gamma = (quat_to_matrix(trace.knot_quats[inside]) @ trace.rq0)[:, 2, :]
+        phi = basis(u[inside], m, density.ramp, 0)[0]
+        g += gamma.T @ (phi * (w[inside] / ell)[:, None])
     return g
 
 
@@ -301,24 +324,50 @@ def solve_spin(pieces: list[PlanePath], rq0: Vec, rqf: Vec, radius: float,
     :param start: coefficients to start from (default zero: the rubber ball's roll).
     :raises NoConvergence: when the solver finds no such density (the reason in the message).
     """
+    density = solve_coarse(pieces, rq0, rqf, radius, window, start, basis_size)
+    return polish(pieces, rq0, rqf, radius, density)
+
+
+def solve_coarse(pieces: list[PlanePath], rq0: Vec, rqf: Vec, radius: float,
+                 window: tuple[float, float] | None = None, start: Vec | None = None,
+                 basis_size: int = BASIS) -> SpinDensity:
+    """Return :func:`solve_spin`'s density before the polish: 1e-6 rad with the coarse step.
+
+    Good enough to compare candidates by their duration (which a 1e-6 change of sigma does not
+    move); :func:`polish` then takes the chosen one to END_TOL with the fine trace.
+    """
     total = float(sum(p.end for p in pieces))
     a, ell = window if window is not None else (0.0, total)
     cached = [p if isinstance(p, CachedPath) else CachedPath(p) for p in pieces]
     c = np.zeros(basis_size) if start is None else np.asarray(start, dtype=float)
     coarse = _Roll(cached, rq0, radius, a, COARSE_STEP * radius)
     c = _levenberg_marquardt(coarse, rqf, c, a, ell, 1e-6)
+    return SpinDensity(tuple(float(v) for v in c), a, ell, a > 0)
+
+
+def polish(pieces: list[PlanePath], rq0: Vec, rqf: Vec, radius: float,
+           density: SpinDensity) -> SpinDensity:
+    """Return ``density`` refined until the fine roll ends in ``rqf`` to END_TOL [rad].
+
+    :raises NoConvergence: when the refinement does not get there.
+    """
+    a, ell = density.start, density.length
+    cached = [p if isinstance(p, CachedPath) else CachedPath(p) for p in pieces]
     fine = _Roll(cached, rq0, radius, a, None)
-    c = _levenberg_marquardt(fine, rqf, c, a, ell, END_TOL)
+    c = _levenberg_marquardt(fine, rqf, np.asarray(density.coefficients, dtype=float), a, ell,
+                             END_TOL)
     return SpinDensity(tuple(float(v) for v in c), a, ell, a > 0)
 
 
 def spin_solutions(pieces: list[PlanePath], rq0: Vec, rqf: Vec, radius: float,
-                   starts: int = STARTS) -> tuple[list[SpinDensity], str]:
+                   starts: int = STARTS, polished: bool = True
+                   ) -> tuple[list[SpinDensity], str]:
     """Return distinct spin densities found from several starts and windows, and why not more.
 
     Per window (:func:`windows`) the starts are c = 0 and c = +-START_SIZE e_1, ...; each
     converges to a different density in general (the equations have many solutions), and the
-    planner keeps the one whose plan is shortest under the limits.
+    planner keeps the one whose plan is shortest under the limits. ``polished`` False: the
+    densities of :func:`solve_coarse` (the planner polishes only the one it keeps).
     """
     total = float(sum(p.end for p in pieces))
     cached = [CachedPath(p, 64) for p in pieces]
@@ -331,7 +380,9 @@ def spin_solutions(pieces: list[PlanePath], rq0: Vec, rqf: Vec, radius: float,
     for window in windows(total, radius):
         for seed in seeds[:starts]:
             try:
-                d = solve_spin(cached, rq0, rqf, radius, window, seed)
+                d = solve_coarse(cached, rq0, rqf, radius, window, seed)
+                if polished:
+                    d = polish(cached, rq0, rqf, radius, d)
             except NoConvergence as exc:
                 why.append(str(exc))
                 continue
