@@ -370,3 +370,20 @@ def test_a_required_orientation_is_judged_from_the_pose_averaged_at_rest(sphere_
     assert samples >= 150
     error = float(rec.message.split('orientation ')[1].split(' deg')[0])
     assert abs(error - 0.2) < 0.1, rec.message
+
+
+def test_progress_never_goes_back_during_corrective_loops(sphere_robot):
+    """The goal's progress (action feedback) stays 1 while a corrective loop runs."""
+    h, rec, q_req = _required_goal(sphere_robot)
+    seen = []
+    while rec.corrections == 0 and h.now < 60:
+        h.odom(xy=LINE[-1], quat=_off(q_req, 2.0))
+        h.tick()
+        seen.append(h.ex.progress(rec, h.now))
+    h.plan()                                    # the corrective loop starts executing
+    assert rec.state == GoalState.EXECUTING and rec.corrections == 1
+    for _ in range(20):
+        h.odom(xy=LINE[-1], quat=_off(q_req, 2.0))
+        h.tick()
+        seen.append(h.ex.progress(rec, h.now))
+    assert seen == sorted(seen) and seen[-1] == 1.0

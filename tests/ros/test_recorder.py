@@ -131,7 +131,7 @@ def test_record_and_read_back_with_two_readers(context, executor, processes, tmp
     bag = tmp_path / 'run'
     probe = Probe(context, executor)
     path_pub = probe.node.create_publisher(PathMsg, 'planned_path', LATCHED)
-    odom_pub = probe.node.create_publisher(Odometry, 'odom', 10)
+    odom_pub = probe.node.create_publisher(Odometry, 'odom', 1000)   # keeps every sample
     cmd_pub = probe.node.create_publisher(Float64MultiArray, 'rotor_speed_controller/commands',
                                           10)
     path_pub.publish(a_path())
@@ -195,7 +195,7 @@ def test_replay_rerecords_the_same_messages_with_timing_and_latching(
     first, second = tmp_path / 'first', tmp_path / 'second'
     probe = Probe(context, executor)
     path_pub = probe.node.create_publisher(PathMsg, 'planned_path', LATCHED)
-    odom_pub = probe.node.create_publisher(Odometry, 'odom', 10)
+    odom_pub = probe.node.create_publisher(Odometry, 'odom', 1000)   # keeps every sample
     path_pub.publish(a_path(3))
     rec = recorder(processes, first, ['/odom', '/planned_path'])
     assert probe.spin(lambda: odom_pub.get_subscription_count() > 0, 30)
@@ -248,7 +248,7 @@ def test_sigkill_then_recover_keeps_every_flushed_message(context, executor, pro
                                                           tmp_path):
     bag = tmp_path / 'killed'
     probe = Probe(context, executor)
-    pub = probe.node.create_publisher(Odometry, 'odom', 10)
+    pub = probe.node.create_publisher(Odometry, 'odom', 1000)   # keeps every sample
     rec = recorder(processes, bag, ['/odom'], 'flush_interval:=0.2')
     try:
         assert probe.spin(lambda: pub.get_subscription_count() > 0, 30)
@@ -281,7 +281,7 @@ def test_sigkill_then_recover_keeps_every_flushed_message(context, executor, pro
 
 def test_split_by_size_and_duration(context, executor, processes, tmp_path):
     probe = Probe(context, executor)
-    pub = probe.node.create_publisher(Odometry, 'odom', 10)
+    pub = probe.node.create_publisher(Odometry, 'odom', 1000)   # keeps every sample
     by_size = recorder(processes, tmp_path / 'size', ['/odom'], 'max_bag_size:=30000',
                        name='rec_size')
     by_time = recorder(processes, tmp_path / 'time', ['/odom'], 'max_bag_duration:=0.5',

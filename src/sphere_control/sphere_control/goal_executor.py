@@ -264,10 +264,14 @@ class GoalExecutor:
                 or (self.current is not None and self.current.state == GoalState.WAITING))
 
     def progress(self, record: GoalRecord | None, now: float) -> float:
-        """Fraction of the goal's plan time elapsed, in [0, 1]."""
+        """Fraction of the goal's plan time elapsed, in [0, 1].
+
+        Never decreasing for one goal: during a corrective loop (the goal's own path is done)
+        it stays 1.
+        """
         if record is None:
             return 0.0
-        if record.state == GoalState.SUCCEEDED:
+        if record.state == GoalState.SUCCEEDED or record.corrections > 0:
             return 1.0
         if record.plan_duration <= 0 or math.isnan(record.started):
             return 0.0
