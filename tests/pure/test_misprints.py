@@ -59,6 +59,10 @@ def test_2_6_the_printed_right_hand_side_does_not_conserve_momentum(sphere_robot
     assert drift_bad > 1e-2 * np.linalg.norm(m0)
 
 
+#: Relative tolerance of the energy test's integration.
+ENERGY_RTOL = 1e-12
+
+
 def test_energy_is_half_omega_a_omega_not_half_m_omega(sphere_robot):
     """At constant rotor speeds (1/2)(Omega, A Omega) = (1/2)(M - K, Omega) is conserved.
 
@@ -66,7 +70,8 @@ def test_energy_is_half_omega_a_omega_not_half_m_omega(sphere_robot):
     """
     y0 = _spinning(sphere_robot)
     model = Model(sphere_robot, speeds=CallableSpeeds(lambda s: (W, np.zeros(3))))
-    ys = integrate_adaptive(model, y0, np.linspace(0.0, 3.0, 31)).y
+    ys = integrate_adaptive(model, y0, np.linspace(0.0, 3.0, 31), rtol=ENERGY_RTOL,
+                            atol=ENERGY_RTOL * 1e-2).y
     k = sphere_robot.rotor_inertia * sphere_robot.N.T @ W
     good = np.array([energy(sphere_robot, y) for y in ys])
     printed = np.array([0.5 * (rotation(y[2:6]).T @ momentum_fixed(sphere_robot, y)) @ y[6:9]
@@ -75,8 +80,10 @@ def test_energy_is_half_omega_a_omega_not_half_m_omega(sphere_robot):
                               @ y[6:9] for y in ys])
     print(f'relative spread: (Omega, A Omega)/2 {np.ptp(good) / good[0]:.1e}, '
           f'(M, Omega)/2 {np.ptp(printed) / abs(printed[0]):.1e}')
-    assert np.ptp(good) < 1e-10 * good[0]
-    np.testing.assert_allclose(via_m_minus_k, good, rtol=1e-10)
+    # The integrator's error, not the machine, sets the conserved form's spread: a global
+    # error of up to 1e3 local tolerances still leaves 1e7 between it and the printed form's.
+    assert np.ptp(good) < 1e3 * ENERGY_RTOL * good[0]
+    np.testing.assert_allclose(via_m_minus_k, good, rtol=1e-12)     # (an identity: round-off)
     assert np.ptp(printed) > 1e-2 * abs(printed[0])
 
 
