@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sphere_control.execution import Execution, Feedback
+from sphere_control.execution import Execution, Feedback, Source
 from sphere_control.feedback import Gains, LAMBDA_MIN, measured_motion, Measurement
 from sphere_control.feedback import REST_MOTION, RestAverage, Tracker
 from sphere_control.planning import plan_waypoints, PlanOptions
@@ -55,17 +55,17 @@ def test_saturation_is_clipped_and_reported(sphere_robot):
              Feedback(Gains(position=50.0, max_correction=10.0), 0.01, settle_time=0.05))
     far = Measurement(0.5, PATH[0] + [0.5, -0.5], np.array([1.0, 0, 0, 0]),
                       np.array([0.0, 0.0, 3.0]), np.zeros(3), 3.0)
-    w, u = ex.command(0.5, far)
+    (w, u), outcome = ex.command(0.5, far)
     assert np.abs(w).max() == pytest.approx(sphere_robot.rotor_speed_limit)
     assert np.abs(u).max() <= sphere_robot.voltage_limit
-    assert ex.saturated == 1
+    assert ex.saturated == 1 and outcome is None
     # the plan's clock runs at LAMBDA_MIN at least, so the goal ends (missed) in bounded time
     t = 0.5
-    while ex.state == 'executing' and t < 0.5 + ex.duration / LAMBDA_MIN + 1.0:
+    while outcome is None and t < 0.5 + ex.run.duration / LAMBDA_MIN + 1.0:
         t += 0.01
-        ex.command(t, replace(far, t=t))
-    assert ex.state == 'aborted' and 'saturated in' in ex.message
-    assert 'slowed down along the path' in ex.message
+        _, outcome = ex.command(t, replace(far, t=t))
+    assert not outcome.reached and 'saturated in' in outcome.message
+    assert 'slowed down along the path' in outcome.message
     assert ex.holding
 
 
@@ -82,11 +82,11 @@ def test_voltage_saturation_is_clipped_and_counted(sphere_robot):
     assert ex.voltage_saturated == 0
     far = Measurement(0.01, PATH[0] + [0.5, -0.5], np.array([1.0, 0, 0, 0]),
                       np.zeros(3), np.zeros(3), 0.0)
-    _, u = ex.command(0.01, far)            # hundreds of rad/s within 10 ms
+    (_, u), _ = ex.command(0.01, far)       # hundreds of rad/s within 10 ms
     assert np.abs(u).max() == pytest.approx(sphere_robot.voltage_limit)
     assert ex.voltage_saturated == 1
-    ex.command(ex.duration + 1.0, far)
-    assert 'voltages saturated in' in ex.message
+    _, outcome = ex.command(ex.run.duration + 1.0, far)
+    assert 'voltages saturated in' in outcome.message
 
 
 def test_non_finite_measurement_aborts_without_a_bad_command(sphere_robot):
@@ -95,9 +95,10 @@ def test_non_finite_measurement_aborts_without_a_bad_command(sphere_robot):
              Feedback(Gains(), 0.01))
     bad = Measurement(0.1, np.array([np.nan, 0.0]), np.array([1.0, 0, 0, 0]), np.zeros(3),
                       np.zeros(3), 0.0)
-    w, u = ex.command(0.1, bad)
+    (w, u), outcome = ex.command(0.1, bad)
     assert np.all(np.isfinite(w)) and np.all(np.isfinite(u))
-    assert ex.state == 'aborted'
+    assert not outcome.reached and 'non-finite' in outcome.message
+    assert ex.source in (Source.RAMP, Source.NONE)
 
 
 @pytest.mark.parametrize('scenario', ['ideal', 'model', 'noise'])
@@ -159,14 +160,16 @@ def test_a_goal_counts_as_reached_only_at_rest_until_the_settle_time_is_over(sph
         ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(),
                  0.0, fb)
         q_end = ex.plan.sample(np.array([ex.plan.duration])).quat[0]
-        ex.command(t, Measurement(t, ex.goal.copy(), q_end, np.zeros(3), np.zeros(3), motion))
-        return ex
+        _, outcome = ex.command(t, Measurement(t, ex.run.point.copy(), q_end, np.zeros(3),
+                                               np.zeros(3), motion))
+        return outcome
 
-    t_end = at_goal(0.0, 0.0).plan.duration
-    assert at_goal(t_end + 0.1, 2 * REST_MOTION).state == 'executing'
-    assert at_goal(t_end + 0.1, measured_motion(0.004, 0.0, 0.001)).state == 'succeeded'
-    assert at_goal(t_end + 0.1, REST_MOTION / 2).state == 'succeeded'
-    assert at_goal(t_end + 1.1, 2 * REST_MOTION).state == 'succeeded'
+    t_end = Execution().start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot,
+                              PlanOptions(), 0.0, fb).duration
+    assert at_goal(t_end + 0.1, 2 * REST_MOTION) is None
+    assert at_goal(t_end + 0.1, measured_motion(0.004, 0.0, 0.001)).reached
+    assert at_goal(t_end + 0.1, REST_MOTION / 2).reached
+    assert at_goal(t_end + 1.1, 2 * REST_MOTION).reached
 
 
 def _random_quats(n, seed):
@@ -271,17 +274,18 @@ def test_a_held_ball_comes_to_rest_with_odometry_slower_than_the_commands(sphere
                     PlanOptions(), 0.0, Feedback(Gains(), 0.01, 3.0))
     sim = RealTimeSim(sphere_robot, Floor(), SimSettings(
         input_mode='speed', stream_follow='ideal', physics_rate_hz=1000.0, command_timeout=0.0))
-    t, m = 0.0, None
+    t, m, outcomes = 0.0, None, []
     for k in range(int(round((plan.duration + 8.0) / 0.01))):
         if k % 2 == 0:
             y = sim.y
             m = Measurement(t, y[0:2].copy(), y[2:6] / np.linalg.norm(y[2:6]), y[6:9].copy(),
                             y[12:15].copy(), 0.0)
-        command = ex.command(t, m)
+        command, outcome = ex.command(t, m)
+        outcomes += [outcome] if outcome is not None else []
         if command is not None:
             sim.command_speeds(command[0])
         sim.advance(0.01)
         t += 0.01
-    assert ex.state == 'succeeded'
+    assert len(outcomes) == 1 and outcomes[0].reached and ex.holding
     assert np.linalg.norm(sim.y[0:2] - square[-1]) < 1e-9
     assert np.linalg.norm(sim.y[6:9]) < 1e-9

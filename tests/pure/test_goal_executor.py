@@ -11,11 +11,13 @@ import pytest
 from sphere_common.rotations import quat_multiply, rotvec_to_quat
 from sphere_control.correction import MAX_CORRECTIONS
 from sphere_control.execution import Feedback
-from sphere_control.feedback import Gains
-from sphere_control.goal_executor import FakeWorker, GoalEnded, GoalExecutor, GoalPath
-from sphere_control.goal_executor import GoalSettings, GoalState, OdomSample, PlanStarted
-from sphere_control.goal_executor import PREEMPT_REST_TIMEOUT
+from sphere_control.execution import Source
+from sphere_control.feedback import Gains, Measurement
+from sphere_control.goal_executor import GoalEnded, GoalExecutor, GoalPath, GoalSettings
+from sphere_control.goal_executor import GoalState, NEW, Phase, PlanStarted
+from sphere_control.goal_executor import PREEMPT_REST_TIMEOUT, TRANSITIONS
 from sphere_control.planning import PlanOptions
+from sphere_harness.workers import FakeWorker
 
 Q0 = np.array([1.0, 0.0, 0.0, 0.0])
 
@@ -30,12 +32,16 @@ class Harness:
                          'frame_id': 'odom', 'max_waypoints': 1000, 'orientation_required': False,
                          'trajectory_rate': 100.0}
         self.settings.update(settings)
-        self.ex = GoalExecutor(self.worker, lambda: GoalSettings(**self.settings))
+        self.ex = GoalExecutor(self.worker, lambda: GoalSettings(**self.settings),
+                               self.transition)
         self.events = []
 
-    def odom(self, xy=(0.0, 0.0), motion=0.0, quat=Q0):
-        self.ex.on_odometry(OdomSample(self.now, np.asarray(xy, float), np.asarray(quat, float),
-                                       np.zeros(3), motion, self.now))
+    @staticmethod
+    def transition(record, before, after):
+        TAKEN.add((before, after))
+
+    def odom(self, xy=(0.0, 0.0), motion=0.0, quat=Q0, sigma=0.0):
+        self.ex.on_odometry(odom_sample(self.now, xy, quat, motion=motion, sigma=sigma))
 
     def goal(self, points, source='topic', frame='odom', quat=Q0, required=None):
         pts = np.asarray(points, float).reshape(-1, 2)
@@ -81,6 +87,14 @@ class Harness:
 
 
 LINE = [[0.0, 0.0], [0.2, 0.0]]
+#: Every (state, phase) change the tests of this module made (the last test checks the table).
+TAKEN = set()
+
+
+def odom_sample(t, xy, quat=Q0, omega=(0.0, 0.0, 0.0), motion=0.0, sigma=0.0):
+    """Return odometry as the node's conversion gives it (received at ``t``)."""
+    return Measurement(t, np.asarray(xy, float), np.asarray(quat, float),
+                       np.asarray(omega, float), None, motion, 0.0, sigma, t)
 
 
 def test_ids_in_order_and_the_goal_header_is_kept(sphere_robot):
@@ -251,10 +265,9 @@ def test_closed_loop_success_then_holding_until_odometry_stops(sphere_robot):
     h.plan()
     plan = h.ex.execution.plan
     while goal.active and h.now < 30:
-        t = min(h.now - goal.started, plan.duration)
+        t = min(h.now - goal.run.t0, plan.duration)
         tab = plan.sample(np.array([t]))
-        h.ex.on_odometry(OdomSample(h.now, tab.position[0], tab.quat[0], tab.omega[0],
-                                    0.0, h.now))
+        h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0]))
         h.tick()
     assert goal.state == GoalState.SUCCEEDED, goal.message
     assert h.ex.execution.holding and h.ex.needs_tick
@@ -287,16 +300,17 @@ def test_a_goal_right_after_a_closed_loop_success_waits_for_rest(sphere_robot):
     h.odom()
     first = h.goal(LINE)
     h.plan()
-    h.ex.execution.holding = True  # as after a closed-loop success
-    h.ex.execution.plan = None
-    h.ex.execution.tracker = None
-    h.ex.execution.state = 'succeeded'
-    h.tick()
-    assert first.state == GoalState.SUCCEEDED
-    h.odom(motion=0.005)
+    plan = h.ex.execution.plan
+    while first.active and h.now < 30:      # the fake ball on the plan's contact path
+        tab = plan.sample(np.array([min(h.now - first.run.t0, plan.duration)]))
+        h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0]))
+        h.tick()
+    assert first.state == GoalState.SUCCEEDED and h.ex.execution.source == Source.HOLD
+    h.odom(xy=LINE[-1], motion=0.005)
     second = h.goal([[0.2, 0.0], [0.2, 0.2]])
     assert second.state == GoalState.WAITING and 'rest' in second.message
-    h.odom(motion=0.0)
+    assert second.phase == Phase.REST
+    h.odom(xy=LINE[-1], motion=0.0)
     h.tick()
     assert second.state == GoalState.PLANNING
 
@@ -361,8 +375,7 @@ def test_a_required_orientation_is_judged_from_the_pose_averaged_at_rest(sphere_
     samples = 0
     while rec.active and h.now < 60.0:
         q = quat_multiply(rotvec_to_quat(rng.normal(0.0, sigma, 3)), q_true)
-        h.ex.on_odometry(OdomSample(h.now, np.asarray(LINE[-1], float), q, np.zeros(3), 0.0,
-                                    h.now, 0.0, sigma))
+        h.ex.on_odometry(odom_sample(h.now, LINE[-1], q, sigma=sigma))
         h.tick()
         samples += h.ex.execution.tracker is not None and h.ex.execution.tracker.ended_at \
             is not None
@@ -387,3 +400,127 @@ def test_progress_never_goes_back_during_corrective_loops(sphere_robot):
         h.tick()
         seen.append(h.ex.progress(rec, h.now))
     assert seen == sorted(seen) and seen[-1] == 1.0
+
+
+def test_a_failed_plan_or_a_clock_problem_while_planning_rejects(sphere_robot):
+    """Planning that raises, or a clock that stops agreeing meanwhile, rejects with the reason."""
+    h = Harness(sphere_robot)
+    h.odom()
+    goal = h.goal(LINE)
+    token, _ = h.worker.run()
+    h.ex.on_plan_ready(token, ValueError('no such path'), h.now, h.now)
+    assert goal.state == GoalState.REJECTED and goal.message == 'no such path'
+    again = h.goal(LINE)
+    h.ex.set_clock_problem('clock mismatch')
+    h.plan()
+    assert again.state == GoalState.REJECTED and again.message == 'clock mismatch'
+
+
+def test_waiting_goals_can_be_canceled_or_preempted(sphere_robot):
+    """A goal waiting for odometry, for the ramp or for rest ends at a cancel or a newer goal."""
+    h = Harness(sphere_robot)
+    first = h.goal(LINE)                               # no odometry yet
+    assert (first.state, first.phase) == (GoalState.WAITING, Phase.ODOMETRY)
+    second = h.goal(LINE)
+    assert first.state == GoalState.PREEMPTED and second.phase == Phase.ODOMETRY
+    assert h.ex.cancel(second.goal_id, h.now) and second.state == GoalState.CANCELED
+    # waiting for the ramp: canceled; waiting for the ramp: preempted
+    for end in ('cancel', 'preempt'):
+        h = Harness(sphere_robot)
+        h.executing([[0.0, 0.0], [1.0, 0.0]], 40)
+        waiting = h.goal(LINE)
+        assert waiting.phase == Phase.RAMP
+        if end == 'cancel':
+            assert h.ex.cancel(waiting.goal_id, h.now)
+            assert waiting.state == GoalState.CANCELED
+        else:
+            newer = h.goal(LINE)
+            assert waiting.state == GoalState.PREEMPTED and newer.phase == Phase.RAMP
+            # the ramp ends with the ball at rest at once: planned straight from the ramp
+            assert h.run_until(lambda: newer.state != GoalState.WAITING)
+            assert newer.state == GoalState.PLANNING
+    # waiting for rest after the ramp: canceled, preempted, or rejected by the clock
+    for end in ('cancel', 'preempt', 'clock'):
+        h = Harness(sphere_robot)
+        h.executing([[0.0, 0.0], [1.0, 0.0]], 40)
+        waiting = h.goal(LINE)
+        assert h.run_until(lambda: h.ex.execution.ramp is None, motion=0.01)
+        assert waiting.phase == Phase.REST
+        if end == 'cancel':
+            assert h.ex.cancel(waiting.goal_id, h.now)
+            assert waiting.state == GoalState.CANCELED
+        elif end == 'preempt':
+            h.goal(LINE)
+            assert waiting.state == GoalState.PREEMPTED
+        else:
+            h.ex.set_clock_problem('clock mismatch')
+            h.tick()
+            assert waiting.state == GoalState.REJECTED
+
+
+def test_a_ramp_that_ends_without_odometry_or_with_a_clock_problem_rejects(sphere_robot):
+    for problem in ('clock', 'late'):
+        h = Harness(sphere_robot)
+        h.executing([[0.0, 0.0], [1.0, 0.0]], 40)
+        waiting = h.goal(LINE)
+        if problem == 'clock':
+            h.ex.set_clock_problem('clock mismatch')
+        else:       # the ramp outlasted the wait, and the ball still rolls
+            h.now += PREEMPT_REST_TIMEOUT + 1.0
+            h.odom(motion=0.5)
+        while h.ex.execution.ramp is not None:
+            h.tick()
+        assert waiting.state == GoalState.REJECTED, waiting.message
+
+
+def test_a_corrective_loop_being_planned_can_be_canceled_preempted_or_rejected(sphere_robot):
+    for end in ('cancel', 'preempt', 'reject'):
+        h, rec, q_req = _required_goal(sphere_robot)
+        assert h.run_until(lambda: rec.phase == Phase.CORRECTION, xy=LINE[-1],
+                           quat=_off(q_req, 2.0))
+        if end == 'cancel':
+            assert h.ex.cancel(rec.goal_id, h.now) and rec.state == GoalState.CANCELED
+        elif end == 'preempt':
+            h.goal(LINE)
+            assert rec.state == GoalState.PREEMPTED
+        else:
+            token, _ = h.worker.run()
+            h.ex.on_plan_ready(token, ValueError('no loop'), h.now, h.now)
+            assert rec.state == GoalState.REJECTED
+
+
+def test_a_goal_that_starts_away_from_the_ball_says_it_rolls_there_first(sphere_robot):
+    """The detour to the path's first point is in the plan's notes, the status and the log."""
+    h = Harness(sphere_robot)
+    h.odom(xy=(0.3, -0.4))                     # 0.5 m from the path's first point
+    goal = h.goal(LINE)
+    h.plan()
+    assert goal.state == GoalState.EXECUTING
+    note = 'the path starts 0.500 m from the ball: it rolls to the first point first'
+    assert goal.notes[0] == note and note in goal.message
+    assert any(getattr(e, 'text', '') == f'goal {goal.goal_id}: {note}' for e in h.events)
+    near = Harness(sphere_robot)
+    near.odom(xy=(0.0005, 0.0))                 # within START_SNAP: no detour, no note
+    goal = near.goal(LINE)
+    near.plan()
+    assert not any('rolls to the first point' in n for n in goal.notes)
+
+
+def test_every_transition_of_the_table_is_taken(sphere_robot):
+    """Run this module's scenarios: the (state, phase) changes they make are exactly the table.
+
+    (Each change is checked against :data:`TRANSITIONS` as it happens; here the table is
+    checked to hold nothing that no scenario takes.)
+    """
+    TAKEN.clear()
+    for name, test in sorted(globals().items()):
+        if name.startswith('test_') and name != 'test_every_transition_of_the_table_is_taken':
+            if 'required' in test.__code__.co_varnames[:test.__code__.co_argcount]:
+                test(sphere_robot, True)
+                test(sphere_robot, False)
+            else:
+                test(sphere_robot)
+    missing = sorted(f'{a[0]}/{a[1]} -> {b[0]}/{b[1]}' for a, b in TRANSITIONS - TAKEN)
+    assert not missing, missing
+    assert TAKEN <= TRANSITIONS
+    assert all(a != NEW or b[0] != GoalState.EXECUTING for a, b in TAKEN)

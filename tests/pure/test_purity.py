@@ -9,9 +9,9 @@ import subprocess
 import sys
 
 ROOT = Path(__file__).resolve().parents[2]
-#: The ROS-facing modules are named so: nodes (``*_node``), message conversions (``ros_*``) and
-#: the node runner. Every other module of every package is pure.
-ROS_FACING = re.compile(r'(^|_)node$|^ros_|^node_main$')
+#: The ROS-facing modules are named so: nodes (``*_node``), message conversions (``ros_*``),
+#: the node runner and the goal client (``client``). Every other module of every package is pure.
+ROS_FACING = re.compile(r'(^|_)node$|^ros_|^node_main$|^client$')
 
 
 def _modules():

@@ -114,9 +114,43 @@ def test_plan_voltages_drive_the_coupled_model_along_the_plan(sphere_robot):
 def test_time_optimal_phase_is_rest_to_rest(sphere_robot):
     phase = plan_waypoints(S_PATH[:2], sphere_robot,
                            options=PlanOptions(profile='cycloidal')).phases[0]
-    timed = time_optimal(sphere_robot, phase, 'exact')
+    timed, note = time_optimal(sphere_robot, phase, 'exact')
+    assert note == ''
     p, dp, ddp = timed.profile.law(np.array([0.0, timed.duration]), timed.duration,
                                    phase.path.end)
     np.testing.assert_allclose(p, [0.0, phase.path.end], atol=1e-12)
     np.testing.assert_allclose(dp, 0.0, atol=1e-12)
     np.testing.assert_allclose(ddp, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('a, b, c', [(1e-15, 40.0, -1.0), (-1e-15, 40.0, -24.0),
+                                     (2.0, -3.0, 1.0), (0.0, 5.0, -2.0), (1e-20, -4.0, 1.0),
+                                     (1.0, 0.0, -4.0), (1.0, 2.0, 5.0), (-1.0, 1e8, -1e-8)])
+def test_the_smallest_positive_root_keeps_its_digits(a, b, c):
+    """The root by the cancellation-free form against exact rational arithmetic.
+
+    Where |a c| << b^2 the textbook formula loses the small root's digits; here it is exact to
+    round-off in every case, and inf where no positive root exists.
+    """
+    from fractions import Fraction
+    from sphere_control.numerics import smallest_positive_root, smallest_positive_roots
+    fa, fb, fc = Fraction(a), Fraction(b), Fraction(c)
+    roots = []
+    if fa == 0:
+        roots = [-fc / fb]
+    else:
+        disc = fb * fb - 4 * fa * fc
+        if disc >= 0:
+            # sqrt of the exact discriminant to 40 digits by Newton's method on Fractions
+            s = Fraction(np.sqrt(float(disc)))
+            for _ in range(8):
+                s = (s + disc / s) / 2
+            roots = [(-fb + s) / (2 * fa), (-fb - s) / (2 * fa)]
+    positive = [r for r in roots if r > 0]
+    got = smallest_positive_root(a, b, c)
+    assert smallest_positive_roots([a], [b], [c])[0] == got
+    if not positive:
+        assert got == np.inf
+    else:
+        want = float(min(positive))
+        assert got == pytest.approx(want, rel=4e-16), (got, want)

@@ -8,14 +8,12 @@ import math
 import os
 import subprocess
 
-from action_msgs.msg import GoalStatus as ActionStatus
 import numpy as np
-from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sphere_interfaces.action import FollowPath
 from sphere_interfaces.msg import GoalStatus
 
-from sphere_control.goal_node import make_path, StatusFollower
+from sphere_control.client import SphereCommander, StatusFollower, TaskResult
+from sphere_control.goal_node import make_path
 from tests.ros.conftest import BIN, ROOT, run_goal, spin_until, stamp_s
 
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -103,19 +101,11 @@ def test_back_to_back_goals_are_followed_by_id(context, executor, processes):
         node.destroy_node()
 
 
-def _send(executor, client, path, required=False, feedback=None):
-    goal = FollowPath.Goal(path=path, orientation_required=required)
-    sent = client.send_goal_async(goal, feedback_callback=feedback)
-    assert spin_until(executor, sent.done, timeout=30)
-    handle = sent.result()
-    assert handle.accepted
-    return handle
-
-
-def _result(executor, handle, timeout=120):
-    future = handle.get_result_async()
-    assert spin_until(executor, future.done, timeout=timeout)
-    return future.result()
+def _commander(node, executor, feedback=None):
+    """Return a client of the planner's action (sphere_control.client), ready."""
+    commander = SphereCommander(node, executor=executor, on_feedback=feedback)
+    assert commander.wait_until_ready(30)
+    return commander
 
 
 def test_follow_path_action(context, executor, processes):
@@ -126,18 +116,17 @@ def test_follow_path_action(context, executor, processes):
     """
     node, pub, odoms, reports, procs = _start(context, executor, processes)
     try:
-        client = ActionClient(node, FollowPath, 'sphere_planner/follow_path')
-        assert spin_until(executor, client.server_is_ready, timeout=30)
         _follow(executor, reports, StatusFollower((0, 0), 'odom'))
         # success, with feedback and a required final orientation
         feedback = []
+        commander = _commander(node, executor, feedback.append)
         start = _xy(odoms)
         q = np.array([math.cos(0.4), 0.0, 0.0, math.sin(0.4)])
-        path = make_path([start, start + [0.25, 0.1]], 'odom', q)
-        handle = _send(executor, client, path, True, lambda f: feedback.append(f.feedback))
-        answer = _result(executor, handle)
-        r = answer.result
-        assert answer.status == ActionStatus.STATUS_SUCCEEDED and r.state == 'succeeded', r
+        assert commander.follow_path([start, start + [0.25, 0.1]], orientation=q,
+                                     orientation_required=True)
+        assert commander.wait_for_result(120) == TaskResult.SUCCEEDED, commander.result
+        r = commander.result
+        assert r.state == 'succeeded' and commander.get_feedback() is feedback[-1]
         assert r.position_error < 0.005 and r.orientation_error < math.radians(10), r
         assert np.linalg.norm(_xy(odoms) - (start + [0.25, 0.1])) < 0.005
         ids = {f.goal_id for f in feedback}
@@ -148,36 +137,33 @@ def test_follow_path_action(context, executor, processes):
         assert tracking and max(tracking) < 0.05
         # cancel while executing: the ball is brought to rest, the goal ends canceled
         start = _xy(odoms)
-        states = []
-        handle = _send(executor, client, make_path([start, start + [0.6, 0.0]], 'odom'),
-                       feedback=lambda f: states.append(f.feedback.state))
-        assert spin_until(executor, lambda: 'executing' in states, timeout=60), states
+        assert commander.follow_path([start, start + [0.6, 0.0]])
+        assert commander.spin_until(lambda: commander.get_feedback() is not None
+                                    and commander.get_feedback().state == 'executing', 60)
         t_exec = stamp_s(odoms[-1])
         assert spin_until(executor, lambda: stamp_s(odoms[-1]) > t_exec + 1.0, timeout=60)
-        cancel = handle.cancel_goal_async()
-        assert spin_until(executor, cancel.done, timeout=30)
-        assert len(cancel.result().goals_canceling) == 1
-        answer = _result(executor, handle)
-        assert answer.status == ActionStatus.STATUS_CANCELED, answer.result
-        assert answer.result.state == 'canceled' and 'rest' in answer.result.message
+        assert commander.cancel_task()
+        assert commander.wait_for_result(120) == TaskResult.CANCELED, commander.result
+        assert commander.result.state == 'canceled' and 'rest' in commander.result.message
         assert spin_until(executor, lambda: np.linalg.norm(
             [odoms[-1].twist.twist.angular.x, odoms[-1].twist.twist.angular.y]) < 1e-9,
             timeout=30)
         # preempt: a second goal ends the first (aborted, state preempted) and succeeds
         start = _xy(odoms)
-        first = _send(executor, client, make_path([start, start + [0.5, 0.0]], 'odom'))
-        second = _send(executor, client, make_path([start, start + [0.0, -0.1]], 'odom'))
-        a, b = _result(executor, first), _result(executor, second)
-        assert a.status == ActionStatus.STATUS_ABORTED and a.result.state == 'preempted'
-        assert f'goal {b.result.goal_id}' in a.result.message
-        assert b.status == ActionStatus.STATUS_SUCCEEDED, b.result
-        assert b.result.goal_id == a.result.goal_id + 1
-        # reject: the reason comes back in the result
-        bad = _result(executor, _send(executor, client, make_path([start, start + [0.1, 0]],
-                                                                  'map')))
-        assert bad.status == ActionStatus.STATUS_ABORTED and bad.result.state == 'rejected'
-        assert "frame 'map'" in bad.result.message
-        assert math.isnan(bad.result.position_error)
+        first, second = _commander(node, executor), _commander(node, executor)
+        assert first.follow_path([start, start + [0.5, 0.0]])
+        assert second.follow_path([start, start + [0.0, -0.1]])
+        assert first.wait_for_result(120) == TaskResult.FAILED
+        assert second.wait_for_result(120) == TaskResult.SUCCEEDED, second.result
+        a, b = first.result, second.result
+        assert a.state == 'preempted' and f'goal {b.goal_id}' in a.message
+        assert b.goal_id == a.goal_id + 1
+        # reject: the reason comes back in the result, with no position error
+        assert commander.follow_path([start, start + [0.1, 0]], frame='map')
+        assert commander.wait_for_result(120) == TaskResult.FAILED
+        bad = commander.result
+        assert bad.state == 'rejected' and "frame 'map'" in bad.message, bad
+        assert math.isnan(bad.position_error)
         # the CLI through the action
         env = dict(os.environ)
         ok = subprocess.run([str(BIN / 'sphere_goal'), '--preset', 'square', '--scale', '0.2',
@@ -188,6 +174,8 @@ def test_follow_path_action(context, executor, processes):
                                   'map', '--wait'], cwd=ROOT, env=env, capture_output=True,
                                  text=True, timeout=300)
         assert refused.returncode == 3 and 'rejected' in refused.stdout, refused.stdout
+        assert 'rejected: rejected' not in refused.stdout and 'goal rejected' not in \
+            refused.stdout, refused.stdout      # (said once)
         topic = subprocess.run([str(BIN / 'sphere_goal'), '--preset', 'square', '--scale',
                                 '0.2', '--wait', '--topic'], cwd=ROOT, env=env,
                                capture_output=True, text=True, timeout=300)

@@ -73,3 +73,19 @@ def test_bad_start_up_parameter_exits_with_a_clear_error(processes):
     proc.proc.wait(timeout=30)
     assert proc.proc.returncode != 0
     assert 'triangle inequality' in proc.output()
+
+
+@pytest.mark.parametrize('exe', NODES + ['sphere_goal'])
+def test_a_domain_id_dds_cannot_use_is_one_clear_error(exe, tmp_path):
+    """ROS_DOMAIN_ID=233: each executable says the id must be 0-232, and why; exit 2 (1 goal)."""
+    import os
+    import subprocess
+    from tests.ros.conftest import BIN, ROOT
+    env = dict(os.environ, ROS_DOMAIN_ID='233')
+    args = ['--preset', 'square'] if exe == 'sphere_goal' else [
+        '--ros-args', '--params-file', 'config/sphere.yaml', *node_args(exe, tmp_path)]
+    done = subprocess.run([str(BIN / exe), *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == (1 if exe == 'sphere_goal' else 2), done.stdout + done.stderr
+    assert "ROS_DOMAIN_ID='233' cannot be used" in done.stderr and '0-232' in done.stderr
+    assert 'Traceback' not in done.stderr and 'port number' not in done.stderr

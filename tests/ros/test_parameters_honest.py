@@ -13,7 +13,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from sphere_common.param_table import ParamSpec
-from sphere_control.goal_executor import OdomSample
+from sphere_control.feedback import Measurement
 from sphere_control.planner_node import PlannerNode
 from sphere_control.planner_params import PLANNER_TABLE
 from sphere_harness.closed_loop import PATH
@@ -82,7 +82,8 @@ def _rejected_long_goal(node):
 
 
 def _at_rest(received):
-    return OdomSample(0.0, PATH[0], np.array([1.0, 0, 0, 0]), np.zeros(3), 0.0, received)
+    return Measurement(0.0, PATH[0], np.array([1.0, 0, 0, 0]), np.zeros(3), None, 0.0, 0.0, 0.0,
+                       received)
 
 
 def _odometry_loss_message(node, timeout):
@@ -113,13 +114,22 @@ def _clock_refused(node):
         node.test_clock_pub = node.create_publisher(Clock, '/clock', 1)
     set_ok(node, 'use_sim_time', False)
     node.check_time_base(12.0)
-    return 'clock mismatch' in node.clock_problem and not node.get_parameter(
-        'use_sim_time').value
+    return _goal_refused_by_the_clock(node) and not node.get_parameter('use_sim_time').value
 
 
 def _clock_accepted(node):
     node.check_time_base(12.0)
-    return node.clock_problem == ''
+    return not _goal_refused_by_the_clock(node)
+
+
+def _goal_refused_by_the_clock(node):
+    """Say whether a goal sent from rest is rejected for a clock mismatch (the behaviour)."""
+    from sphere_control.goal_node import make_path
+    from sphere_control.ros_conversions import goal_from_msg
+    node.goals.on_odometry(_at_rest(time.monotonic()))
+    record = node.on_goal(goal_from_msg(make_path(PATH, 'odom')))
+    node.goals.cancel(record.goal_id, node.now_s())
+    return record.state == 'rejected' and 'clock mismatch' in record.message
 
 
 # -- simulator ----------------------------------------------------------------------------

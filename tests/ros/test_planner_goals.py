@@ -114,13 +114,12 @@ def test_bad_goals_rejected_then_good_goal_served(fake, executor):
                           fake.state()[0] == 'rejected' and words in fake.state()[1],
                           timeout=20), (name, fake.state())
     assert all(not any(c) for c in fake.commands), 'rotors moved on a bad goal'
-    start = time.monotonic()
+    # the largest goal max_waypoints accepts (100,000 poses) is served after them all
     big = np.stack([np.linspace(0, 1, 100000), np.zeros(100000)], 1)
     fake.goal.publish(path_msg(big))
-    assert spin_until(executor, lambda: fake.state()[0] in ('executing', 'rejected')
-                      and 'executing' in fake.state()[1] or 'more than' in fake.state()[1],
-                      timeout=60), fake.state()
-    assert time.monotonic() - start < 60
+    assert spin_until(executor, lambda: fake.state()[0] == 'executing', timeout=120), \
+        fake.state()
+    assert 'executing a 1.000 m plan' in fake.state()[1], fake.state()
 
 
 def test_odometry_loss_aborts_and_ramps_to_zero(fake, executor):
@@ -171,3 +170,44 @@ def test_newer_goal_supersedes_the_one_being_planned(fake, executor):
     executing = [m for m in fake.messages() if m.startswith('executing')]
     assert executing and all('0.500 m plan' in m for m in executing), executing
     assert any(m.startswith('planning a goal of 2 poses') for m in fake.messages())
+
+
+def test_the_latched_planned_path_is_the_latest_plans(context):
+    """Two plans started one after the other: planned_path ends with the second's.
+
+    The first plan's messages take long to publish (a 100 m plan, and a publisher made slow
+    here); the second's are small. Published from one thread in the order the plans started,
+    the latched message a late subscriber gets is the second plan's (with a thread per plan,
+    the first plan's path went out after the second's).
+    """
+    from sphere_control.execution import Run
+    from sphere_control.goal_executor import PlanStarted
+    from sphere_control.planner_node import PlannerNode
+    from sphere_control.planning import plan_waypoints
+    node = PlannerNode(context=context)
+    published = []
+
+    class SlowPath:
+        def publish(self, msg):
+            if len(msg.poses) > 1000:
+                time.sleep(0.5)
+            published.append(msg)
+    try:
+        robot = node.goal_settings().robot
+        long_plan = plan_waypoints(np.array([[0.0, 0.0], [100.0, 0.0]]), robot)
+        short_plan = plan_waypoints(np.array([[0.0, 0.0], [0.2, 0.0]]), robot)
+        node.path_pub = SlowPath()
+        for k, plan in enumerate((long_plan, short_plan)):
+            node.start_plan(PlanStarted(None, Run(plan, plan.sample(
+                np.array([plan.duration])).position[0], float(k)), None))
+        deadline = time.monotonic() + 60.0
+        while not any(abs(m.poses[-1].pose.position.x - 0.2) < 1e-9 for m in published) \
+                and time.monotonic() < deadline:
+            time.sleep(0.01)
+        node.plan_publisher.close(timeout=60.0)       # (after the job it runs, if any)
+        assert published, 'nothing published'
+        last = published[-1]
+        assert abs(last.poses[-1].pose.position.x - 0.2) < 1e-9, len(last.poses)
+        assert (last.header.stamp.sec, last.header.stamp.nanosec) == (1, 0)
+    finally:
+        node.destroy_node()

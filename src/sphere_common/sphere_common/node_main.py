@@ -8,10 +8,11 @@ node's ``on_shutdown()`` still runs with a live context and can publish its last
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import rclpy
 import rclpy.executors
@@ -26,6 +27,28 @@ from sphere_common.param_table import ParamSpec
 
 #: What rclpy says when a take cannot convert the message it received.
 TAKE_FAILURE = 'Unable to convert call argument'
+#: Largest ROS_DOMAIN_ID: DDS derives UDP ports 7400 + 250 id + offsets, past 65535 beyond it.
+MAX_DOMAIN_ID = 232
+
+
+def check_domain_id(environ: Mapping[str, str]) -> None:
+    """Check ROS_DOMAIN_ID as DDS needs it, so that a node says why it cannot start.
+
+    (Fast DDS's own words are only "Calculated port number is too high".)
+
+    :raises SphereError: when it is set but not an integer in 0-232.
+    """
+    text = environ.get('ROS_DOMAIN_ID', '').strip()
+    if not text:
+        return
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= MAX_DOMAIN_ID:
+        raise SphereError(f'ROS_DOMAIN_ID={text!r} cannot be used: it must be an integer '
+                          f'0-{MAX_DOMAIN_ID} (DDS derives its UDP ports 7400 + 250 x the id '
+                          '+ offsets from it, and they pass 65535 beyond 232)')
 
 
 def help_parser(prog: str, description: str,
@@ -67,6 +90,11 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     """
     args = list(sys.argv if argv is None else argv)
     (parser or help_parser(prog, description, table)).parse_args(remove_ros_args(args)[1:])
+    try:
+        check_domain_id(os.environ)
+    except SphereError as exc:
+        print(f'{prog}: error: {exc}', file=sys.stderr)
+        return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     _stop_requested.clear()
     signal.signal(signal.SIGTERM, _raise_interrupt)

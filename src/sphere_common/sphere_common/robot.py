@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.errors import ParameterError
 from sphere_common.param_table import ParamSpec, validate_values
@@ -137,6 +137,14 @@ class RobotParams:
     def N(self) -> Vec:  # noqa: N802 - the paper's symbol
         """Rotor axis matrix, rows n_k [1]."""
         return np.asarray(self.rotor_axes, dtype=float)
+
+    def momentum(self, rotor_speeds: ArrayLike) -> Vec:
+        """Return the gyrostatic momentum K = i N^T omega [kg m^2/s] in body axes.
+
+        :param rotor_speeds: omega, the rotor speeds relative to the shell [rad/s], shape (3,)
+            or (n, 3) (then K is (n, 3)).
+        """
+        return self.rotor_inertia * (np.asarray(rotor_speeds, dtype=float) @ self.N)
 
     def to_flat(self) -> dict[str, Any]:
         """Dotted ROS parameter names -> values (the inverse of :func:`robot_from_flat`)."""

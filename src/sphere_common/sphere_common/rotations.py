@@ -17,6 +17,8 @@ Vec = NDArray[np.float64]
 
 #: A quaternion read from a file or a message may be off unit length by this much.
 QUAT_NORM_TOL = 1e-6
+#: Below this sin(angle / 2) the SO(3) logarithm takes its first-order form (exact there).
+SMALL_SINE = 1e-15
 
 
 def cross(a: Vec, b: Vec) -> Vec:
@@ -97,6 +99,20 @@ def quat_multiply(p: ArrayLike, q: ArrayLike) -> Vec:
                      pw * qz + px * qy - py * qx + pz * qw], axis=-1)
 
 
+def quat_to_rotvec(q: ArrayLike) -> Vec:
+    """Return the rotation vector (angle times unit axis, in [0, pi]) of unit quaternion ``q``.
+
+    The SO(3) logarithm: q and -q give the same vector; exact down to the smallest angles.
+    """
+    q = np.asarray(q, dtype=float)
+    if q[0] < 0:
+        q = -q
+    s = float(np.linalg.norm(q[1:]))
+    if s < SMALL_SINE:
+        return 2.0 * q[1:]      # 2 atan2(s, w) / s -> 2 / w = 2 to round-off
+    return 2.0 * np.arctan2(s, q[0]) * q[1:] / s
+
+
 def rotvec_to_quat(theta: ArrayLike) -> Vec:
     """Quaternion of the rotation by |theta| about theta/|theta|, for theta (..., 3)."""
     theta = np.asarray(theta, dtype=float)
@@ -129,11 +145,14 @@ def parse_quaternion(q: ArrayLike, what: str = 'quaternion') -> Vec:
     q = np.asarray(q, dtype=float)
     if q.shape != (4,):
         raise SphereError(f'{what} must have 4 components w,x,y,z, got {q.size}')
+    text = '(' + ', '.join(f'{float(v):.9g}' for v in q) + ')'
     if not np.all(np.isfinite(q)):
-        raise SphereError(f'{what} has a NaN or infinite component: {tuple(q)}')
+        raise SphereError(f'{what} has a NaN or infinite component: {text}')
     norm = float(np.linalg.norm(q))
     if abs(norm - 1.0) > QUAT_NORM_TOL:
-        raise SphereError(f'{what} {tuple(q)} is not a unit quaternion (norm {norm:.9g})')
+        raise SphereError(f'{what} {text} is not a unit quaternion: its norm is {norm:.9g}, '
+                          f'{abs(norm - 1.0):.3g} from 1 (at most {QUAT_NORM_TOL:g} is '
+                          'normalised)')
     return q / norm
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sphere_common.errors import PlanningError
 from sphere_common.rotations import angle_between
 
 Vec = NDArray[np.float64]
@@ -53,11 +54,15 @@ def loop_path(goal: ArrayLike, direction: ArrayLike, ball_radius: float) -> Vec:
 
     The circle (radius LOOP_RADII R) lies to the left of ``direction``; the first and the last
     point are the goal.
+
+    :raises PlanningError: when ``direction`` is zero or not finite.
     """
     goal = np.asarray(goal, dtype=float)
     d = np.asarray(direction, dtype=float)
     norm = float(np.hypot(*d))
-    d = d / norm if norm > 0 else np.array([1.0, 0.0])
+    if not norm > 0 or not np.isfinite(norm):
+        raise PlanningError(f'a corrective loop needs a direction to leave in, got {d}')
+    d = d / norm
     left = np.array([-d[1], d[0]])
     rho = LOOP_RADII * ball_radius
     centre = goal + rho * left

@@ -1,35 +1,37 @@
-"""Execution of plans on a clock: the planner node's state machine (pure, no ROS).
+"""One goal's motion on a clock: where the rotor commands come from (pure, no ROS).
 
-The motion of one goal: its plan, the closed loop's tracker, the stop ramp and holding the
-ball at a reached goal. Goals themselves (ids, preemption, cancellation, waiting for odometry or
-rest, planning off-thread) are :mod:`sphere_control.goal_executor`'s.
+This is not a state machine of goals: a goal's states and sub-states are
+:mod:`sphere_control.goal_executor`'s alone. An :class:`Execution` knows only the *source* of
+the commands (:class:`Source`), which outlives a goal (the ball is held after a success, the
+stop ramp of a preempted goal runs while the next one waits), and it reports the end of a plan
+as an :class:`Outcome` that the goal executor turns into a goal's transition.
 
-States: ``idle``, ``executing``, ``stopping`` (a stop ramp asked for by :meth:`Execution.stop`),
-``succeeded``, ``aborted``.
-
-- While executing, :meth:`Execution.command` gives the rotor speeds and voltages at the current
-  time; after the plan's end it gives zeros once and the state becomes ``succeeded``.
-- :meth:`Execution.stop` brings the ball to rest smoothly from wherever it is: the rotor speeds
-  ramp from their last command to zero by the cycloidal profile (speed and acceleration
-  continuous), slowly enough for the voltage limit; with M = 0 the ball stops with its rotors.
-  Used for preemption by a new goal, cancellation and aborts (odometry lost).
-- A command that is not finite or exceeds a limit is never returned: the execution aborts and
-  ramps to zero.
-- Closed loop (``start(..., feedback=...)``): the commands come from a
+- **PLAN**: :meth:`Execution.command` gives the rotor speeds and voltages of the plan at the
+  current time. Open loop, after the plan's end it gives zeros once, with the outcome
+  "reached", and the source becomes NONE. Closed loop (``feedback``), the commands come from a
   :class:`sphere_control.feedback.Tracker` fed with measurements; after the plan's time (the
   end of the plan's own clock, which runs slower while the rotors are at their limit) the
   tracker holds the goal until the ball is within ``tolerance`` of it and at rest, or
-  ``settle_time`` has passed (``succeeded`` or, missed, ``aborted``); then it keeps holding
-  the ball there (station keeping: after a push the rotors must keep K = M) until the next
-  goal. Meanwhile the pose is averaged while the ball is at rest
-  (:class:`sphere_control.feedback.RestAverage`, :meth:`Execution.rest_pose`); a plan that
-  ends in a required orientation waits for that average (past the settle time if the ball is
-  at rest), so that the goal is judged, and a corrective loop planned, from it.
+  ``settle_time`` has passed: the outcome ("reached" or, missed, not), and the source becomes
+  HOLD. Meanwhile the pose is averaged while the ball is at rest
+  (:class:`sphere_control.feedback.RestAverage`, :meth:`Execution.rest_pose`); a plan that ends
+  in a required orientation waits for that average (past the settle time if the ball is at
+  rest), so that the goal is judged, and a corrective loop planned, from it.
+- **HOLD**: station keeping at the reached goal (after a push the rotors must keep K = M) until
+  the next plan, a stop, or :meth:`Execution.release` (odometry lost).
+- **RAMP**: :meth:`Execution.stop` brings the ball to rest smoothly from wherever it is: the
+  rotor speeds ramp from their last command to zero by the cycloidal profile (speed and
+  acceleration continuous), slowly enough for the voltage limit; with M = 0 the ball stops with
+  its rotors. Then NONE.
+- A command that is not finite or exceeds a limit is never returned: the execution ramps to zero
+  and reports the outcome "not reached" with the reason.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from enum import StrEnum
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -53,6 +55,8 @@ START_SNAP = 1e-3
 LIMIT_SLACK = 1e-9
 #: Shortest stop ramp [s].
 MIN_STOP = 0.2
+#: Factor on the shortest stop ramp for the coupling term the ramp's voltages neglect.
+STOP_MARGIN = 1.5
 
 
 @dataclass(frozen=True)
@@ -95,15 +99,49 @@ class Ramp:
 def stop_duration(robot: RobotParams, w0: Vec) -> float:
     """Return a ramp time for which the voltage of the stop stays within the limit.
 
-    Per rotor the voltage is about (i w' + c_v w) / c_u plus the coupling; with the cycloidal
-    profile |w'| <= 2 |w0| / T, so T = 2 i |w0| / (c_u U - c_v |w0|), with a factor 1.5 for the
-    coupling term i N Omega' neglected here.
+    Per rotor the voltage is about (i w' + c_v w) / c_u plus the coupling. A stop only brakes:
+    w falls from w0 to 0 with w' of the opposite sign, at most 2 |w0| / T with the cycloidal
+    profile, so the back-EMF term c_v w helps, and the braking voltage needs
+    i 2 |w0| / T <= c_u U: T = 2 i |w0| / (c_u U), with a factor STOP_MARGIN for the coupling
+    term i N Omega' neglected here. (The start, w' = 0, needs c_v |w0| <= c_u U, true of any
+    speed the motors can hold; beyond it the ramp's first voltages are clipped.)
     """
     peak = float(np.abs(w0).max(initial=0.0))
-    spare = robot.c_u * robot.voltage_limit - robot.c_v * peak
-    if spare <= 0:
-        return 10.0
-    return max(MIN_STOP, 1.5 * 2 * robot.rotor_inertia * peak / spare)
+    return max(MIN_STOP, STOP_MARGIN * 2 * robot.rotor_inertia * peak
+               / (robot.c_u * robot.voltage_limit))
+
+
+class Source(StrEnum):
+    """Where the rotor commands come from."""
+
+    NONE = 'none'       # nothing is sent
+    PLAN = 'plan'       # a plan (open or closed loop)
+    HOLD = 'hold'       # the reached goal held in closed loop
+    RAMP = 'ramp'       # a stop ramp to zero
+
+
+@dataclass(frozen=True)
+class Run:
+    """A plan started at ``t0`` (node clock [s]) towards ``point`` (its goal's last point [m]).
+
+    One object, held by the goal's record and by the execution that runs it.
+    """
+
+    plan: Plan
+    point: Vec
+    t0: float
+
+    @property
+    def duration(self) -> float:
+        return self.plan.duration
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a plan ended: reached or not, and the message that says so."""
+
+    reached: bool
+    message: str
 
 
 def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
@@ -113,6 +151,8 @@ def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotPar
     No execution state is touched: safe to run on a worker thread while the node keeps commanding.
 
     :param points: goal waypoints (n, 2) [m]; the ball's position ``xy`` becomes the first.
+        A path that starts farther than START_SNAP from the ball is reached by a roll from the
+        ball to its first point, and the plan's notes say so, with the detour's length.
     :param q0: the ball's orientation (w, x, y, z); :param qf: required final one, or None.
     :param feedback: closed-loop settings; the plan is then made with ``feedback.reserve`` of
         the rotor-speed and voltage limits kept free, and executed with the real ones.
@@ -122,7 +162,8 @@ def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotPar
     # The goal itself must be a valid path (two distinct finite points at least) before
     # the ball's own position joins it.
     pts = clean_points(points)
-    if np.linalg.norm(pts[0] - xy) > START_SNAP:
+    detour = float(np.linalg.norm(pts[0] - xy))
+    if detour > START_SNAP:
         pts = np.vstack([xy, pts])
     else:
         pts = np.vstack([xy, pts[1:]])
@@ -134,163 +175,168 @@ def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotPar
     plan = plan_waypoints(pts, planning_robot, q0 / np.linalg.norm(q0), qf, options)
     if planning_robot is not robot:
         plan = replace(plan, robot=robot)   # executed (and clipped) with the real limits
+    if detour > START_SNAP:
+        plan = replace(plan, notes=(f'the path starts {detour:.3f} m from the ball: it rolls '
+                                    'to the first point first',) + plan.notes)
     return plan, pts[-1].copy()
 
 
 class Execution:
-    """Plan execution state."""
+    """The source of the rotor commands and the plan it runs (see the module's docstring)."""
 
     def __init__(self) -> None:
-        self.state = 'idle'
-        self.message = ''
-        self.plan: Plan | None = None
-        self.robot: RobotParams | None = None
+        self.source = Source.NONE
+        self.run: Run | None = None
         self.ramp: Ramp | None = None
-        self.t0 = 0.0
-        self.goal = np.zeros(2)
+        self.robot: RobotParams | None = None
         self.last = np.zeros(3)
-        self._finished = False
         self.feedback: Feedback | None = None
         self.tracker: Tracker | None = None
-        self.holding = False
-        self.motor_law = 'exact'
         #: the pose averaged while the ball is at rest after a closed-loop plan
         self.rest = RestAverage()
 
     @property
-    def duration(self) -> float:
-        """Duration of the current plan [s] (0 without one)."""
-        return self.plan.duration if self.plan is not None else 0.0
+    def plan(self) -> Plan | None:
+        """The plan being followed (None while holding, ramping or idle)."""
+        return self.run.plan if self.run is not None and self.source == Source.PLAN else None
 
     @property
     def moving(self) -> bool:
-        """Say whether rotor commands are being produced.
+        """Say whether a plan or a stop ramp produces the commands (holding does not count)."""
+        return self.source in (Source.PLAN, Source.RAMP)
 
-        A plan or a stop ramp counts; holding the ball at a reached goal does not.
-        """
-        return self.ramp is not None or (self.state == 'executing' and self.plan is not None)
+    @property
+    def holding(self) -> bool:
+        return self.source == Source.HOLD
 
     def start(self, points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
               options: PlanOptions, now: float, feedback: Feedback | None = None) -> Plan:
         """Plan from the ball's state and start executing at ``now``.
 
-        Closed loop with ``feedback``: :func:`prepare` then :meth:`begin`.
+        :func:`prepare` then :meth:`begin`.
         """
         plan, goal = prepare(points, xy, q0, qf, robot, options, feedback)
-        self.begin(plan, goal, now, feedback)
+        self.begin(Run(plan, goal, now), feedback)
         return plan
 
-    def begin(self, plan: Plan, goal: Vec, now: float, feedback: Feedback | None = None
-              ) -> None:
-        """Start executing a prepared plan at ``now``.
+    def begin(self, run: Run, feedback: Feedback | None = None) -> None:
+        """Start executing a prepared plan at ``run.t0``.
 
-        The time the plan is ready, so the first command samples the plan at its start however long
-        planning took.
+        The time the plan is ready, so the first command samples the plan at its start however
+        long planning took.
         """
-        self.plan, self.robot, self.t0, self.goal = plan, plan.robot, now, goal.copy()
-        self.motor_law = plan.motor_law
-        self.ramp = None
-        self.feedback = feedback
-        self.tracker = Tracker(plan, now, feedback.dt, feedback.gains) if feedback else None
+        self.run, self.robot, self.ramp, self.feedback = run, run.plan.robot, None, feedback
+        self.tracker = Tracker(run.plan, run.t0, feedback.dt, feedback.gains) if feedback \
+            else None
         self.rest = RestAverage()
-        self.holding = False
-        self.state = 'executing'
-        loop = 'closed loop' if feedback else 'open loop'
-        self.message = (f'executing a {plan.path_length:.3f} m plan of {plan.duration:.3f} s '
-                        f'({loop})')
-        self._finished = False
+        self.source = Source.PLAN
 
-    def stop(self, now: float, state: str = 'stopping',
-             message: str = 'bringing the ball to rest') -> None:
-        """Ramp the rotors to zero from the last command (a ramp already running goes on).
+    @property
+    def message(self) -> str:
+        """What the execution does, for a goal's status."""
+        if self.source != Source.PLAN or self.run is None:
+            return str(self.source)
+        plan = self.run.plan
+        loop = 'closed loop' if self.feedback else 'open loop'
+        return f'executing a {plan.path_length:.3f} m plan of {plan.duration:.3f} s ({loop})'
 
-        ``state`` is ``stopping`` (it becomes ``idle`` when the ramp ends) or ``aborted``
-        (kept).
-        """
-        self.plan = None
+    def stop(self, now: float) -> None:
+        """Ramp the rotors to zero from the last command (a ramp already running goes on)."""
         self.tracker = None
-        self.holding = False
         if self.ramp is None and self.robot is not None and np.any(self.last != 0):
             self.ramp = Ramp(now, self.last.copy(), stop_duration(self.robot, self.last))
-        self.state, self.message = state, message
-        if self.ramp is None and state == 'stopping':
-            self.state = 'idle'
+        self.source = Source.RAMP if self.ramp is not None else Source.NONE
+
+    def release(self) -> None:
+        """Stop holding the ball (odometry lost): no more commands."""
+        if self.source == Source.HOLD:
+            self.source = Source.NONE
 
     def command(self, now: float, measurement: Measurement | None = None
-                ) -> tuple[Vec, Vec] | None:
-        """(rotor speeds, voltages) to send now, or None when there is nothing to send.
+                ) -> tuple[tuple[Vec, Vec] | None, Outcome | None]:
+        """Return ((rotor speeds, voltages) to send now, or None) and the plan's outcome, if now.
 
         Closed loop needs ``measurement``; without one (no odometry yet) the last command is
         held.
         """
-        if self.ramp is not None:
-            return self._ramp_command(now)
-        if self.tracker is not None and (self.state == 'executing' or self.holding):
+        if self.source == Source.RAMP:
+            return self._ramp_command(now), None
+        if self.source == Source.NONE or self.run is None:
+            return None, None
+        if self.tracker is not None:
             return self._closed_loop_command(now, measurement)
-        if self.state != 'executing' or self.plan is None:
-            return None
-        t = now - self.t0
-        if t >= self.plan.duration:
-            self.state, self.message = 'succeeded', 'goal reached (open loop)'
-            self._finished = True
+        plan = self.run.plan
+        t = now - self.run.t0
+        if t >= plan.duration:
+            self.source = Source.NONE
             self.last = np.zeros(3)
-            return np.zeros(3), np.zeros(3)
-        tab = self.plan.sample(np.array([max(t, 0.0)]))
+            return (np.zeros(3), np.zeros(3)), Outcome(True, 'goal reached (open loop)')
+        tab = plan.sample(np.array([max(t, 0.0)]))
         w, u = tab.rotor_speed[0], tab.voltage[0]
-        robot = self.plan.robot
+        robot = plan.robot
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))) \
                 or np.abs(w).max() > robot.rotor_speed_limit * (1 + LIMIT_SLACK) \
                 or np.abs(u).max() > robot.voltage_limit * (1 + LIMIT_SLACK):
-            self.stop(now, 'aborted', 'aborted: the plan produced a command beyond the limits')
-            return self._ramp_command(now) if self.ramp is not None else (np.zeros(3),
-                                                                          np.zeros(3))
+            return self._abort(now, 'aborted: the plan produced a command beyond the limits')
         self.last = w.copy()
-        return w, u
+        return (w, u), None
 
-    def _closed_loop_command(self, now: float, m: Measurement | None) -> tuple[Vec, Vec]:
-        assert self.tracker is not None and self.feedback is not None
+    def _abort(self, now: float, message: str
+               ) -> tuple[tuple[Vec, Vec], Outcome]:
+        """Ramp to zero after a bad command; never send the bad one."""
+        self.stop(now)
+        command = self._ramp_command(now) if self.ramp is not None else (np.zeros(3),
+                                                                         np.zeros(3))
+        return command, Outcome(False, message)
+
+    def _closed_loop_command(self, now: float, m: Measurement | None
+                             ) -> tuple[tuple[Vec, Vec], Outcome | None]:
+        assert self.tracker is not None and self.feedback is not None and self.run is not None
         if m is None:
-            return self.last.copy(), np.zeros(3)
+            return (self.last.copy(), np.zeros(3)), None
         fb = self.feedback
-        self.tracker.noisy = samples_needed(m, fb.tolerance, fb.orientation_tolerance) > 1
-        w, u, saturated = self.tracker.command(now, m)
-        plan = self.tracker.plan
+        tracker = self.tracker
+        tracker.noisy = samples_needed(m, fb.tolerance, fb.orientation_tolerance) > 1
+        w, u, _ = tracker.command(now, m)
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
-            self.stop(now, 'aborted', 'aborted: the feedback produced a non-finite command '
-                      '(bad odometry?)')
-            return self._ramp_command(now) if self.ramp is not None else (np.zeros(3),
-                                                                          np.zeros(3))
+            return self._abort(now, 'aborted: the feedback produced a non-finite command '
+                               '(bad odometry?)')
         self.last = w.copy()
-        ended = self.tracker.ended_at
-        if ended is not None:
-            self.rest.add(m, self.feedback.tolerance, self.feedback.orientation_tolerance)
-        if self.state == 'executing' and ended is not None:
-            fb = self.feedback
-            xy = self.rest.pose()[0] if self.rest.count else m.xy
-            err = float(np.hypot(*(xy - self.goal)))
-            # a required orientation is judged from the pose averaged at rest: wait for it
-            # (at most REST_SAMPLES_MAX samples past the settle time while the ball is at rest)
-            settled = self.rest.ready or not plan.required_orientation
-            over = now - ended >= fb.settle_time and (settled or not at_rest(m.motion))
-            if (err <= fb.tolerance and at_rest(m.motion) and settled) or over:
-                ok = err <= fb.tolerance
-                self.state = 'succeeded' if ok else 'aborted'
-                self.message = (f'goal reached (closed loop): {err * 1000:.2f} mm from the goal'
-                                if ok else f'goal missed (closed loop): {err * 1000:.2f} mm '
-                                f'from the goal after the settle time')
-                if self.tracker.slowed:
-                    self.message += (f'; slowed down along the path in {self.tracker.slowed} '
-                                     f'commands (to {self.tracker.min_rate:.2f} of the plan '
-                                     'speed) to stay within the rotor speed limit')
-                if self.tracker.saturated:
-                    self.message += (f'; rotor speeds saturated in {self.tracker.saturated} '
-                                     'commands')
-                if self.tracker.voltage_saturated:
-                    self.message += (f'; voltages saturated in '
-                                     f'{self.tracker.voltage_saturated} commands')
-                self.holding = True
-                self._finished = True
-        return w, u
+        ended = tracker.ended_at
+        if ended is None:
+            return (w, u), None
+        self.rest.add(m, fb.tolerance, fb.orientation_tolerance)
+        if self.source != Source.PLAN:
+            return (w, u), None
+        xy = self.rest.pose()[0] if self.rest.count else m.xy
+        err = float(np.hypot(*(xy - self.run.point)))
+        # a required orientation is judged from the pose averaged at rest: wait for it
+        # (at most REST_SAMPLES_MAX samples past the settle time while the ball is at rest)
+        settled = self.rest.ready or not self.run.plan.required_orientation
+        over = now - ended >= fb.settle_time and (settled or not at_rest(m.motion))
+        if not ((err <= fb.tolerance and at_rest(m.motion) and settled) or over):
+            return (w, u), None
+        self.source = Source.HOLD
+        return (w, u), Outcome(err <= fb.tolerance, self._judgement(err))
+
+    def _judgement(self, err: float) -> str:
+        """Return the message of a closed-loop plan's end, ``err`` [m] from the goal."""
+        assert self.tracker is not None
+        tracker = self.tracker
+        if err <= self.feedback.tolerance:
+            text = f'goal reached (closed loop): {err * 1000:.2f} mm from the goal'
+        else:
+            text = (f'goal missed (closed loop): {err * 1000:.2f} mm from the goal after the '
+                    'settle time')
+        if tracker.slowed:
+            text += (f'; slowed down along the path in {tracker.slowed} commands (to '
+                     f'{tracker.min_rate:.2f} of the plan speed) to stay within the rotor '
+                     'speed limit')
+        if tracker.saturated:
+            text += f'; rotor speeds saturated in {tracker.saturated} commands'
+        if tracker.voltage_saturated:
+            text += f'; voltages saturated in {tracker.voltage_saturated} commands'
+        return text
 
     @property
     def rest_uncertainty(self) -> float:
@@ -318,23 +364,17 @@ class Execution:
     def _ramp_command(self, now: float) -> tuple[Vec, Vec]:
         assert self.ramp is not None and self.robot is not None
         w, dw, done = self.ramp.at(now)
-        k = self.robot.rotor_inertia * (w @ self.robot.N)
-        dk = self.robot.rotor_inertia * (dw @ self.robot.N)
+        k = self.robot.momentum(w)
+        dk = self.robot.momentum(dw)
+        motor_law = self.run.plan.motor_law if self.run is not None else 'exact'
         # (Omega' of the stop is not planned: its i N Omega' term is left to the clip)
-        u = voltages(self.robot, k[None], dk[None], np.zeros((1, 3)), self.motor_law)[0]
+        u = voltages(self.robot, k[None], dk[None], np.zeros((1, 3)), motor_law)[0]
         u = np.clip(u, -self.robot.voltage_limit, self.robot.voltage_limit)
         self.last = w.copy()
         if done:
             self.ramp = None
-            if self.state == 'stopping':
-                self.state = 'idle'
-            self._finished = True
+            self.source = Source.NONE
         return w, u
-
-    def just_finished(self) -> bool:
-        """Return True once, right after a plan or a stop ramp ended."""
-        done, self._finished = self._finished, False
-        return done
 
     def plan_time(self, now: float) -> float:
         """Return where on the plan's clock the execution is at ``now`` [s], in [0, duration].
@@ -342,20 +382,14 @@ class Execution:
         Open loop: ``now`` less the start; closed loop: the tracker's clock, which runs slower
         while the rotors are at their limit (:class:`sphere_control.feedback.Tracker`).
         """
-        if self.plan is None:
+        if self.run is None:
             return 0.0
         if self.tracker is not None:
             return self.tracker.plan_time(now)
-        return float(np.clip(now - self.t0, 0.0, self.plan.duration))
+        return float(np.clip(now - self.run.t0, 0.0, self.run.plan.duration))
 
     def progress(self, now: float) -> float:
-        """Fraction of the plan's time elapsed, in [0, 1]."""
-        if self.plan is None:
-            return 1.0 if self.state == 'succeeded' else 0.0
-        return float(np.clip(self.plan_time(now) / self.plan.duration, 0.0, 1.0))
-
-    def distance_to_goal(self, xy: Vec | None) -> float:
-        """Distance from the ball to the goal's last point [m] (NaN when unknown)."""
-        if xy is None:
-            return float('nan')
-        return float(np.linalg.norm(np.asarray(xy) - self.goal))
+        """Fraction of the plan's time elapsed, in [0, 1] (NaN without a plan)."""
+        if self.run is None:
+            return math.nan
+        return float(np.clip(self.plan_time(now) / self.run.plan.duration, 0.0, 1.0))

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sphere_common.rotations import angle_between, matrix_to_quat, quat_multiply
-from sphere_common.rotations import quat_to_matrix, rotvec_to_quat
+from sphere_common.rotations import quat_to_matrix, quat_to_rotvec, rotvec_to_quat
 from sphere_control.control_law import contact_matrix
 from sphere_control.maneuver import Plan
 from sphere_control.motor import voltages
@@ -51,6 +51,8 @@ Vec = NDArray[np.float64]
 #: rad/s, less what the odometry's noise explains) is at most this. A plan starts only from
 #: rest, and a closed-loop goal counts as reached (before its settle time is over) only at rest.
 REST_MOTION = 1e-3
+#: Standard deviations of the odometry's noise per component that the at-rest test forgives.
+REST_NOISE_SIGMAS = 4.0
 #: Slowest rate of the plan's clock against the node clock (path-velocity control).
 LAMBDA_MIN = 0.25
 #: Fastest recovery of the rate [1/s] (from LAMBDA_MIN back to 1 in 0.75 s).
@@ -64,11 +66,12 @@ def measured_motion(speed: float, rate: float, speed_sigma: float = 0.0,
     """Return the motion |v| + |Omega| of a measurement, less what its noise explains.
 
     ``speed`` = |v| [m/s] and ``rate`` = |Omega| [rad/s] as measured, with the largest standard
-    deviation of one component of each; 4 sigma per component (of three) are taken off, so
-    that a ball at rest with noisy odometry counts as at rest.
+    deviation of one component of each; REST_NOISE_SIGMAS sigma per component are taken off (the
+    norm of three components of that size: sqrt(3) times it), so that a ball at rest with noisy
+    odometry counts as at rest.
     """
     motion = float(speed) + float(rate)
-    return max(0.0, motion - 4.0 * np.sqrt(3.0) * (speed_sigma + rate_sigma))
+    return max(0.0, motion - REST_NOISE_SIGMAS * np.sqrt(3.0) * (speed_sigma + rate_sigma))
 
 
 def at_rest(motion: float) -> bool:
@@ -110,24 +113,31 @@ class Gains:
     hold_noise_gain: float = 0.5
 
 
-@dataclass
+@dataclass(frozen=True)
 class Measurement:
-    """A measured state.
+    """A measured state: one odometry message, and the rotor speeds when they are known.
 
-    Contact point, orientation, body angular velocity, rotor speeds, and the motion that decides
-    rest (:func:`measured_motion`).
+    :param t: the odometry's stamp [s] (node clock).
+    :param xy: contact point [m]; :param quat: unit orientation (w, x, y, z);
+        :param omega: body angular velocity [rad/s].
+    :param rotor_speed: rotor speeds [rad/s] (joint_states), None in an odometry sample alone.
+    :param motion: |v| + |Omega| less what the twist covariance explains
+        (:func:`measured_motion`), which decides rest.
+    :param position_sigma: standard deviation of the measured position [m] and
+        :param angle_sigma: of one orientation angle [rad] (the pose covariance; 0 when it
+        declares none).
+    :param received: arrival time on the steady clock [s] (for the watchdogs).
     """
 
     t: float
     xy: Vec
     quat: Vec
     omega: Vec
-    rotor_speed: Vec
+    rotor_speed: Vec | None
     motion: float
-    #: standard deviations of the measured position [m] and of one orientation angle [rad]
-    #: (the odometry's pose covariance; 0 when it declares none)
     position_sigma: float = 0.0
     angle_sigma: float = 0.0
+    received: float = 0.0
 
 
 #: The pose averaged at rest is trusted once its error is 1/7 of the tolerance or less (rms of
@@ -237,13 +247,7 @@ class RestAverage:
 
 def rotation_error(q_ref: Vec, q: Vec) -> Vec:
     """Rotation vector (fixed axes) of q_ref q^-1: the rotation that takes q to q_ref."""
-    rel = quat_multiply(q_ref, q * np.array([1.0, -1.0, -1.0, -1.0]))
-    if rel[0] < 0:
-        rel = -rel
-    s = np.linalg.norm(rel[1:])
-    if s < 1e-15:
-        return 2.0 * rel[1:]
-    return 2.0 * np.arctan2(s, rel[0]) * rel[1:] / s
+    return quat_to_rotvec(quat_multiply(q_ref, q * np.array([1.0, -1.0, -1.0, -1.0])))
 
 
 class Tracker:
@@ -269,7 +273,6 @@ class Tracker:
         self._end = None
         self._end_rq: Vec | None = None
         self.ticks = 0
-        self.max_error = 0.0
         #: the rotor speeds the servo model predicts (rotor_time_constant > 0)
         self._w_servo: Vec | None = None
         #: the odometry is noisy against the goal's tolerances (set by the execution from the
@@ -369,7 +372,6 @@ class Tracker:
         ref_xy, ref_q = tab.position[0], tab.quat[0]
         om_ref = quat_to_matrix(tab.quat[row]) @ tab.omega[row]
         err = ref_xy - m.xy
-        self.max_error = max(self.max_error, float(np.hypot(*err)))
         # holding at the end with odometry noisy against the tolerances: slow, proportional
         # feedback only (Gains.hold_noise_gain)
         noisy_hold = self.ended_at is not None and self.noisy
@@ -387,8 +389,7 @@ class Tracker:
         if noisy_hold:
             spin *= min(1.0, g.hold_noise_gain / max(g.orientation, g.heading, 1e-12))
         om_fb = np.array([-v_c[1] / r, v_c[0] / r, spin])
-        n = np.asarray(robot.N)
-        k_meas = robot.rotor_inertia * n.T @ m.rotor_speed
+        k_meas = robot.momentum(m.rotor_speed)
         momentum = rq @ (contact_matrix(robot.I, robot.D, rq[2]) @ m.omega + k_meas)
         # the measurement may be older than now (odometry slower than the commands): carry its
         # orientation forward with its own angular velocity first
@@ -438,8 +439,8 @@ class Tracker:
         # command and Omega' the plan's (smooth; the measured one is noisy), scaled to the rate
         dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
         dom = tab.domega[row] * rate ** 2
-        u = voltages(robot, (robot.rotor_inertia * n.T @ w)[None],
-                     (robot.rotor_inertia * n.T @ dw)[None], dom[None], self.plan.motor_law)[0]
+        u = voltages(robot, robot.momentum(w)[None], robot.momentum(dw)[None], dom[None],
+                     self.plan.motor_law)[0]
         if np.abs(u).max() > robot.voltage_limit:
             u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
             self.voltage_saturated += 1

@@ -1,39 +1,46 @@
-"""The planner's goals (pure, no ROS): one state machine for every goal, whatever its source.
+"""The planner's goals (pure, no ROS): the one state machine of every goal, whatever its source.
 
 A goal arrives from the ``goal_path`` topic or the ``follow_path`` action and gets an id
-(1, 2, 3, ... in order of arrival); every status report and every event names it. States
-(:class:`GoalState`)::
+(1, 2, 3, ... in order of arrival); every status report and every event names it. A goal's
+state (:class:`GoalState`, what ~/goal_status and /diagnostics show) and its sub-state
+(:class:`Phase`) change only by :data:`TRANSITIONS`, a table checked at every change::
 
-    waiting --> planning --> executing --> succeeded | aborted | canceled
-       |            |            |
-       +------------+------------+--> preempted (a newer valid goal)     rejected (from any
-                                      canceled   (cancel request)        of the first two)
+    (new) --> waiting/odometry | waiting/ramp | waiting/rest --> planning/goal
+      |                                                              |
+      +--> planning/goal --> executing/plan --> succeeded | aborted  |
+      |                          |    ^                              |
+      |                          |    +-- planning/correction <------+ (a required orientation
+      |                          +--> executing/canceling --> canceled  missed: a corrective loop)
+      +--> rejected                  (and from every active state: preempted, canceled, rejected
+                                      as the table says)
 
-- **waiting**: for the first odometry, or for the ball to come to rest after the stop ramp of
-  the goal this one preempted or while the closed loop holds it at a reached goal
-  (:data:`PREEMPT_REST_TIMEOUT`, then rejected). A ball that moves while nothing controls it
-  rejects the goal at once.
-- **planning**: on the plan worker's thread (:class:`sphere_control.plan_worker.PlanWorker`);
-  a newer goal supersedes the job, whose result is then dropped.
-- **executing**: :class:`sphere_control.execution.Execution` produces the commands at each
-  :meth:`GoalExecutor.tick`; the goal ends as the execution does (``succeeded``; ``aborted``
-  for a missed goal, a command beyond the limits or lost odometry).
-- A goal whose message is invalid (frame, size, points, orientation) is **rejected** at once
-  and does not disturb the active goal; a goal that cannot be planned is rejected when the
-  planner says so. An empty path cancels the active goal, or is rejected when there is none.
-- **Cancelling** an executing goal ramps the rotors to zero; the goal ends ``canceled`` when
-  the ramp has ended. **Preempting** one ends it at once (``preempted``) and the new goal
-  waits for the ramp and for rest.
+- **waiting/odometry**: no odometry yet; **waiting/ramp**: the stop ramp of the goal this one
+  preempted runs; **waiting/rest**: the ball, which the planner brought to rest itself (after a
+  ramp, or while it holds a reached goal), still settles. At most :data:`PREEMPT_REST_TIMEOUT`,
+  then rejected. A ball that moves while nothing controls it rejects the goal at once.
+- **planning/goal**, **planning/correction**: on the plan worker's thread
+  (:class:`sphere_control.plan_worker.PlanWorker`); a newer goal supersedes the job, whose
+  result is then dropped.
+- **executing/plan**: :class:`sphere_control.execution.Execution` produces the commands at each
+  :meth:`GoalExecutor.tick`; the goal ends as the execution's :class:`Outcome` says
+  (``succeeded``; ``aborted`` for a missed goal, a command beyond the limits or lost odometry),
+  or, with a required orientation missed, plans a corrective loop (at most MAX_CORRECTIONS).
+- **executing/canceling**: a cancel ramps the rotors to zero; ``canceled`` when the ramp has
+  ended. Preempting an executing goal ends it at once (``preempted``); the new goal waits for
+  the ramp and for rest.
+- A goal whose message is invalid (frame, size, points, orientation) is **rejected** at once and
+  does not disturb the active goal; a goal that cannot be planned is rejected when the planner
+  says so. An empty path cancels the active goal, or is rejected when there is none.
 
 After a closed-loop success the ball is held at the goal (station keeping) until the next goal
-or until odometry stops. The node converts messages, calls these methods, publishes the
-command a tick returns and turns the drained :meth:`GoalExecutor.events` into log lines,
-status messages and action results.
+or until odometry stops: that is the execution's command source, not a goal's state. The node
+converts messages, calls these methods, publishes the command a tick returns and turns the
+drained :meth:`GoalExecutor.events` into log lines, status messages and action results.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from enum import StrEnum
 import math
 import time
@@ -48,7 +55,7 @@ from sphere_common.rotations import parse_quaternion
 from sphere_control.correction import loop_path, MAX_CORRECTIONS
 from sphere_control.correction import orientation_error, orientation_reached
 from sphere_control.curves.waypoints import clean_points
-from sphere_control.execution import Execution, Feedback, prepare
+from sphere_control.execution import Execution, Feedback, Outcome, prepare, Run, Source
 from sphere_control.feedback import at_rest, Measurement
 from sphere_control.maneuver import Plan
 from sphere_control.planning import PlanOptions
@@ -60,12 +67,16 @@ Vec = NDArray[np.float64]
 PREEMPT_REST_TIMEOUT = 13.0
 #: Odometry older than this [s] (or than odom_timeout, if longer) ends holding a reached goal.
 HOLD_ODOM_TIMEOUT = 0.5
+#: The stretch of the plan's end [s] whose chord gives the direction a corrective loop leaves in.
+LOOP_DIRECTION_SPAN = 0.05
+#: A chord shorter than this [m] does not give that direction (round-off of a spin in place).
+LOOP_DIRECTION_MIN = 1e-9
 
 
 class GoalState(StrEnum):
     """The state of one goal (the strings are what /diagnostics and ~/goal_status show)."""
 
-    IDLE = 'idle'               # (no goal yet)
+    IDLE = 'idle'               # (no goal yet: what the node reports before the first)
     WAITING = 'waiting'
     PLANNING = 'planning'
     EXECUTING = 'executing'
@@ -76,9 +87,47 @@ class GoalState(StrEnum):
     PREEMPTED = 'preempted'
 
 
+class Phase(StrEnum):
+    """The sub-state of an active goal ('' in a final state)."""
+
+    NONE = ''
+    ODOMETRY = 'odometry'       # waiting: for the first odometry
+    RAMP = 'ramp'               # waiting: for the stop ramp of the preempted goal
+    REST = 'rest'               # waiting: for the ball the planner stopped or holds to settle
+    GOAL = 'goal'               # planning the goal's path
+    CORRECTION = 'correction'   # planning a corrective loop (required orientation missed)
+    PLAN = 'plan'               # executing: following the plan
+    CANCELING = 'canceling'     # executing: the stop ramp of a cancel
+
+
 #: States in which a goal has ended.
 FINAL = frozenset({GoalState.SUCCEEDED, GoalState.ABORTED, GoalState.REJECTED,
                    GoalState.CANCELED, GoalState.PREEMPTED})
+
+_W, _P, _E = GoalState.WAITING, GoalState.PLANNING, GoalState.EXECUTING
+_WAITING = ((_W, Phase.ODOMETRY), (_W, Phase.RAMP), (_W, Phase.REST))
+_PLANNING = ((_P, Phase.GOAL), (_P, Phase.CORRECTION))
+_ENDS = {state: (state, Phase.NONE) for state in FINAL}
+#: Where a goal is (state, phase); NEW before its first state.
+NEW = (GoalState.IDLE, Phase.NONE)
+#: Every allowed change (from, to) of (state, phase), and nothing else.
+TRANSITIONS: frozenset[tuple[tuple[GoalState, Phase], tuple[GoalState, Phase]]] = frozenset(
+    [(NEW, to) for to in _WAITING + ((_P, Phase.GOAL), _ENDS[GoalState.REJECTED])]
+    + [(at, to) for at in _WAITING for to in ((_P, Phase.GOAL), _ENDS[GoalState.REJECTED],
+                                              _ENDS[GoalState.CANCELED],
+                                              _ENDS[GoalState.PREEMPTED])]
+    + [((_W, Phase.RAMP), (_W, Phase.REST))]
+    + [(at, to) for at in _PLANNING for to in ((_E, Phase.PLAN), _ENDS[GoalState.REJECTED],
+                                               _ENDS[GoalState.CANCELED],
+                                               _ENDS[GoalState.PREEMPTED])]
+    + [((_E, Phase.PLAN), to) for to in (_ENDS[GoalState.SUCCEEDED], _ENDS[GoalState.ABORTED],
+                                         _ENDS[GoalState.PREEMPTED], (_P, Phase.CORRECTION),
+                                         (_E, Phase.CANCELING))]
+    + [((_E, Phase.CANCELING), _ENDS[GoalState.CANCELED])])
+
+
+class IllegalTransition(RuntimeError):
+    """A change of a goal's state that :data:`TRANSITIONS` does not allow (a bug)."""
 
 
 @dataclass(frozen=True)
@@ -107,10 +156,10 @@ def check_goal(goal: GoalPath, frame: str, max_points: int) -> None:
     :raises PlanningError: on a wrong frame or too many poses.
     """
     if goal.frame_id and goal.frame_id != frame:
-        raise PlanningError(f'goal path is in frame {goal.frame_id!r}, but the odometry '
-                            f'frame is {frame!r} (no tf here): publish it in {frame!r}')
+        raise PlanningError(f'the path is in frame {goal.frame_id!r}, but the odometry frame '
+                            f'is {frame!r} (no tf here): publish it in {frame!r}')
     if goal.size > max_points:
-        raise PlanningError(f'goal path has {goal.size} poses, more than max_waypoints = '
+        raise PlanningError(f'the path has {goal.size} poses, more than max_waypoints = '
                             f'{max_points}')
 
 
@@ -127,46 +176,23 @@ class GoalSettings:
     trajectory_rate: float          # [Hz] of the timed plan published in open loop
 
 
-@dataclass(frozen=True)
-class OdomSample:
-    """One odometry message as the planner uses it.
-
-    :param motion: |v| + |Omega| less what the twist covariance explains (see
-        :func:`sphere_control.ros_conversions.odometry_from_msg`).
-    :param received: arrival time on the steady clock [s] (for the watchdogs).
-    """
-
-    t: float
-    xy: Vec
-    quat: Vec
-    omega: Vec
-    motion: float
-    received: float
-    #: standard deviations of the position [m] and of one orientation angle [rad], from the
-    #: pose covariance (0 when it declares none)
-    position_sigma: float = 0.0
-    angle_sigma: float = 0.0
-
-
 @dataclass
 class GoalRecord:
-    """One goal and what became of it."""
+    """One goal and what became of it (its state changes only through the executor)."""
 
     goal_id: int
     source: str                     # 'topic' or 'action'
     path: GoalPath
     orientation_required: bool | None   # None: the planner's parameter decides
-    state: GoalState = GoalState.WAITING
+    state: GoalState = GoalState.IDLE
+    phase: Phase = Phase.NONE
     message: str = ''
-    point: Vec | None = None        # the goal's last point [m]
     quat: Vec | None = None         # the required final orientation, or None
-    plan_duration: float = 0.0
+    run: Run | None = None          # its latest plan and when it started
     notes: tuple[str, ...] = ()     # the plan's notes (shown on /diagnostics, logged)
     corrections: int = 0            # corrective maneuvers for the orientation so far
-    started: float = math.nan       # node time the plan started [s]
-    canceling: str = ''             # why, while a cancel ramp runs
+    cancel_reason: str = ''         # why it is being canceled (phase CANCELING)
     waiting_since: float = 0.0      # node time it arrived (or the clock changed) [s]
-    after_preemption: bool = False  # it preempted a moving goal: it waits for rest
     token: int = 0                  # the plan worker's job
     final_xy: Vec | None = None
     final_quat: Vec | None = None
@@ -174,6 +200,18 @@ class GoalRecord:
     @property
     def active(self) -> bool:
         return self.state not in FINAL
+
+    @property
+    def plan_duration(self) -> float:
+        """Duration of its latest plan [s] (0 before one)."""
+        return self.run.duration if self.run is not None else 0.0
+
+    @property
+    def point(self) -> Vec | None:
+        """Return the goal point [m]: the plan's end, else the path's last one (or None)."""
+        if self.run is not None:
+            return self.run.point
+        return self.path.points[-1] if self.path.size else None
 
 
 @dataclass(frozen=True)
@@ -203,7 +241,7 @@ class PlanStarted:
     """A plan started: the node publishes its messages (timed plan in open loop)."""
 
     record: GoalRecord
-    plan: Plan
+    run: Run
     trajectory_rate: float | None   # None in closed loop (no timed plan is sent)
 
 
@@ -226,17 +264,23 @@ class GoalExecutor:
     :param worker: runs planning jobs off the caller's thread; results come back through
         :meth:`on_plan_ready` (on the caller's thread).
     :param settings: called when a goal is checked and planned: the current settings.
+    :param on_transition: called as ``(record, before, after)`` at every change of a goal's
+        (state, phase) (tests collect them).
     """
 
-    def __init__(self, worker: Worker, settings: Callable[[], GoalSettings]) -> None:
+    def __init__(self, worker: Worker, settings: Callable[[], GoalSettings],
+                 on_transition: Callable[[GoalRecord, tuple, tuple], None] | None = None
+                 ) -> None:
         self.worker = worker
         self.settings = settings
         self.execution = Execution()
         self.current: GoalRecord | None = None      # the latest goal that was not rejected
         self.latest: GoalRecord | None = None       # the latest goal, rejected or not
-        self.odom: OdomSample | None = None
+        self.odom: Measurement | None = None
         self.rotor_speeds: Vec | None = None
+        #: why goals are refused now ('' when the planner clock and the odometry agree)
         self.clock_problem = ''
+        self._on_transition = on_transition
         self._next_id = 1
         self._events: list[Event] = []
         self._plan_started_steady = 0.0     # steady-clock time the current plan started
@@ -260,8 +304,17 @@ class GoalExecutor:
 
         Commands (a plan, a ramp, a held goal) or a goal that waits for odometry or rest.
         """
-        return (self.execution.moving or self.execution.holding
+        return (self.execution.source != Source.NONE
                 or (self.current is not None and self.current.state == GoalState.WAITING))
+
+    @property
+    def holding(self) -> bool:
+        """Say whether the ball is held at a reached goal."""
+        return self.execution.holding
+
+    def saturation(self) -> tuple[int, int]:
+        """Return the commands clipped to the rotor speed and to the voltage limit in this plan."""
+        return self.execution.saturated, self.execution.voltage_saturated
 
     def progress(self, record: GoalRecord | None, now: float) -> float:
         """Fraction of the goal's plan time elapsed, in [0, 1].
@@ -269,35 +322,34 @@ class GoalExecutor:
         Never decreasing for one goal: during a corrective loop (the goal's own path is done)
         it stays 1.
         """
-        if record is None:
+        if record is None or record.run is None:
             return 0.0
         if record.state == GoalState.SUCCEEDED or record.corrections > 0:
             return 1.0
-        if record.plan_duration <= 0 or math.isnan(record.started):
-            return 0.0
-        if record is self.current and self.execution.plan is not None \
-                and self.execution.state == 'executing':
+        if self._following(record):
             return self.execution.progress(now)     # the plan's clock (slower at a limit)
-        return float(np.clip((now - record.started) / record.plan_duration, 0.0, 1.0))
+        return float(np.clip((now - record.run.t0) / record.run.duration, 0.0, 1.0))
 
     def distance_to_goal(self, record: GoalRecord | None) -> float:
         """From the ball's contact point to the goal's last point [m] (NaN when unknown)."""
-        if record is None or self.odom is None:
-            return math.nan
-        point = record.point if record.point is not None else (
-            record.path.points[-1] if record.path.size else None)
-        if point is None:
+        point = record.point if record is not None else None
+        if point is None or self.odom is None:
             return math.nan
         return float(np.linalg.norm(self.odom.xy - point))
 
     def tracking_error(self, now: float) -> float:
         """From the ball's contact point to where the executing plan has it now [m]."""
-        ex = self.execution
-        if self.odom is None or ex.plan is None or ex.state != 'executing':
+        record = self.current
+        if self.odom is None or record is None or not self._following(record):
             return math.nan
-        t = ex.plan_time(now)
-        xy = ex.plan.sample(np.array([t])).position[0]
+        run = record.run
+        xy = run.plan.sample(np.array([self.execution.plan_time(now)])).position[0]
         return float(np.linalg.norm(self.odom.xy - xy))
+
+    def _following(self, record: GoalRecord) -> bool:
+        """Say whether ``record``'s plan is the one the execution follows now."""
+        return (record.phase == Phase.PLAN and record.run is not None
+                and self.execution.run is record.run and self.execution.plan is not None)
 
     def measurement(self) -> Measurement | None:
         """Return the closed loop's measurement.
@@ -307,13 +359,12 @@ class GoalExecutor:
         """
         if self.odom is None:
             return None
-        o = self.odom
         speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
-        return Measurement(o.t, o.xy, o.quat / np.linalg.norm(o.quat), o.omega, speeds,
-                           o.motion, o.position_sigma, o.angle_sigma)
+        return replace(self.odom, rotor_speed=speeds)
 
     # -- inputs ----------------------------------------------------------------------------
-    def on_odometry(self, sample: OdomSample) -> None:
+    def on_odometry(self, sample: Measurement) -> None:
+        """Take one odometry sample (unit quaternion, stamped, ``rotor_speed`` None)."""
         self.odom = sample
 
     def on_rotor_speeds(self, speeds: Vec) -> None:
@@ -345,15 +396,12 @@ class GoalExecutor:
             # a cancel request, not a goal: it gets no id of its own
             self.cancel(active.goal_id, now, 'goal cancelled by an empty path')
             return active
-        record = GoalRecord(self._next_id, source, path, orientation_required,
-                            waiting_since=now)
-        self._next_id += 1
-        self.latest = record
+        record = self._new_record(path, source, orientation_required, now)
         try:
             self._check(record)
         except (SphereError, ValueError) as exc:
             # ValueError: numerical input checks of numpy on a degenerate goal
-            self._end(record, GoalState.REJECTED, f'goal rejected: {exc}')
+            self._end(record, GoalState.REJECTED, str(exc))
             return record
         if active is not None:
             self._preempt(active, record, now)
@@ -364,10 +412,8 @@ class GoalExecutor:
 
     def on_unreadable_goal(self, reason: str, source: str = 'topic') -> GoalRecord:
         """Return a goal message that could not be read: it gets an id and is rejected."""
-        record = GoalRecord(self._next_id, source, GoalPath('', np.zeros((0, 2)), None), None)
-        self._next_id += 1
-        self.latest = record
-        self._end(record, GoalState.REJECTED, f'goal rejected: {reason}')
+        record = self._new_record(GoalPath('', np.zeros((0, 2)), None), source, None, 0.0)
+        self._end(record, GoalState.REJECTED, reason)
         return record
 
     def cancel(self, goal_id: int, now: float, reason: str = 'goal canceled') -> bool:
@@ -379,13 +425,14 @@ class GoalExecutor:
         record = self.current
         if record is None or record.goal_id != goal_id or not record.active:
             return False
+        if record.phase == Phase.CANCELING:
+            return True
         if record.state == GoalState.EXECUTING:
-            if not record.canceling:
-                record.canceling = reason
-                self.execution.stop(now)
-                record.message = f'{reason}: bringing the ball to rest'
-                self._emit(Log('info', f'goal {goal_id}: {record.message}'))
-                self._emit(StatusChanged(record))
+            record.cancel_reason = reason
+            self.execution.stop(now)
+            self._go(record, GoalState.EXECUTING, Phase.CANCELING,
+                     f'{reason}: bringing the ball to rest')
+            self._emit(Log('info', f'goal {goal_id}: {record.message}'))
             return True
         if record.state == GoalState.PLANNING:
             self.worker.cancel()
@@ -403,30 +450,29 @@ class GoalExecutor:
                 or not self.worker.is_current(token):
             return
         if isinstance(result, (SphereError, ValueError)):
-            self._end(record, GoalState.REJECTED, f'goal rejected: {result}')
+            self._end(record, GoalState.REJECTED, str(result))
             return
         if isinstance(result, Exception):
             self._end(record, GoalState.REJECTED,
-                      f'goal rejected: planning failed: {type(result).__name__}: {result}')
+                      f'planning failed: {type(result).__name__}: {result}')
             return
         if self.clock_problem:
-            self._end(record, GoalState.REJECTED, f'goal rejected: {self.clock_problem}')
+            self._end(record, GoalState.REJECTED, self.clock_problem)
             return
         (plan, point), settings, planning_time = result
-        self.execution.begin(plan, point, now, settings.feedback)
+        run = Run(plan, point, now)
+        self.execution.begin(run, settings.feedback)
         self._plan_started_steady = steady
-        record.point, record.plan_duration, record.started = point, plan.duration, now
-        record.state, record.message = GoalState.EXECUTING, self.execution.message
+        record.run, record.notes = run, plan.notes
+        message = '; '.join((self.execution.message,) + plan.notes)
         self._emit(Log('info', f'goal {record.goal_id} executing: {len(plan.phases)} phases, '
                                f'{plan.path_length:.3f} m in {plan.duration:.3f} s (planned '
                                f'in {planning_time * 1e3:.0f} ms)'))
-        record.notes = plan.notes
         for note in plan.notes:     # e.g. a slower kind of plan than asked for: say so
-            record.message += f'; {note}'
             self._emit(Log('warning', f'goal {record.goal_id}: {note}'))
-        self._emit(StatusChanged(record))
-        self._emit(PlanStarted(record, plan,
-                               None if settings.feedback else settings.trajectory_rate))
+        self._go(record, GoalState.EXECUTING, Phase.PLAN, message)
+        self._emit(PlanStarted(record, run, None if settings.feedback else
+                               settings.trajectory_rate))
 
     def tick(self, now: float, steady: float, odom_timeout: float
              ) -> tuple[Vec, Vec] | None:
@@ -434,60 +480,73 @@ class GoalExecutor:
         ex = self.execution
         if ex.holding and self.odom is not None \
                 and steady - self.odom.received > max(odom_timeout, HOLD_ODOM_TIMEOUT):
-            ex.holding = False
+            ex.release()
             self._emit(Log('warning', 'odometry lost: no longer holding the ball at the goal'))
-        command = ex.command(now, self.measurement())
+        command, outcome = ex.command(now, self.measurement())
         record = self.current
-        if record is not None and record.state == GoalState.EXECUTING:
-            if record.canceling and ex.ramp is None:
-                self._end(record, GoalState.CANCELED,
-                          f'{record.canceling}: ball brought to rest', level='info')
-            elif not record.canceling and ex.state in ('succeeded', 'aborted'):
-                state, message = GoalState(ex.state), ex.message
-                if state == GoalState.SUCCEEDED and record.quat is not None \
-                        and ex.feedback is not None:
-                    state, message = self._orientation_outcome(record, message)
-                if state != GoalState.PLANNING:
-                    self._end(record, state, message,
-                              level='info' if state == GoalState.SUCCEEDED else 'error')
-        if record is not None and record.state == GoalState.WAITING and ex.ramp is None:
+        if record is not None and record.phase == Phase.CANCELING and ex.ramp is None:
+            self._end(record, GoalState.CANCELED, f'{record.cancel_reason}: ball brought to '
+                      'rest', level='info')
+        elif record is not None and record.phase == Phase.PLAN and outcome is not None:
+            self._plan_ended(record, outcome)
+        if record is not None and record.state == GoalState.WAITING:
             self._try_plan(record, now)
         return command
 
-    def _orientation_outcome(self, record: GoalRecord, message: str
-                             ) -> tuple[GoalState, str]:
-        """Return how a closed-loop goal with a required orientation ends, or plan a correction.
+    def _plan_ended(self, record: GoalRecord, outcome: Outcome) -> None:
+        """End ``record`` as its plan did, or plan a corrective loop for its orientation.
 
-        Within the closed loop's ``orientation_tolerance``: succeeded. Else a
-        corrective loop is planned from the measured state (state PLANNING; the ball is held
-        meanwhile), at most MAX_CORRECTIONS times; then aborted, saying how far off it is.
+        With a required orientation, a closed-loop goal within ``orientation_tolerance``
+        succeeds; else a corrective loop is planned from the measured state (planning/correction;
+        the ball is held meanwhile), at most MAX_CORRECTIONS times; then it is aborted, saying
+        how far off it is.
         """
-        assert self.odom is not None and record.quat is not None and record.point is not None
+        feedback = self.execution.feedback
+        if not outcome.reached or record.quat is None or feedback is None:
+            self._end(record, GoalState.SUCCEEDED if outcome.reached else GoalState.ABORTED,
+                      outcome.message, level='info' if outcome.reached else 'error')
+            return
         _, quat = self._rest_pose()
         error = orientation_error(quat, record.quat)
         spread = self.execution.rest_uncertainty
-        told = (f'{message}; orientation {np.degrees(error):.2f} deg off the required one'
-                + (f' (+- {np.degrees(spread):.2f} deg, the mean of the odometry at rest)'
-                   if spread > 0 else '')
+        told = (f'{outcome.message}; orientation {np.degrees(error):.2f} deg off the required '
+                'one' + (f' (+- {np.degrees(spread):.2f} deg, the mean of the odometry at rest)'
+                         if spread > 0 else '')
                 + (f' after {record.corrections} corrective loops' if record.corrections
                    else ''))
-        assert self.execution.feedback is not None
-        if orientation_reached(error, spread, self.execution.feedback.orientation_tolerance):
-            return GoalState.SUCCEEDED, told
-        if record.corrections >= MAX_CORRECTIONS:
-            return GoalState.ABORTED, told.replace('goal reached', 'orientation missed', 1)
-        record.corrections += 1
-        plan = self.execution.plan
-        direction = np.array([1.0, 0.0])
-        if plan is not None:
-            ends = plan.sample(np.array([max(0.0, plan.duration - 0.05), plan.duration]))
-            direction = ends.position[1] - ends.position[0]
-        settings = self.settings()
-        self._submit(record, loop_path(record.point, direction, settings.robot.radius),
-                     settings, f'orientation {np.degrees(error):.2f} deg off the required one: '
-                     f'planning corrective loop {record.corrections} (goal {record.goal_id})')
-        self._emit(Log('info', record.message))
-        return GoalState.PLANNING, record.message
+        if orientation_reached(error, spread, feedback.orientation_tolerance):
+            self._end(record, GoalState.SUCCEEDED, told, level='info')
+        elif record.corrections >= MAX_CORRECTIONS:
+            self._end(record, GoalState.ABORTED, told.replace('goal reached',
+                                                              'orientation missed', 1))
+        else:
+            settings = self.settings()
+            try:
+                points = loop_path(record.run.point, self._leaving_direction(record.run),
+                                   settings.robot.radius)
+            except PlanningError as exc:
+                self._end(record, GoalState.ABORTED, f'{told}; no corrective loop: {exc}')
+                return
+            record.corrections += 1
+            self._submit(record, points, settings, Phase.CORRECTION,
+                         f'orientation {np.degrees(error):.2f} deg off the required one: '
+                         f'planning corrective loop {record.corrections} (goal '
+                         f'{record.goal_id})')
+            self._emit(Log('info', record.message))
+
+    @staticmethod
+    def _leaving_direction(run: Run) -> Vec:
+        """Return the direction the plan last rolled in (a corrective loop leaves so).
+
+        The chord of the last stretch of LOOP_DIRECTION_SPAN that moves the ball (a plan may
+        end with a spin in place); zero for a plan that never rolls.
+        """
+        plan = run.plan
+        t = np.arange(plan.duration, 0.0, -LOOP_DIRECTION_SPAN)
+        xy = plan.sample(np.append(t, 0.0)).position
+        chords = xy[:-1] - xy[1:]
+        moving = np.flatnonzero(np.hypot(chords[:, 0], chords[:, 1]) > LOOP_DIRECTION_MIN)
+        return chords[moving[0]] if moving.size else np.zeros(2)
 
     def _rest_pose(self) -> tuple[Vec, Vec]:
         """Return the ball's pose: averaged at rest after a closed-loop plan, else the odometry's.
@@ -496,14 +555,14 @@ class GoalExecutor:
         one noisy sample is sigma off.
         """
         assert self.odom is not None
-        rest = self.execution.rest_pose() if self.execution.state == 'succeeded' else None
+        rest = self.execution.rest_pose() if self.execution.holding else None
         if rest is not None:
             return rest
-        return self.odom.xy, self.odom.quat / np.linalg.norm(self.odom.quat)
+        return self.odom.xy, self.odom.quat
 
-    def _submit(self, record: GoalRecord, points: Vec, settings: GoalSettings,
+    def _submit(self, record: GoalRecord, points: Vec, settings: GoalSettings, phase: Phase,
                 message: str) -> None:
-        """Plan ``points`` for ``record`` from the ball's pose on the worker (PLANNING).
+        """Plan ``points`` for ``record`` from the ball's pose on the worker (planning/phase).
 
         The pose is the one averaged at rest after a closed-loop plan (a corrective loop), else
         the latest odometry's.
@@ -517,9 +576,8 @@ class GoalExecutor:
             prepared = prepare(*args)
             return prepared, settings, time.perf_counter() - start
 
-        record.state, record.message = GoalState.PLANNING, message
         record.token = self.worker.submit(job)
-        self._emit(StatusChanged(record))
+        self._go(record, GoalState.PLANNING, phase, message)
 
     def watchdog(self, now: float, steady: float, odom_timeout: float) -> None:
         """Abort an executing goal whose odometry stopped (steady clock).
@@ -529,28 +587,53 @@ class GoalExecutor:
         """
         record = self.current
         if odom_timeout <= 0 or self.odom is None or record is None \
-                or record.state != GoalState.EXECUTING or record.canceling \
-                or not self.execution.moving:
+                or record.phase != Phase.PLAN or not self.execution.moving:
             return
         age = steady - max(self.odom.received, self._plan_started_steady)
         if age > odom_timeout:
-            message = (f'aborted: no odometry for {age:.2f} s (odom_timeout '
-                       f'{odom_timeout:g} s); rotors ramped to zero')
-            self.execution.stop(now, 'aborted', message)
-            self._end(record, GoalState.ABORTED, message)
+            self.execution.stop(now)
+            self._end(record, GoalState.ABORTED, f'aborted: no odometry for {age:.2f} s '
+                      f'(odom_timeout {odom_timeout:g} s); rotors ramped to zero')
+
+    # -- the state machine -----------------------------------------------------------------
+    def _go(self, record: GoalRecord, state: GoalState, phase: Phase, message: str) -> None:
+        """Move ``record`` to (state, phase) with ``message``, as :data:`TRANSITIONS` allows.
+
+        :raises IllegalTransition: for a change the table does not list.
+        """
+        before, after = (record.state, record.phase), (state, phase)
+        if before != after and (before, after) not in TRANSITIONS:
+            raise IllegalTransition(f'goal {record.goal_id}: {before[0]}/{before[1]} -> '
+                                    f'{state}/{phase}')
+        if before == after and record.message == message:
+            return
+        record.state, record.phase, record.message = state, phase, message
+        if before != after and self._on_transition is not None:
+            self._on_transition(record, before, after)
+        self._emit(StatusChanged(record))
+
+    def _end(self, record: GoalRecord, state: GoalState, message: str,
+             level: str = 'error') -> None:
+        if self.odom is not None:
+            record.final_xy, record.final_quat = self.odom.xy.copy(), self.odom.quat.copy()
+        self._go(record, state, Phase.NONE, message)
+        self._emit(Log(level, f'goal {record.goal_id} {state}: {message}'))
+        self._emit(GoalEnded(record))
+
+    def _wait(self, record: GoalRecord, phase: Phase, message: str) -> None:
+        self._go(record, GoalState.WAITING, phase, message)
 
     # -- internals -------------------------------------------------------------------------
     def _emit(self, event: Event) -> None:
         self._events.append(event)
 
-    def _end(self, record: GoalRecord, state: GoalState, message: str,
-             level: str = 'error') -> None:
-        record.state, record.message = state, message
-        if self.odom is not None:
-            record.final_xy, record.final_quat = self.odom.xy.copy(), self.odom.quat.copy()
-        self._emit(Log(level, f'goal {record.goal_id} {state}: {message}'))
-        self._emit(StatusChanged(record))
-        self._emit(GoalEnded(record))
+    def _new_record(self, path: GoalPath, source: str, orientation_required: bool | None,
+                    now: float) -> GoalRecord:
+        record = GoalRecord(self._next_id, source, path, orientation_required,
+                            waiting_since=now)
+        self._next_id += 1
+        self.latest = record
+        return record
 
     def _check(self, record: GoalRecord) -> None:
         """Check a goal's message as far as it needs no odometry (raise on a bad goal)."""
@@ -564,94 +647,53 @@ class GoalExecutor:
             record.quat = parse_quaternion(path.last_quat, 'final orientation (last pose)')
 
     def _preempt(self, active: GoalRecord, new: GoalRecord, now: float) -> None:
-        if active.canceling:
-            self._end(active, GoalState.CANCELED, f'{active.canceling}: superseded by goal '
+        if active.phase == Phase.CANCELING:
+            self._end(active, GoalState.CANCELED, f'{active.cancel_reason}: superseded by goal '
                       f'{new.goal_id} during the stop', level='info')
         else:
             if active.state == GoalState.PLANNING:
                 self.worker.cancel()
             self._end(active, GoalState.PREEMPTED, f'preempted by goal {new.goal_id}',
                       level='info')
-        if self.execution.moving and self.execution.ramp is None:
+        if self.execution.source == Source.PLAN:
             self.execution.stop(now)
-        if self.execution.ramp is not None:
-            new.after_preemption = True
-            new.message = (f'goal {active.goal_id} preempted: bringing the ball to rest '
-                           'before planning')
+        if self.execution.source == Source.RAMP:
+            self._wait(new, Phase.RAMP, f'goal {active.goal_id} preempted: bringing the ball '
+                       'to rest before planning')
 
     def _try_plan(self, record: GoalRecord, now: float) -> None:
         """Plan ``record`` if the ball is known and at rest.
 
         Else wait (or give up after :data:`PREEMPT_REST_TIMEOUT`).
         """
-        if self.execution.ramp is not None:
-            record.after_preemption = True
-            self._wait(record, record.message or 'waiting for the stop ramp to end before '
-                       'planning')
+        if self.execution.source == Source.RAMP:
+            if record.phase != Phase.RAMP:
+                self._wait(record, Phase.RAMP, 'waiting for the stop ramp to end before '
+                           'planning')
             return
         if self.clock_problem:
-            self._end(record, GoalState.REJECTED, f'goal rejected: {self.clock_problem}')
+            self._end(record, GoalState.REJECTED, self.clock_problem)
             return
         late = now - record.waiting_since > PREEMPT_REST_TIMEOUT
         if self.odom is None:
             if late:
-                self._end(record, GoalState.REJECTED,
-                          'goal rejected: no odometry received on odom')
+                self._end(record, GoalState.REJECTED, 'no odometry received on odom')
             else:
-                self._wait(record, 'goal received: waiting for odometry on odom')
+                self._wait(record, Phase.ODOMETRY, 'waiting for odometry on odom')
             return
         if not at_rest(self.odom.motion):
             # The planner brings the ball to rest itself (a stop ramp ended, or it holds a
             # reached goal): wait for it; a ball nobody controls is not waited for.
-            settling = record.after_preemption or self.execution.holding
-            if not settling:
-                self._end(record, GoalState.REJECTED, f'goal rejected: the ball is moving '
-                          f'(|v| + |Omega| = {self.odom.motion:.3g}); a plan starts at rest')
+            after_ramp = record.phase in (Phase.RAMP, Phase.REST)
+            if not (after_ramp or self.execution.holding):
+                self._end(record, GoalState.REJECTED, f'the ball is moving (|v| + |Omega| = '
+                          f'{self.odom.motion:.3g}); a plan starts at rest')
             elif late:
-                self._end(record, GoalState.REJECTED, 'goal rejected: the ball did not come '
-                          'to rest' + (' after the preemption' if record.after_preemption
-                                       else ' at the reached goal'))
+                self._end(record, GoalState.REJECTED, 'the ball did not come to rest'
+                          + (' after the preemption' if after_ramp else ' at the reached goal'))
             else:
-                self._wait(record, record.message or 'waiting for the ball to come to rest '
-                           'at the reached goal before planning')
+                self._wait(record, Phase.REST, record.message if record.phase == Phase.RAMP
+                           else 'waiting for the ball to come to rest before planning')
             return
-        self._submit(record, record.path.points, self.settings(),
-                     f'planning a goal of {record.path.size} poses (goal {record.goal_id})')
-
-    def _wait(self, record: GoalRecord, message: str) -> None:
-        changed = record.state != GoalState.WAITING or record.message != message
-        record.state, record.message = GoalState.WAITING, message
-        if changed:
-            self._emit(StatusChanged(record))
-
-
-@dataclass
-class FakeWorker:
-    """A worker that runs jobs when asked (for tests and offline use).
-
-    ``run()`` runs the latest job and returns (token, result), as the thread would deliver it.
-    """
-
-    jobs: list[tuple[int, Callable[[], Any]]] = field(default_factory=list)
-    token: int = 0
-
-    def submit(self, job: Callable[[], Any]) -> int:
-        self.token += 1
-        self.jobs = [(self.token, job)]
-        return self.token
-
-    def cancel(self) -> None:
-        self.token += 1
-        self.jobs = []
-
-    def is_current(self, token: int) -> bool:
-        return token == self.token
-
-    def run(self) -> tuple[int, Any] | None:
-        if not self.jobs:
-            return None
-        token, job = self.jobs.pop()
-        try:
-            return token, job()
-        except Exception as exc:  # noqa: B902 - as the thread does: hand every failure on
-            return token, exc
+        self._submit(record, record.path.points, self.settings(), Phase.GOAL,
+                     f'planning a goal of {record.path.size} poses')

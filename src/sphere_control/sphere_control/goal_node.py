@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from typing import Sequence
@@ -24,8 +25,10 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from sphere_common.errors import SphereError
+from sphere_common.node_main import check_domain_id
 from sphere_common.rotations import parse_quaternion
 from sphere_control.cli.plan import read_path_csv
+from sphere_control.client import SphereCommander, StatusFollower, TaskResult
 from sphere_control.goals import preset_path, PRESETS
 from sphere_control.ros_conversions import goal_to_msg
 
@@ -77,40 +80,29 @@ def make_path(points, frame: str, quat=(1.0, 0.0, 0.0, 0.0)) -> Path:
 
 def describe(state: str, message: str, position_error: float,
              orientation_error: float) -> str:
-    """One line about an ended goal."""
-    text = message if message.startswith(f'goal {state}') else f'{state}: {message}'
-    if math.isfinite(position_error):
+    """One line about an ended goal: its state, its message and the errors it does not state."""
+    text = f'{state}: {message}' if message else state
+    if math.isfinite(position_error) and 'mm from the goal' not in message:
         text += f'; position error {position_error * 1e3:.2f} mm'
-    if math.isfinite(orientation_error):
-        text += f', orientation error {math.degrees(orientation_error):.3f} deg'
+    if math.isfinite(orientation_error) and 'deg off the required' not in message:
+        text += f'; orientation error {math.degrees(orientation_error):.3f} deg'
     return text
 
 
-class StatusFollower:
-    """Finds one goal in a stream of GoalStatus reports and notices its end.
+class StatusPrinter:
+    """Prints a goal's state and status message each time they change (from goal_status)."""
 
-    The goal is recognised by its echoed header (stamp, frame_id); from then on its id is
-    followed. ``end`` is the report that ended it: its own final report, or the first report
-    about a newer goal (then its own final report was overwritten on the depth-1 topic).
-    """
-
-    def __init__(self, stamp: tuple[int, int], frame_id: str) -> None:
-        self.stamp, self.frame_id = stamp, frame_id
+    def __init__(self) -> None:
         self.goal_id = 0
-        self.end = None
+        self.last: tuple[str, str] | None = None
 
-    def update(self, report):
-        """Take one report; returns the ending report once there is one."""
-        if self.end is not None:
-            return self.end
-        if not self.goal_id and (report.goal_stamp.sec, report.goal_stamp.nanosec) == \
-                self.stamp and report.goal_frame_id == self.frame_id:
-            self.goal_id = report.goal_id
-            print(f'sphere_goal: goal {report.goal_id} (topic)')
-        if self.goal_id and (report.goal_id == self.goal_id and not report.active
-                             or report.goal_id > self.goal_id):
-            self.end = report
-        return self.end
+    def __call__(self, report) -> None:
+        if not self.goal_id or report.goal_id != self.goal_id or not report.active:
+            return
+        now = (report.state, report.message)
+        if now != self.last:
+            self.last = now
+            print(f'sphere_goal: goal {report.goal_id} {report.state}: {report.message}')
 
 
 class Client:
@@ -153,10 +145,16 @@ class Client:
             return EXIT_SUCCEEDED
         follow = StatusFollower((msg.header.stamp.sec, msg.header.stamp.nanosec),
                                 msg.header.frame_id)
+        printer = StatusPrinter()
 
         def ended():
             while reports:
-                follow.update(reports.pop(0))
+                report = reports.pop(0)
+                follow.update(report)
+                if follow.goal_id and not printer.goal_id:
+                    printer.goal_id = follow.goal_id
+                    print(f'sphere_goal: goal {follow.goal_id} (topic)')
+                printer(report)
             return follow.end is not None
 
         try:
@@ -184,51 +182,43 @@ class Client:
         pub.publish(empty)
         self.spin_until(lambda: False, time.monotonic() + 0.5)
 
-    def send_action(self, client, msg: Path) -> int:
-        """Through the follow_path action: feedback while it runs, then the result."""
-        from sphere_interfaces.action import FollowPath
-        from action_msgs.msg import GoalStatus as ActionStatus
-        goal = FollowPath.Goal(path=msg, orientation_required=self.args.require_orientation)
-        goal.path.header.stamp = self.node.get_clock().now().to_msg()
-        last = ['']
+    def send_action(self, commander: SphereCommander, msg: Path) -> int:
+        """Through the follow_path action: its state as it changes, then the result."""
+        from sphere_interfaces.msg import GoalStatus
+        printer = StatusPrinter()
+        self.node.create_subscription(
+            GoalStatus, f'{self.args.planner}/goal_status', printer,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
 
-        def on_feedback(fb):
-            f = fb.feedback
-            if f.state != last[0]:
-                last[0] = f.state
-                print(f'sphere_goal: goal {f.goal_id} {f.state}')
-
-        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
-        handle = None
+        def on_feedback(feedback) -> None:
+            if not printer.goal_id:
+                printer.goal_id = feedback.goal_id
+                print(f'sphere_goal: goal {feedback.goal_id} (action)')
+        commander.on_feedback = on_feedback
         try:
-            if not self.spin_until(sent.done, time.monotonic() + self.args.connect_timeout):
-                print('sphere_goal: error: the planner did not answer the goal request',
-                      file=sys.stderr)
-                return EXIT_ERROR
-            handle = sent.result()
-            if not handle.accepted:
+            if not commander.follow_path(msg, orientation_required=self.args.require_orientation,
+                                         timeout=self.args.connect_timeout):
+                if commander.handle is None:
+                    print('sphere_goal: error: the planner did not answer the goal request',
+                          file=sys.stderr)
+                    return EXIT_ERROR
                 print('sphere_goal: goal refused by the action server', file=sys.stderr)
                 return EXIT_FAILED
-            result = handle.get_result_async()
-            if not self.spin_until(result.done, self.deadline):
-                self.cancel_action(handle)
+            timeout = None if math.isinf(self.deadline) else self.deadline - time.monotonic()
+            if commander.wait_for_result(timeout) == TaskResult.UNKNOWN:
+                commander.cancel_task()
                 print('sphere_goal: error: timed out; goal cancelled', file=sys.stderr)
                 return EXIT_FAILED
         except KeyboardInterrupt:
-            if handle is not None:
-                self.cancel_action(handle)
+            commander.cancel_task()
             print('sphere_goal: interrupted: goal cancelled', file=sys.stderr)
             return EXIT_INTERRUPTED
-        answer = result.result()
-        r = answer.result
+        r = commander.result
         text = describe(r.state, r.message, r.position_error, r.orientation_error)
         print(f'sphere_goal: goal {r.goal_id} {text}')
-        ok = answer.status == ActionStatus.STATUS_SUCCEEDED and r.state == 'succeeded'
+        ok = commander.get_result() == TaskResult.SUCCEEDED and r.state == 'succeeded'
         return EXIT_SUCCEEDED if ok else EXIT_FAILED
-
-    def cancel_action(self, handle) -> None:
-        done = handle.cancel_goal_async()
-        self.spin_until(done.done, time.monotonic() + 5.0)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -241,6 +231,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         pts = np.asarray(pts) + [dx, dy]
         quat = parse_quaternion([float(v) for v in args.orientation.split(',')],
                                 '--orientation')
+        check_domain_id(os.environ)
     except (SphereError, ValueError) as exc:
         print(f'sphere_goal: error: {exc}', file=sys.stderr)
         return EXIT_ERROR
@@ -251,12 +242,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         client = Client(node, args)
         msg = make_path(pts, args.frame, quat)
         if args.wait and not args.topic:
-            from rclpy.action import ActionClient
-            from sphere_interfaces.action import FollowPath
-            action = ActionClient(node, FollowPath, f'{args.planner}/follow_path')
-            if client.spin_until(action.server_is_ready,
-                                 time.monotonic() + min(args.connect_timeout, 3.0)):
-                return client.send_action(action, msg)
+            commander = SphereCommander(node, args.planner)
+            if commander.wait_until_ready(min(args.connect_timeout, 3.0)):
+                return client.send_action(commander, msg)
             print('sphere_goal: no follow_path action server: using goal_path and '
                   'goal_status', file=sys.stderr)
         return client.publish(msg, args.wait)

@@ -18,15 +18,16 @@ class PlanWorker:
 
     :param deliver: called on the worker thread as ``deliver(token, result)``, where result is
         the job's return value or the exception it raised.
+    :param name: the thread's name.
     """
 
-    def __init__(self, deliver: Callable[[int, Any], None]) -> None:
+    def __init__(self, deliver: Callable[[int, Any], None], name: str = 'plan_worker') -> None:
         self._deliver = deliver
         self._cond = threading.Condition()
         self._job: tuple[int, Callable[[], Any]] | None = None
         self._token = 0
         self._closed = False
-        self._thread = threading.Thread(target=self._run, name='plan_worker', daemon=True)
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
     def submit(self, job: Callable[[], Any]) -> int:

@@ -77,9 +77,7 @@ class PlannerNode(Node):
         self.values = declare_table(self, PLANNER_TABLE, check_planner)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         self.joints = list(self.values['joints'])
-        self.clock_problem = ''
         self.clock_note = ''
-        self.plan_publisher: threading.Thread | None = None
         self._ready: tuple[int, Any] | None = None
         self._ready_lock = threading.Lock()
         #: goal id -> (action goal handle, future of the goal's end)
@@ -111,6 +109,9 @@ class PlannerNode(Node):
         self.status_pub = self.create_publisher(GoalStatus, '~/goal_status', latched,
                                                 event_callbacks=quiet)
         self.worker = PlanWorker(self._deliver)
+        # One thread publishes the plans' messages, in the order the plans started (a newer
+        # plan's messages supersede an older one's still waiting), off the executor thread.
+        self.plan_publisher = PlanWorker(self._published, name='plan_publisher')
         self.goals = GoalExecutor(self.worker, self.goal_settings)
         # raw: a 100,000-pose Path read from its bytes costs milliseconds, not seconds
         self.create_subscription(Path, 'goal_path', self.on_goal_bytes, reliable, raw=True)
@@ -165,7 +166,8 @@ class PlannerNode(Node):
         sample = conv.odometry_from_msg(msg, time.monotonic(), self.now_s())
         self.goals.on_odometry(sample)
         stamp = conv.seconds_from_stamp(msg.header.stamp)
-        if self.clock_problem or abs(self.now_s() - stamp) > self.param('clock_tolerance'):
+        if self.goals.clock_problem \
+                or abs(self.now_s() - stamp) > self.param('clock_tolerance'):
             self.check_time_base(stamp)
 
     def check_time_base(self, stamp: float) -> None:
@@ -183,9 +185,8 @@ class PlannerNode(Node):
         if verdict.action == 'wait':
             return
         problem = verdict.message if verdict.action == 'mismatch' else ''
-        changed = bool(problem) != bool(self.clock_problem)
-        self.clock_problem = problem        # (the message's figures follow every odometry)
-        self.goals.set_clock_problem(problem)
+        changed = bool(problem) != bool(self.goals.clock_problem)
+        self.goals.set_clock_problem(problem)   # (the message's figures follow every odometry)
         if changed:
             if problem:
                 self.get_logger().error(problem)
@@ -298,24 +299,36 @@ class PlannerNode(Node):
             self.get_logger().info(event.text)
 
     def start_plan(self, event: PlanStarted) -> None:
-        """Send a started plan's first command at once, then its messages from a helper thread."""
+        """Send a started plan's first command at once, then its messages from the publisher.
+
+        What the messages need of the parameters is read here, on the executor thread.
+        """
         self.tick_timer.reset()
         self.on_tick()
-        start_ns = int(round(self.goals.execution.t0 * 1e9))   # the plan's t = 0
-        self.plan_publisher = threading.Thread(
-            target=self.publish_plan, daemon=True,
-            args=(event.plan, event.trajectory_rate, start_ns))
-        self.plan_publisher.start()
+        start_ns = int(round(event.run.t0 * 1e9))   # the plan's t = 0
+        plan, rate = event.run.plan, event.trajectory_rate
+        period, frame = 1.0 / self.values['command_rate_hz'], self.values['frame_id']
+        self.plan_publisher.submit(lambda: self.publish_plan(plan, rate, period, frame,
+                                                             start_ns))
 
-    def publish_plan(self, plan: Plan, trajectory_rate: float | None, start_ns: int) -> None:
-        """Publish the timed plan (open loop), the planned path and ball trace (helper thread)."""
+    def _published(self, token: int, result: Any) -> None:
+        """Log a plan's messages that could not be published (publisher thread)."""
+        if isinstance(result, Exception):
+            self.get_logger().error(f'planned_path not published: {type(result).__name__}: '
+                                    f'{result}')
+
+    def publish_plan(self, plan: Plan, trajectory_rate: float | None, period: float,
+                     frame: str, start_ns: int) -> None:
+        """Publish the timed plan (open loop), the planned path and ball trace (publisher thread).
+
+        :param period: the planned path's sampling [s]; :param frame: its frame.
+        """
         if trajectory_rate is not None:
             # (closed loop: the simulator must follow the stream, so no timed plan is sent)
             table = plan.sample(plan.times(1.0 / trajectory_rate))
             self.traj_pub.publish(conv.joint_trajectory_to_msg(
                 table, self.joints, plan.robot.rotor_inertia, plan.robot.N))
-        table = plan.sample(plan.times(1.0 / self.values['command_rate_hz']))
-        frame = self.values['frame_id']
+        table = plan.sample(plan.times(period))
         self.path_pub.publish(conv.planned_path_to_msg(table, frame, start_ns))
         self.trace_pub.publish(conv.ball_trace_to_msg(table, plan.robot.radius,
                                                       conv.stamp_from_ns(start_ns)))
@@ -364,8 +377,8 @@ class PlannerNode(Node):
 
     def publish_diagnostics(self) -> None:
         goals = self.goals
-        ex = goals.execution
         record = goals.reported
+        saturated, voltage_saturated = goals.saturation()
         state = record.state if record is not None else GoalState.IDLE
         message = record.message if record is not None else 'waiting for a goal on goal_path'
         level = {GoalState.REJECTED: 'error', GoalState.ABORTED: 'error'}.get(state, 'ok')
@@ -373,18 +386,18 @@ class PlannerNode(Node):
                   'progress': goals.progress(record, self.now_s()),
                   'plan_duration': record.plan_duration if record else 0.0,
                   'distance_to_goal': goals.distance_to_goal(record),
-                  'mode': self.param('mode'), 'saturated': ex.saturated,
-                  'voltage_saturated': ex.voltage_saturated, 'holding_goal': ex.holding,
+                  'mode': self.param('mode'), 'saturated': saturated,
+                  'voltage_saturated': voltage_saturated, 'holding_goal': goals.holding,
                   'use_sim_time': bool(self.param('use_sim_time')),
                   'odometry_received': goals.odom is not None}
         if self.clock_note:
             values['time_base'] = self.clock_note
         if record is not None and record.notes:
             values['plan_notes'] = '; '.join(record.notes)
-        if (ex.saturated or ex.voltage_saturated or values.get('plan_notes')) and level == 'ok':
+        if (saturated or voltage_saturated or values.get('plan_notes')) and level == 'ok':
             level = 'warn'
-        if self.clock_problem:
-            level, message = 'error', self.clock_problem
+        if goals.clock_problem:
+            level, message = 'error', goals.clock_problem
         status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message,
                                         values)
         self.diag_pub.publish(ros_diagnostics.array(self.get_clock().now().to_msg(), [status]))
@@ -397,8 +410,7 @@ class PlannerNode(Node):
     def destroy_node(self) -> None:
         # no thread of ours may still use the node's publishers once they are destroyed
         self.worker.close()
-        if self.plan_publisher is not None:
-            self.plan_publisher.join(timeout=10.0)
+        self.plan_publisher.close(timeout=10.0)
         self.action_server.destroy()
         super().destroy_node()
 

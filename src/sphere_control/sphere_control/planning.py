@@ -121,7 +121,9 @@ def plan_pieces(pieces: list[PlanePath], robot: RobotParams, q0: ArrayLike,
         rqf = quat_to_matrix(parse_quaternion(qf, 'final orientation'))
         phases, notes = _required_phases(pieces, rq0, rqf, robot, profile, options)
     if topp:
-        phases = [time_optimal(robot, p, options.motor_law) for p in phases]
+        timed = [time_optimal(robot, p, options.motor_law) for p in phases]
+        phases = [phase for phase, _ in timed]
+        notes += tuple(dict.fromkeys(note for _, note in timed if note))
     return replace(schedule(robot, phases, options.motor_law, options.duration), notes=notes,
                    required_orientation=qf is not None)
 

@@ -16,8 +16,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from sphere_common.errors import PlanningError
 from sphere_common.rotations import angle_between, quat_to_matrix
-from sphere_control.feedback import measured_motion
-from sphere_control.goal_executor import GoalPath, GoalRecord, OdomSample
+from sphere_control.feedback import measured_motion, Measurement
+from sphere_control.goal_executor import GoalPath, GoalRecord
 from sphere_control.maneuver import PlanTable
 
 Vec = NDArray[np.float64]
@@ -140,7 +140,7 @@ def _odometry_parts(msg: Odometry) -> tuple[Vec, Vec, float]:
     return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z]), motion
 
 
-def odometry_from_msg(msg: Odometry, received: float, now: float) -> OdomSample:
+def odometry_from_msg(msg: Odometry, received: float, now: float) -> Measurement:
     """Return the planner's view of one odometry message.
 
     One conversion for planning and the closed loop: contact point, orientation, Omega in body axes
@@ -152,8 +152,11 @@ def odometry_from_msg(msg: Odometry, received: float, now: float) -> OdomSample:
     w = msg.twist.twist.angular
     stamp = seconds_from_stamp(msg.header.stamp)
     sigma = _std(msg.pose.covariance)
-    return OdomSample(stamp if stamp > 0 else now, xy, q, np.array([w.x, w.y, w.z]), motion,
-                      received, float(sigma[:2].max()), float(sigma[3:].max()))
+    norm = np.linalg.norm(q)
+    # (a zero or non-finite quaternion stays non-finite: the closed loop then aborts)
+    q = q / norm if norm > 0 else np.full(4, np.nan)
+    return Measurement(stamp if stamp > 0 else now, xy, q, np.array([w.x, w.y, w.z]), None,
+                       motion, float(sigma[:2].max()), float(sigma[3:].max()), received)
 
 
 def rotor_speeds_from_msg(msg, joints: Sequence[str]) -> Vec | None:

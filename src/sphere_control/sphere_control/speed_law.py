@@ -33,6 +33,7 @@ scales its time so that every limit holds between the samples too
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 from numba import njit
 import numpy as np
@@ -42,6 +43,7 @@ from scipy.ndimage import maximum_filter1d
 
 from sphere_common.robot import RobotParams
 from sphere_control.motor import rotor_speeds, voltage_terms
+from sphere_control.numerics import smallest_positive_root, smallest_positive_roots, TINY
 
 Vec = NDArray[np.float64]
 
@@ -137,23 +139,6 @@ class Limits:
     back_emf: bool = True
 
 
-def _smallest_root(alpha: Vec, beta: Vec, gamma: Vec) -> Vec:
-    """Return the smallest y > 0 with alpha y^2 + beta y + gamma = 0 (gamma < 0), else inf."""
-    out = np.full(np.shape(alpha), np.inf)
-    lin = np.abs(alpha) < 1e-300
-    with np.errstate(divide='ignore', invalid='ignore'):
-        disc = beta * beta - 4.0 * alpha * gamma
-        sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
-        r1 = (-beta + sq) / (2.0 * alpha)
-        r2 = (-beta - sq) / (2.0 * alpha)
-        rl = -gamma / beta
-    for r in (r1, r2):
-        ok = np.isfinite(r) & (r > 0) & ~lin
-        out = np.where(ok, np.minimum(out, r), out)
-    okl = lin & np.isfinite(rl) & (rl > 0)
-    return np.where(okl, np.minimum(out, rl), out)
-
-
 def velocity_limit(co: Coefficients, lim: Limits) -> Vec:
     """Return the largest p' at every grid point (the maximum velocity curve).
 
@@ -168,7 +153,7 @@ def velocity_limit(co: Coefficients, lim: Limits) -> Vec:
     # voltages: the p'' interval must be non-empty, and a motor with a = 0 bounds p' alone
     a, b = co.a, co.b
     c = co.c if lim.back_emf else 0.0 * co.c
-    big = np.abs(a) >= 1e-300
+    big = np.abs(a) >= TINY
     for k in range(3):
         for m in range(3):
             if k == m:
@@ -181,15 +166,15 @@ def velocity_limit(co: Coefficients, lim: Limits) -> Vec:
                 alpha = -b[:, k] / ak + b[:, m] / am
                 beta = -c[:, k] / ak + c[:, m] / am
                 gamma = -lim.voltage * (1.0 / np.abs(ak) + 1.0 / np.abs(am))
-            root = _smallest_root(np.where(ok, alpha, 0.0), np.where(ok, beta, 0.0),
-                                  np.where(ok, gamma, -1.0))
+            root = smallest_positive_roots(np.where(ok, alpha, 0.0),
+                                           np.where(ok, beta, 0.0), np.where(ok, gamma, -1.0))
             y = np.minimum(y, np.where(ok, root, np.inf))
         # a motor with a = 0: |b y^2 + c y| <= U
         zero = ~big[:, k]
         if np.any(zero):
             for sign in (1.0, -1.0):
-                root = _smallest_root(sign * b[:, k], sign * c[:, k],
-                                      -np.broadcast_to(lim.voltage, b.shape[:1]))
+                root = smallest_positive_roots(sign * b[:, k], sign * c[:, k],
+                                               -np.broadcast_to(lim.voltage, b.shape[:1]))
                 y = np.minimum(y, np.where(zero, root, np.inf))
     return y
 
@@ -209,25 +194,6 @@ class Parametrisation:
 
 
 @njit(cache=True)
-def _root(alpha: float, beta: float, gamma: float) -> float:
-    """Return the smallest y > 0 with alpha y^2 + beta y + gamma = 0 (gamma < 0), else inf."""
-    if abs(alpha) < 1e-300:
-        return -gamma / beta if beta > 0 else np.inf
-    disc = beta * beta - 4.0 * alpha * gamma
-    if disc < 0:
-        return np.inf
-    sq = np.sqrt(disc)
-    best = np.inf
-    r1 = (-beta + sq) / (2.0 * alpha)
-    r2 = (-beta - sq) / (2.0 * alpha)
-    if 0 < r1 < best:
-        best = r1
-    if 0 < r2 < best:
-        best = r2
-    return best
-
-
-@njit(cache=True)
 def _passes(dpi: Vec, a: Vec, b: Vec, c: Vec, volt: Vec, ymax: Vec) -> Vec:
     """Return x = p'^2 on the grid: the backward pass, then the forward pass (module doc)."""
     n = ymax.size
@@ -238,10 +204,10 @@ def _passes(dpi: Vec, a: Vec, b: Vec, c: Vec, volt: Vec, ymax: Vec) -> Vec:
         y = ymax[i]
         for m in range(3):
             am = a[i, m]
-            if abs(am) < 1e-300:
+            if abs(am) < TINY:
                 continue
-            root = _root(1.0 - h * b[i, m] / am, -h * c[i, m] / am,
-                         -(kx[i + 1] + h * volt[i] / abs(am)))
+            root = smallest_positive_root(1.0 - h * b[i, m] / am, -h * c[i, m] / am,
+                                          -(kx[i + 1] + h * volt[i] / abs(am)))
             if root < y:
                 y = root
         kx[i] = y * y
@@ -252,7 +218,7 @@ def _passes(dpi: Vec, a: Vec, b: Vec, c: Vec, volt: Vec, ymax: Vec) -> Vec:
         hi = np.inf
         for m in range(3):
             am = a[i, m]
-            if abs(am) < 1e-300:
+            if abs(am) < TINY:
                 continue
             rest = b[i, m] * x[i] + c[i, m] * y
             u = (volt[i] - rest) / am if am > 0 else (-volt[i] - rest) / am
@@ -420,24 +386,28 @@ def loads(robot: RobotParams, phase, motor_law: str, law: TimedLaw) -> tuple[Vec
     return np.abs(law._eval(t)[0]), load
 
 
-def time_optimal(robot: RobotParams, phase, motor_law: str, back_emf: bool = True,
-                 grid: int = GRID):
-    """Return ``phase`` with the smoothed time-optimal law under the robot's limits.
+def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID
+                 ) -> tuple[Any, str]:
+    """Return ``phase`` with the smoothed time-optimal law under the robot's limits, and a note.
 
     Smoothing and the grid let the limits be exceeded slightly here and there (by up to a few
     per cent where the coefficients change fast); rather than slowing the whole phase, the
     limits are derated locally where that happens (by the excess, spread over the smoothing
     window) and the law is computed again, up to :data:`DERATE_ROUNDS` times. The phase's
     duration is the law's own; :func:`sphere_control.maneuver.schedule` then scales time by
-    what is left (a few parts in 10^4).
+    what is left (a few parts in 10^4). The note is '' or, when the rounds run out with the
+    limits still exceeded by more than DERATE_TOL, says by how much (the whole phase is then
+    slowed by the schedule's scaling).
     """
     co = coefficients(robot, phase, motor_law, grid)
-    lim = Limits(robot.rotor_speed_limit, robot.voltage_limit, robot.speed_limit, back_emf)
+    lim = Limits(robot.rotor_speed_limit, robot.voltage_limit, robot.speed_limit)
     derate = np.ones(co.p.size)
     law = smooth_law(solve(co, lim))
-    for _ in range(DERATE_ROUNDS):
+    for rounds in range(DERATE_ROUNDS + 1):
         p, load = loads(robot, phase, motor_law, law)
         if load.max(initial=0.0) <= 1.0 + DERATE_TOL:
+            return replace(phase, profile=law, duration=law.duration), ''
+        if rounds == DERATE_ROUNDS:
             break
         half = max(1, int(round(law.window / (law.t[1] - law.t[0]))))
         spread = maximum_filter1d(load, size=4 * half + 1, mode='nearest')
@@ -447,7 +417,10 @@ def time_optimal(robot: RobotParams, phase, motor_law: str, back_emf: bool = Tru
         np.maximum.at(cell, idx, spread)
         derate = derate / np.maximum(1.0, cell) * (1.0 - DERATE_TOL)
         law = smooth_law(solve(co, lim, derate))
-    return replace(phase, profile=law, duration=law.duration)
+    excess = float(load.max()) - 1.0
+    return replace(phase, profile=law, duration=law.duration), (
+        f'time-optimal law {excess:.2%} beyond the limits after {DERATE_ROUNDS} local '
+        'deratings: the phase is slowed as a whole')
 
 
 def raw_duration(robot: RobotParams, phase, motor_law: str, grid: int = GRID // 4) -> float:

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from sphere_control.numerics import smallest_positive_roots
+
 Vec = NDArray[np.float64]
 
 PROFILES = ('topp', 'cycloidal', 'sin2')
@@ -63,28 +65,13 @@ def first_crossing(a: Vec, b: Vec, limit: float) -> float:
     """Largest x such that |a x^2 + b x| <= limit for all x in [0, x] and every element.
 
     Used with x = 1 / T: a quantity that is a / T^2 + b / T at unit-duration coefficients a, b.
-    The roots of a x^2 + b x -+ limit = 0 come from the cancellation-free form q = -(b +
-    sign(b) sqrt(b^2 - 4 a c)) / 2, x = q / a and x = c / q, which stays exact when a is tiny
-    next to b (a plan cruising at its rotor-speed limit has a ~ 1e-15, b ~ 40: the textbook
-    formula lost every digit there and reported a voltage limit 20 % too tight).
+    The roots of a x^2 + b x -+ limit = 0 by
+    :func:`sphere_control.numerics.smallest_positive_roots` (cancellation-free).
     """
     a = np.ravel(np.asarray(a, dtype=float))
     b = np.ravel(np.asarray(b, dtype=float))
-    best = np.inf
-    for sign in (1.0, -1.0):
-        # a x^2 + b x - sign * limit = 0
-        c = -sign * limit
-        with np.errstate(divide='ignore', invalid='ignore'):
-            disc = b * b - 4 * a * c
-            sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
-            q = -0.5 * (b + np.where(b >= 0, 1.0, -1.0) * sq)
-            r1 = np.where(a != 0, q / np.where(a != 0, a, 1.0), np.inf)
-            r2 = np.where(q != 0, c / np.where(q != 0, q, 1.0), np.inf)
-        for r in (r1, r2):
-            r = r[np.isfinite(r) & (r > 0)]
-            if r.size:
-                best = min(best, float(r.min()))
-    return best
+    roots = [smallest_positive_roots(a, b, -sign * limit) for sign in (1.0, -1.0)]
+    return float(min(r.min(initial=np.inf) for r in roots))
 
 
 @dataclass(frozen=True)

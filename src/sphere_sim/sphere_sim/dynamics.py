@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 
 from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
+from sphere_common.rotations import quat_to_matrix
 
 Vec = NDArray[np.float64]
 
@@ -72,6 +73,9 @@ P_SIZE = 20
 # -- input modes -------------------------------------------------------------------------------
 MODE_SPEED, MODE_VOLTAGE, MODE_SERVO = 0, 1, 2
 INPUT_MODES = ('speed', 'servo', 'voltage')
+#: Default time constant of the rotors' first-order speed servo [s] (mode 'servo'), the one
+#: default of the simulator's model, its real-time settings and its node parameter.
+SERVO_TIME_CONSTANT = 0.02
 MODE_CODES = {'speed': MODE_SPEED, 'voltage': MODE_VOLTAGE, 'servo': MODE_SERVO}
 
 
@@ -96,7 +100,8 @@ class Floor:
                 raise SimulationError(f'{name} must be >= 0, got {value!r}')
 
 
-def pack(robot: RobotParams, floor: Floor = Floor(), servo_tau: float = 0.01) -> Vec:
+def pack(robot: RobotParams, floor: Floor = Floor(), servo_tau: float = SERVO_TIME_CONSTANT
+         ) -> Vec:
     """Return the parameter vector of the kernels (slots ``P_*``)."""
     p = np.empty(P_SIZE)
     p[P_INERTIA:P_INERTIA + 3] = robot.inertia
@@ -247,7 +252,8 @@ _ZERO3 = np.zeros(3)
 
 
 def rhs(robot: RobotParams, floor: Floor, y: Vec, mode: str, u0: Vec,
-        u1: Vec = _ZERO3, servo_tau: float = 0.01, params: Vec | None = None) -> Vec:
+        u1: Vec = _ZERO3, servo_tau: float = SERVO_TIME_CONSTANT,
+        params: Vec | None = None) -> Vec:
     """Return dy/dt by :func:`rhs_kernel`.
 
     ``params`` is a :func:`pack` of robot and floor, to skip packing on every call.
@@ -259,23 +265,10 @@ def rhs(robot: RobotParams, floor: Floor, y: Vec, mode: str, u0: Vec,
     return out
 
 
-def rhs_speed(robot: RobotParams, floor: Floor, y: Vec, omega_r: Vec, domega_r: Vec) -> Vec:
-    """dy/dt with the rotor speeds and their derivatives given."""
-    return rhs(robot, floor, y, 'speed', omega_r, domega_r)
-
-
-def rhs_voltage(robot: RobotParams, floor: Floor, y: Vec, u: Vec) -> Vec:
-    """dy/dt with motor voltages u [V] (ball and rotors integrated together)."""
-    return rhs(robot, floor, y, 'voltage', u)
-
-
 def rotation(q: Vec) -> Vec:
     """Rotation matrix Rq (body -> fixed) of a (not necessarily unit) quaternion."""
-    w, x, y, z = q / np.sqrt(q @ q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    q = np.asarray(q, dtype=float)
+    return quat_to_matrix(q / np.sqrt(q @ q))
 
 
 def contact_matrix(robot: RobotParams, gamma: Vec) -> Vec:
@@ -295,7 +288,7 @@ def momentum_fixed(robot: RobotParams, y: Vec) -> Vec:
     """Momentum about the contact point M = A(gamma) Omega + K in fixed axes (2.9), (2.10)."""
     rq = rotation(y[QUAT])
     m_body = contact_matrix(robot, rq[2]) @ y[OMEGA] \
-        + robot.rotor_inertia * robot.N.T @ y[ROTOR_SPEED]
+        + robot.momentum(y[ROTOR_SPEED])
     return rq @ m_body
 
 
@@ -334,7 +327,7 @@ def rotor_jump(robot: RobotParams, y: Vec, new_speeds: Vec) -> Vec:
     Omega changes by -A(gamma)^-1 (change of K).
     """
     out = y.copy()
-    dk = robot.rotor_inertia * robot.N.T @ (np.asarray(new_speeds) - y[ROTOR_SPEED])
+    dk = robot.momentum(np.asarray(new_speeds) - y[ROTOR_SPEED])
     gamma = rotation(y[QUAT])[2]
     out[OMEGA] = y[OMEGA] - np.linalg.solve(contact_matrix(robot, gamma), dk)
     out[ROTOR_SPEED] = new_speeds

@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
 from sphere_sim.dynamics import Floor, MODE_CODES, pack, push_jump, rhs_kernel, rotor_jump
-from sphere_sim.dynamics import STATE_SIZE
+from sphere_sim.dynamics import SERVO_TIME_CONSTANT, STATE_SIZE
 from sphere_sim.inputs import reached
 
 Vec = NDArray[np.float64]
@@ -44,7 +44,7 @@ class Model:
     mode: str = 'speed'
     speeds: SpeedFn | None = None
     setpoints: SetpointFn | None = None
-    servo_tau: float = 0.01
+    servo_tau: float = SERVO_TIME_CONSTANT
     voltages: VoltageFn | None = None
     #: the kernel's parameter vector (:func:`sphere_sim.dynamics.pack`), set at creation
     params: Vec = field(init=False, repr=False, compare=False)

@@ -26,7 +26,7 @@ from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
 from sphere_sim.compiled import fixed_step_compiled
 from sphere_sim.dynamics import energy, Floor, kinematics, momentum_fixed, push_jump
-from sphere_sim.dynamics import rest_state, rotation, rotor_jump, slip
+from sphere_sim.dynamics import rest_state, rotation, rotor_jump, SERVO_TIME_CONSTANT, slip
 from sphere_sim.inputs import HermiteSpeeds, reached, SplineVoltages
 from sphere_sim.integrators import FixedStep, Model
 
@@ -39,7 +39,7 @@ class SimSettings:
 
     input_mode: str = 'speed'
     stream_follow: str = 'ideal'
-    servo_time_constant: float = 0.02
+    servo_time_constant: float = SERVO_TIME_CONSTANT
     physics_rate_hz: float = 1000.0
     command_timeout: float = 0.5
     stop_ramp_time: float = 1.0

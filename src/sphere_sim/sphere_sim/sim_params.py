@@ -14,6 +14,7 @@ from sphere_common.errors import ParameterError, SphereError
 from sphere_common.param_table import ParamSpec
 from sphere_common.robot import robot_from_flat, ROBOT_TABLE
 from sphere_common.rotations import parse_quaternion
+from sphere_sim.dynamics import SERVO_TIME_CONSTANT
 
 NODE_NAME = 'sphere_sim'
 
@@ -26,8 +27,8 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('stream_follow', 'ideal', 'streamed speed setpoints: ideal (step, momentum '
               'conserved) or servo (first order) [-]', kind='string',
               choices=('ideal', 'servo'), read_only=True),
-    ParamSpec('servo_time_constant', 0.02, 'time constant of the rotor speed servo [s]',
-              low=1e-5, high=10.0, read_only=True),
+    ParamSpec('servo_time_constant', SERVO_TIME_CONSTANT,
+              'time constant of the rotor speed servo [s]', low=1e-5, high=10.0, read_only=True),
     ParamSpec('physics_rate_hz', 1000.0, 'fixed integration rate [Hz]', low=10.0,
               high=100000.0, read_only=True),
     ParamSpec('stepper', 'compiled', 'fixed-step RK4 between events: compiled (numba) or '

@@ -37,12 +37,14 @@ there is no solution of this form and the caller says so.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
+import threading
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sphere_common.rotations import matrix_to_quat, quat_to_matrix, rot_z
+from sphere_common.rotations import matrix_to_quat, quat_to_matrix, quat_to_rotvec, rot_z
 from sphere_control.curves.ball import NoSpinTrace, SpinTrace
 from sphere_control.curves.plane import PlanePath
 
@@ -52,6 +54,13 @@ Vec = NDArray[np.float64]
 BASIS = 8
 #: The solver stops when the end rotation is this close to the required one [rad] ...
 END_TOL = 1e-12
+#: Levenberg-Marquardt: the first damping lam, its factor after a step (divided after one that
+#: reduces the error, multiplied after one that does not), its floor, and the ceiling at which
+#: the solver gives up (the step is then too short to matter).
+LM_DAMPING = 1e-3
+LM_FACTOR = 10.0
+LM_DAMPING_MIN = 1e-12
+LM_DAMPING_MAX = 1e8
 #: ... and gives up after this many iterations.
 MAX_ITER = 40
 #: Starts of the solver per window (see :func:`spin_solutions`) and their size [rad].
@@ -90,28 +99,50 @@ class SpinDensity:
             return out
         u = (tau[inside] - self.start) / self.length
         ell = self.length
-        for k, phi in enumerate(_cached_basis(u, c.size, self.ramp, order)):
+        for k, phi in enumerate(BASIS_CACHE.basis(u, c.size, self.ramp, order)):
             out[k, inside] = phi @ c / ell ** (k + 1)
         return out
 
 
-_BASIS_CACHE: dict = {}
-#: Entries remembered, and the largest node array remembered (at most ~12 MB in all).
-_BASIS_CACHE_SIZE = 64
-_BASIS_CACHE_NODES = 1024
+class BasisCache:
+    """Remember :func:`basis` by its nodes: the solver evaluates sigma at the same nodes each step.
+
+    Thread-safe (the plan worker solves while the executor samples plans on its own thread) and
+    least-recently-used. Node arrays of fewer than ``min_nodes`` (a command tick's one or two
+    samples) or more than ``max_nodes`` are computed, not remembered, so that sampling never
+    evicts what the solver reuses.
+    """
+
+    def __init__(self, size: int = 64, min_nodes: int = 16, max_nodes: int = 1024) -> None:
+        self.size, self.min_nodes, self.max_nodes = size, min_nodes, max_nodes
+        self._entries: OrderedDict[tuple, list[Vec]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._entries)
+
+    def basis(self, u: Vec, m: int, ramp: bool, order: int) -> list[Vec]:
+        """Return :func:`basis` ``(u, m, ramp, order)``, from the cache when it is there."""
+        if not self.min_nodes <= u.size <= self.max_nodes:
+            return basis(u, m, ramp, order)
+        key = (u.tobytes(), m, ramp, order)
+        with self._lock:
+            out = self._entries.get(key)
+            if out is not None:
+                self._entries.move_to_end(key)
+                return out
+        out = basis(u, m, ramp, order)     # (outside the lock: another thread may add it too)
+        with self._lock:
+            self._entries[key] = out
+            self._entries.move_to_end(key)
+            while len(self._entries) > self.size:
+                self._entries.popitem(last=False)
+        return out
 
 
-def _cached_basis(u: Vec, m: int, ramp: bool, order: int) -> list[Vec]:
-    """Return :func:`basis`, remembered: the solver evaluates sigma at the same nodes each step."""
-    if u.size > _BASIS_CACHE_NODES:
-        return basis(u, m, ramp, order)
-    key = (u.tobytes(), m, ramp, order)
-    out = _BASIS_CACHE.get(key)
-    if out is None:
-        if len(_BASIS_CACHE) >= _BASIS_CACHE_SIZE:
-            _BASIS_CACHE.pop(next(iter(_BASIS_CACHE)))
-        out = _BASIS_CACHE[key] = basis(u, m, ramp, order)
-    return out
+#: The one cache of the spin basis (at most 64 entries of at most 1,024 nodes: ~12 MB).
+BASIS_CACHE = BasisCache()
 
 
 def basis(u: Vec, m: int, ramp: bool = False, order: int = 2) -> list[Vec]:
@@ -195,11 +226,7 @@ def spin_traces(pieces: list[PlanePath], rq0: Vec, radius: float, density: SpinD
 
 def _log(m: Vec) -> Vec:
     """Return the rotation vector of a rotation matrix (fixed axes)."""
-    q = matrix_to_quat(m)
-    s = np.linalg.norm(q[1:])
-    if s < 1e-300:
-        return np.zeros(3)
-    return 2.0 * np.arctan2(s, q[0]) * q[1:] / s
+    return quat_to_rotvec(matrix_to_quat(m))
 
 
 def _jr_inv(phi: Vec) -> Vec:
@@ -270,14 +297,14 @@ def _levenberg_marquardt(roll: _Roll, rqf: Vec, c: Vec, start: float, length: fl
                          tol: float) -> Vec:
     """Return coefficients c with the roll ending in rqf (to ``tol``), from the start c.
 
-    Steps minimise |J dc + F|^2 + lam |W dc|^2 (W = diag(j)); lam is divided by 10 after a step
-    that reduces |F| and multiplied by 10 after one that does not. At c = 0 on a straight path
+    Steps minimise |J dc + F|^2 + lam |W dc|^2 (W = diag(j)); lam is divided by LM_FACTOR after a
+    step that reduces |F| and multiplied by it after one that does not. At c = 0 on a straight path
     J has rank 2 (a spin cannot change the rolling about the rolling axis to first order),
     which the damping handles: the first steps bend the trace, and then the rank is full.
     """
     m = c.size
     w2 = np.diag(np.arange(1, m + 1, dtype=float) ** 2)
-    lam = 1e-3
+    lam = LM_DAMPING
 
     def evaluate(c: Vec):
         density = SpinDensity(tuple(c), start, length, start > 0)
@@ -296,10 +323,10 @@ def _levenberg_marquardt(roll: _Roll, rqf: Vec, c: Vec, start: float, length: fl
         if trial_err < err:
             c = c + dc
             density, traces, rq_end, f = trial
-            err, lam = trial_err, max(lam / 10.0, 1e-12)
+            err, lam = trial_err, max(lam / LM_FACTOR, LM_DAMPING_MIN)
         else:
-            lam *= 10.0
-            if lam > 1e8:
+            lam *= LM_FACTOR
+            if lam > LM_DAMPING_MAX:
                 break
     if err <= tol:
         return c
@@ -315,26 +342,15 @@ def windows(length: float, radius: float) -> list[tuple[float, float]]:
     return out
 
 
-def solve_spin(pieces: list[PlanePath], rq0: Vec, rqf: Vec, radius: float,
-               window: tuple[float, float] | None = None, start: Vec | None = None,
-               basis_size: int = BASIS) -> SpinDensity:
-    """Return a spin density on ``window`` that ends the roll along ``pieces`` in ``rqf``.
-
-    :param window: (start, length) of sigma's support; default the whole path.
-    :param start: coefficients to start from (default zero: the rubber ball's roll).
-    :raises NoConvergence: when the solver finds no such density (the reason in the message).
-    """
-    density = solve_coarse(pieces, rq0, rqf, radius, window, start, basis_size)
-    return polish(pieces, rq0, rqf, radius, density)
-
-
 def solve_coarse(pieces: list[PlanePath], rq0: Vec, rqf: Vec, radius: float,
                  window: tuple[float, float] | None = None, start: Vec | None = None,
                  basis_size: int = BASIS) -> SpinDensity:
-    """Return :func:`solve_spin`'s density before the polish: 1e-6 rad with the coarse step.
+    """Return a spin density that ends the roll along ``pieces`` in ``rqf``, to 1e-6 rad.
 
-    Good enough to compare candidates by their duration (which a 1e-6 change of sigma does not
-    move); :func:`polish` then takes the chosen one to END_TOL with the fine trace.
+    ``window``: (start, length) of sigma's support, default the whole path; ``start``:
+    coefficients to start from (default zero: the rubber ball's roll). Good enough to compare
+    candidates by their duration (which a 1e-6 change of sigma does not move); :func:`polish`
+    then takes the chosen one to END_TOL with the fine trace.
     """
     total = float(sum(p.end for p in pieces))
     a, ell = window if window is not None else (0.0, total)

@@ -76,7 +76,7 @@ def write_run(path: str | Path, robot: RobotParams, model_floor: Floor,
         writer = csv.writer(handle, lineterminator='\n')
         writer.writerow(RUN_COLUMNS)
         for t, y in zip(traj.t, traj.y):
-            k = robot.rotor_inertia * robot.N.T @ y[12:15]
+            k = robot.momentum(y[12:15])
             m = momentum_fixed(robot, y)
             dxy, _ = kinematics(robot, y)
             row = np.concatenate([[t], y[0:2], y[2:6], y[6:9], k, y[12:15], m,
