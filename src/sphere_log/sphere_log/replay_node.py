@@ -41,7 +41,10 @@ each topic's recorded QoS (a latched topic stays latched). Messages are publishe
   sphere_replay BAG [--rate R] [--start SECONDS] [--delay SECONDS] [--loop] [--clock]
                 [--wait-for-subscribers SECONDS]
                 [--topics T ...] [--exclude T ...] [--remap FROM:=TO ...] [--ros-args ...]
-  sphere_replay --info BAG        what ros2 bag info would print
+  sphere_replay BAG --info        what ros2 bag info would print
+
+When it ends (or is stopped) it prints a summary: messages and topics played, the bag time
+they span, the wall time that took and how late the latest message went out.
 
 With --clock, /clock is published from bag time (and a recorded /clock is not replayed).
 Pause and resume: the space bar on a terminal, or the services ~/pause, ~/resume and
@@ -117,6 +120,12 @@ class ReplayNode(Node):
         self.stop = threading.Event()
         self.finished = False
         self.published = 0
+        #: wall times (steady, ns) of the first and the last publication, and the largest delay
+        #: of one past its due time [ns], for the closing summary
+        self.first_wall_ns: int | None = None
+        self.last_wall_ns = 0
+        self.latest_ns = 0
+        self.first_bag_ns = 0
         self.bag_time_ns = self.schedule.bag_start_ns
         self.error = ''
         for name, cb in (('pause', self._pause), ('resume', self._resume),
@@ -265,7 +274,7 @@ class ReplayNode(Node):
                     self.bag_time_ns = msg.log_time_ns
                     self._publish_clock(msg.log_time_ns)
                     self.publishers_by_topic[msg.topic].publish(msg.data)
-                    self.published += 1
+                    self._count(msg.log_time_ns)
                     self._progress()
                 if not self.settings['loop']:
                     self._wait_for_acks()
@@ -278,6 +287,28 @@ class ReplayNode(Node):
             if self.tty:
                 sys.stderr.write('\n')
             self.finished = not self.settings['loop'] or bool(self.error)
+
+    def _count(self, bag_ns: int) -> None:
+        """Count one publication for the summary (player thread)."""
+        now = time.monotonic_ns()
+        if self.first_wall_ns is None:
+            self.first_wall_ns, self.first_bag_ns = now, bag_ns
+        self.last_wall_ns = now
+        self.latest_ns = max(self.latest_ns, now - self.schedule.wall_due(bag_ns))
+        self.published += 1
+
+    def summary(self) -> str:
+        """Return the closing line: what was played, over how long, how late at worst."""
+        if self.first_wall_ns is None:
+            return (f'sphere_replay: published nothing of {self.bag.path}'
+                    + (f' ({self.error})' if self.error else ''))
+        bag_span = (self.bag_time_ns - self.first_bag_ns) / 1e9
+        wall_span = (self.last_wall_ns - self.first_wall_ns) / 1e9
+        return (f'sphere_replay: published {self.published} messages on {len(self.topics)} '
+                f'topics of {self.bag.path}: {bag_span:.3f} s of bag time in {wall_span:.3f} s '
+                f'(rate {self.settings["rate"]:g}), at most '
+                f'{self.latest_ns / 1e6:.1f} ms behind schedule'
+                + (f'; stopped: {self.error}' if self.error else ''))
 
     def _wait_for_acks(self) -> None:
         """Let every reliable subscriber acknowledge the last messages before the process ends.
@@ -329,12 +360,14 @@ class ReplayNode(Node):
         self.stop.set()
         if self.thread.is_alive():
             self.thread.join(timeout=2.0)
+        print(self.summary(), flush=True)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = help_parser('sphere_replay', DESCRIPTION, REPLAY_TABLE)
     parser.add_argument('bag', nargs='?', help='bag directory or .mcap file')
-    parser.add_argument('--info', metavar='BAG', help='describe the bag and exit')
+    parser.add_argument('--info', action='store_true',
+                        help='describe the bag as ros2 bag info does and exit')
     parser.add_argument('--rate', type=float, help='playback rate (default 1)')
     parser.add_argument('--start', type=float, help='start this many seconds into the bag')
     parser.add_argument('--delay', type=float, help='wait this long before playing [s] '
@@ -373,8 +406,10 @@ def main(args: Sequence[str] | None = None) -> int:
     cli = parser.parse_args(argv[1:cut])
     argv = argv[:1] + argv[cut:]
     if cli.info:
+        if not cli.bag:
+            parser.error('--info needs a bag: sphere_replay BAG --info')
         try:
-            print(describe(open_bag(cli.info)))
+            print(describe(open_bag(cli.bag)))
         except BagError as exc:
             print(f'sphere_replay: error: {exc}', file=sys.stderr)
             return 1

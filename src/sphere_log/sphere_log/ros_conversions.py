@@ -27,7 +27,13 @@ def message_class(type_name: str) -> Any:
     if len(parts) != 3 or parts[1] not in ('msg', 'srv', 'action'):
         raise BagError(f'not a message type: {type_name!r}')
     try:
-        return getattr(importlib.import_module(f'{parts[0]}.{parts[1]}'), parts[2])
+        module = importlib.import_module(f'{parts[0]}.{parts[1]}')
+        if hasattr(module, parts[2]):
+            return getattr(module, parts[2])
+        # an action's generated types (Name_FeedbackMessage, Name_SendGoal_Request, ...) live
+        # in the module of the action's class only
+        interface = getattr(module, parts[2].split('_', 1)[0])
+        return getattr(importlib.import_module(interface.__module__), parts[2])
     except (ImportError, AttributeError) as exc:
         raise BagError(f'message type {type_name} is not installed here') from exc
 

@@ -40,6 +40,85 @@ def split_type(type_name: str) -> tuple[str, str]:
     raise BagError(f'not a message type name: {type_name!r} (expected pkg/msg/Type)')
 
 
+def split_interface(type_name: str) -> tuple[str, str, str]:
+    """Return (package, kind, name) of a message type; kind is msg, srv or action.
+
+    'pkg/msg/Name' and 'pkg/Name' are msgs; 'pkg/srv/Name_Event', 'pkg/action/Name_Feedback'
+    and the like are messages a service or an action generates.
+    """
+    parts = type_name.split('/')
+    if len(parts) == 3 and parts[1] in ('srv', 'action'):
+        if '_' not in parts[2]:
+            raise BagError(f'{type_name!r} is a service or action, not a message type')
+        return parts[0], parts[1], parts[2]
+    package, name = split_type(type_name)
+    return package, 'msg', name
+
+
+#: The messages rosidl generates for an action Name besides its three sections (Name_Goal,
+#: Name_Result, Name_Feedback): their fields, with SECTION standing for Name.
+ACTION_MESSAGES = {
+    'FeedbackMessage': 'unique_identifier_msgs/UUID goal_id\nSECTION_Feedback feedback\n',
+    'SendGoal_Request': 'unique_identifier_msgs/UUID goal_id\nSECTION_Goal goal\n',
+    'SendGoal_Response': 'bool accepted\nbuiltin_interfaces/Time stamp\n',
+    'GetResult_Request': 'unique_identifier_msgs/UUID goal_id\n',
+    'GetResult_Response': 'int8 status\nSECTION_Result result\n',
+}
+#: Jazzy's service event message of a service Name (what ``ros2 bag record --services``
+#: stores), SECTION standing for Name.
+SERVICE_EVENT = ('service_msgs/ServiceEventInfo info\nSECTION_Request[<=1] request\n'
+                 'SECTION_Response[<=1] response\n')
+
+
+def _file_text(package: str, kind: str, name: str, search: Sequence[Path] | None) -> str:
+    for prefix in (prefixes() if search is None else search):
+        path = prefix / 'share' / package / kind / f'{name}.{kind}'
+        if path.is_file():
+            return path.read_text()
+    raise BagError(f'no definition of {package}/{kind}/{name} under AMENT_PREFIX_PATH')
+
+
+def _sections(text: str, count: int) -> list[str]:
+    """Split a .srv (2) or .action (3) text at its lines of '---'."""
+    parts, current = [], []
+    for line in text.splitlines(keepends=True):
+        if line.strip() == '---':
+            parts.append(''.join(current))
+            current = []
+        else:
+            current.append(line)
+    parts.append(''.join(current))
+    if len(parts) != count:
+        raise BagError(f'expected {count} sections separated by ---, found {len(parts)}')
+    return parts
+
+
+def interface_text(package: str, kind: str, name: str,
+                   search: Sequence[Path] | None = None) -> str:
+    """Return the message text of a msg, or of a message a service or action generates.
+
+    ``pkg/srv/Name_Request``, ``_Response`` and ``_Event``; ``pkg/action/Name_Goal``,
+    ``_Result``, ``_Feedback`` and those of :data:`ACTION_MESSAGES`, as rosidl generates them.
+    """
+    if kind == 'msg':
+        return msg_text(package, name, search)
+    base, part = name.split('_', 1)
+    if kind == 'srv':
+        sections = dict(zip(('Request', 'Response'),
+                            _sections(_file_text(package, 'srv', base, search), 2)))
+        if part == 'Event':
+            _file_text(package, 'srv', base, search)    # (the service must exist)
+            return SERVICE_EVENT.replace('SECTION', base)
+    else:
+        sections = dict(zip(('Goal', 'Result', 'Feedback'),
+                            _sections(_file_text(package, 'action', base, search), 3)))
+        if part in ACTION_MESSAGES:
+            return ACTION_MESSAGES[part].replace('SECTION', base)
+    if part not in sections:
+        raise BagError(f'{package}/{kind}/{base} generates no message {name}')
+    return sections[part]
+
+
 def msg_text(package: str, name: str, search: Sequence[Path] | None = None) -> str:
     """Return the ``.msg`` text of package/name from the first prefix that has it."""
     for prefix in (prefixes() if search is None else search):
@@ -49,8 +128,13 @@ def msg_text(package: str, name: str, search: Sequence[Path] | None = None) -> s
     raise BagError(f'no definition of {package}/msg/{name} under AMENT_PREFIX_PATH')
 
 
-def field_types(text: str, package: str) -> Iterable[tuple[str, str]]:
-    """Nested (package, Type) of each field of a .msg text, in order."""
+def field_types(text: str, package: str, kind: str = 'msg'
+                ) -> Iterable[tuple[str, str, str]]:
+    """Nested (package, kind, Type) of each field of a message text, in order.
+
+    In the text of a service's or action's message, a bare name with an underscore is one of
+    that interface's generated messages (same package and kind); any other is a msg.
+    """
     for line in text.splitlines():
         line = line.split('#', 1)[0].strip()
         if not line:
@@ -61,26 +145,38 @@ def field_types(text: str, package: str) -> Iterable[tuple[str, str]]:
         base = re.sub(r'<=\d+$', '', base)
         if base in PRIMITIVES:
             continue
-        if '/' in base:
-            pkg, typ = base.split('/')[0], base.split('/')[-1]
+        parts = base.split('/')
+        if len(parts) == 3:
+            yield parts[0], parts[1], parts[2]
+        elif len(parts) == 2:
+            yield parts[0], 'msg', parts[1]
         else:
-            pkg, typ = package, base
-        yield pkg, typ
+            yield package, kind if kind != 'msg' and '_' in base else 'msg', base
+
+
+def _header(package: str, kind: str, name: str) -> str:
+    # msgs as rosbag2 writes them (pkg/Type); a service's or action's with its kind, which
+    # the readers need to tell them apart (rosbags resolves pkg/action/Name_Feedback)
+    return f'MSG: {package}/{name}' if kind == 'msg' else f'MSG: {package}/{kind}/{name}'
 
 
 def definition(type_name: str, search: Sequence[Path] | None = None) -> str:
-    """Full ros2msg schema text of a type, with every nested definition appended."""
-    package, name = split_type(type_name)
-    root = msg_text(package, name, search)
+    """Full ros2msg schema text of a type, with every nested definition appended.
+
+    Messages, and the messages services and actions generate (``pkg/srv/Name_Event``,
+    ``pkg/action/Name_FeedbackMessage``, ...): every topic ``ros2 bag`` can record.
+    """
+    package, kind, name = split_interface(type_name)
+    root = interface_text(package, kind, name, search)
     parts = [root.rstrip('\n')]
-    seen = {(package, name)}
-    stack = list(field_types(root, package))[::-1]
+    seen = {(package, kind, name)}
+    stack = list(field_types(root, package, kind))[::-1]
     while stack:
-        pkg, typ = stack.pop()
-        if (pkg, typ) in seen:
+        entry = stack.pop()
+        if entry in seen:
             continue
-        seen.add((pkg, typ))
-        text = msg_text(pkg, typ, search)
-        parts += [SEPARATOR, f'MSG: {pkg}/{typ}', text.rstrip('\n')]
-        stack.extend(list(field_types(text, pkg))[::-1])
+        seen.add(entry)
+        text = interface_text(*entry, search)
+        parts += [SEPARATOR, _header(*entry), text.rstrip('\n')]
+        stack.extend(list(field_types(text, entry[0], entry[1]))[::-1])
     return '\n'.join(parts) + '\n'

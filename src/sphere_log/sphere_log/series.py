@@ -7,7 +7,13 @@ A bag is decoded with ``mcap-ros2-support`` from the schemas it carries (no rclp
 - ``joint_states``: rotor speeds (and K = i N^T omega with the robot's parameters);
 - ``rotor_speed_controller/commands``, ``rotor_voltage_controller/commands``: commanded speeds
   and voltages, on the odometry's clock (their receive times mapped through the odometry's);
-- ``/diagnostics`` of ``sphere_sim``: M in fixed axes and the no-slip residual.
+- ``/diagnostics`` of ``sphere_sim``: M in fixed axes and the no-slip residual;
+- ``goal_status`` (sphere_interfaces/GoalStatus): when each goal started and ended.
+
+A bag with several goals is drawn one goal at a time: :func:`from_bag` takes the goal's id
+(default: the bag's last goal) or a time window, keeps the samples of that stretch of time and
+the plan the planner made for it (the first ``planned_path`` published in it; corrective loops
+come after). :func:`goal_spans` lists the goals.
 
 Topics are matched by their last name component, so namespaced robots work
 (``/ball1/odom``).
@@ -107,6 +113,50 @@ def from_csv(plan_path: str | Path, run_path: str | Path | None = None,
     return s
 
 
+@dataclass(frozen=True)
+class GoalSpan:
+    """One goal as goal_status reported it: its id, when it started and ended [s], its end."""
+
+    goal_id: int
+    start: float
+    end: float
+    state: str
+    message: str
+
+    def describe(self) -> str:
+        return (f'goal {self.goal_id}: {self.start:.3f}-{self.end:.3f} s, {self.state}'
+                + (f' ({self.message})' if self.message else ''))
+
+
+def goal_spans(reports: list[tuple[float, int, str, bool, str]], last_t: float
+               ) -> list[GoalSpan]:
+    """Return the goals of goal_status reports (stamp, id, state, active, message), in order.
+
+    A goal starts at its first report and ends at its first report that is not active (or at
+    the first report of a newer goal, or at ``last_t``, the bag's last odometry time).
+    """
+    first: dict[int, float] = {}
+    ended: dict[int, tuple[float, str, str]] = {}
+    for t, goal_id, state, active, message in sorted(reports, key=lambda r: r[0]):
+        if goal_id <= 0:
+            continue
+        first.setdefault(goal_id, t)
+        if not active and goal_id not in ended:
+            ended[goal_id] = (t, state, message)
+    ids = sorted(first)
+    out = []
+    for k, goal_id in enumerate(ids):
+        nxt = first[ids[k + 1]] if k + 1 < len(ids) else last_t
+        end, state, message = ended.get(goal_id, (nxt, 'active', ''))
+        out.append(GoalSpan(goal_id, first[goal_id], end, state, message))
+    return out
+
+
+#: The last name components of the topics a bag's plots read.
+LEAVES = frozenset({'odom', 'planned_path', 'joint_states', 'commands', 'diagnostics',
+                    'goal_status'})
+
+
 def _leaf(topic: str) -> str:
     return topic.rstrip('/').split('/')[-1]
 
@@ -115,8 +165,15 @@ def _stamp(header) -> float:
     return header.stamp.sec + 1e-9 * header.stamp.nanosec
 
 
-def from_bag(path: str | Path, robot=None) -> Series:
-    """Series of a recorded run (see the module docstring for the topics used)."""
+def from_bag(path: str | Path, robot=None, goal: int | None = None,
+             window: tuple[float, float] | None = None) -> Series:
+    """Return the series of a recorded run (see the module docstring for the topics used).
+
+    :param goal: the id of the goal to draw (goal_status); None: the window, or the bag's last
+        goal, or (no goal_status) the whole bag.
+    :param window: (start, end) [s] on the odometry's clock, when no goal is given.
+    :raises SphereError: for a goal the bag does not hold, or an empty window.
+    """
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     from sphere_common.errors import BagError
@@ -126,12 +183,18 @@ def from_bag(path: str | Path, robot=None) -> Series:
     js_t, js_w = [], []
     cmd = {'speed': ([], []), 'voltage': ([], [])}
     h_t, h_m, h_slip = [], [], []
-    plan_xy = None
+    plans: list[tuple[float, Arr, Arr]] = []    # (stamp, xy, per-pose times)
+    reports: list[tuple[float, int, str, bool, str]] = []
     for f in bag.files:
         with open(f, 'rb') as handle:
             reader = make_reader(handle, decoder_factories=[DecoderFactory()])
             try:
-                items = list(reader.iter_decoded_messages(log_time_order=True))
+                # only the topics drawn: a bag may hold types the decoder cannot parse (the
+                # action types, whose names have underscores)
+                summary = reader.get_summary()
+                topics = None if summary is None else sorted(
+                    c.topic for c in summary.channels.values() if _leaf(c.topic) in LEAVES)
+                items = list(reader.iter_decoded_messages(topics=topics, log_time_order=True))
             except Exception as exc:  # the decoder raises several kinds on foreign schemas
                 raise BagError(f'cannot decode {f.name}: {exc}') from exc
         for schema, channel, message, m in items:
@@ -143,7 +206,12 @@ def from_bag(path: str | Path, robot=None) -> Series:
                 xy.append((p.x, p.y))
                 quat.append((q.w, q.x, q.y, q.z))
             elif typ == 'nav_msgs/msg/Path' and leaf == 'planned_path' and m.poses:
-                plan_xy = np.array([(p.pose.position.x, p.pose.position.y) for p in m.poses])
+                plans.append((_stamp(m.header), np.array([(p.pose.position.x, p.pose.position.y)
+                                                          for p in m.poses]),
+                              np.array([_stamp(p.header) for p in m.poses])))
+            elif typ == 'sphere_interfaces/msg/GoalStatus' and leaf == 'goal_status':
+                reports.append((_stamp(m.header), int(m.goal_id), str(m.state), bool(m.active),
+                                str(m.message)))
             elif typ == 'sensor_msgs/msg/JointState' and leaf == 'joint_states' \
                     and len(m.velocity) == 3:
                 js_t.append(_stamp(m.header))
@@ -168,8 +236,21 @@ def from_bag(path: str | Path, robot=None) -> Series:
                         continue
     if not odom_t:
         raise SphereError(f'{path}: no odom (nav_msgs/Odometry) messages to plot')
-    s = Series(title=str(Path(path).name), plan_xy=plan_xy, t=np.array(odom_t),
+    spans = goal_spans(reports, max(odom_t))
+    title = str(Path(path).name)
+    if goal is not None or (window is None and spans):
+        chosen = [g for g in spans if g.goal_id == goal] if goal is not None else spans[-1:]
+        if not chosen:
+            raise SphereError(f'{path}: no goal {goal} in goal_status (the bag has '
+                              + (', '.join(str(g.goal_id) for g in spans) or 'none') + ')')
+        window = (chosen[0].start, chosen[0].end)
+        title += f', goal {chosen[0].goal_id} ({chosen[0].state})'
+    plan_xy, plan_pose_t = _plan_in(plans, window)
+    s = Series(title=title, plan_xy=plan_xy, t=np.array(odom_t),
                xy=np.array(xy), quat=np.array(quat))
+    s.notes['goals'] = spans
+    if plan_pose_t is not None and np.all(np.diff(plan_pose_t) > 0):
+        s.notes['plan_pose_t'] = plan_pose_t
     order = np.argsort(s.t, kind='stable')
     s.t, s.xy, s.quat = s.t[order], s.xy[order], s.quat[order]
     log = np.array(odom_log)[order]
@@ -189,11 +270,48 @@ def from_bag(path: str | Path, robot=None) -> Series:
         s.radius = robot.radius
         s.limits = (robot.rotor_speed_limit, robot.voltage_limit)
         if s.w is not None:
-            s.k = robot.rotor_inertia * s.w @ np.asarray(robot.N)
+            s.k = robot.momentum(s.w)
         if s.plan_w is not None:
-            s.plan_k = robot.rotor_inertia * s.plan_w @ np.asarray(robot.N)
+            s.plan_k = robot.momentum(s.plan_w)
             s.plan_t = s.plan_w_t
+    if window is not None:
+        _crop(s, *window)
     return s
+
+
+def _plan_in(plans: list[tuple[float, Arr, Arr]], window: tuple[float, float] | None
+             ) -> tuple[Arr | None, Arr | None]:
+    """Return the plan of a window: the first started in it, else the last before; (xy, t)."""
+    if not plans:
+        return None, None
+    if window is None:
+        return plans[-1][1], plans[-1][2]
+    inside = [p for p in plans if window[0] <= p[0] <= window[1]]
+    before = [p for p in plans if p[0] < window[0]]
+    pick = inside[0] if inside else before[-1] if before else None
+    return (pick[1], pick[2]) if pick is not None else (None, None)
+
+
+def _crop(s: Series, start: float, end: float) -> None:
+    """Keep the samples of [start, end] [s] in every time series of ``s``."""
+    keep = (s.t >= start) & (s.t <= end)
+    if not np.any(keep):
+        raise SphereError(f'no odometry between {start:.3f} s and {end:.3f} s')
+    s.t, s.xy, s.quat = s.t[keep], s.xy[keep], s.quat[keep]
+    shared = s.plan_t is s.plan_w_t         # (the commands' times are the plan's for bags)
+    for times, names in (('w_t', ('w', 'k')), ('plan_w_t', ('plan_w', 'plan_k')),
+                         ('plan_u_t', ('plan_u',)), ('health_t', ('momentum', 'slip'))):
+        t = getattr(s, times)
+        if t is None:
+            continue
+        keep = (t >= start) & (t <= end)
+        for name in names:
+            value = getattr(s, name)
+            if value is not None:
+                setattr(s, name, value[keep])
+        setattr(s, times, t[keep])
+    if shared:
+        s.plan_t = s.plan_w_t
 
 
 def cross_track(xy: Arr, path: Arr) -> Arr:

@@ -25,7 +25,10 @@ CSV (--plan) and optionally a sphere_simulate run of it (--run). PNG, or SVG whe
   tracking  path, error and health side by side
   summary   one page with all of the above
 
---params gives the robot (limits; K from rotor speeds for bags)."""
+--params gives the robot (limits; K from rotor speeds for bags). A bag with several goals is
+drawn one goal at a time (from goal_status): the last by default, --goal N for goal N,
+--goal all for one figure per goal (OUT_goalN.png), or --window T0:T1 for a stretch of time
+[s, odometry clock]; the goals of the bag are listed on standard output."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--kind', choices=figures.KINDS, default='summary')
     parser.add_argument('--params', help='parameter file of the robot')
     parser.add_argument('--title', default='', help='figure title')
+    parser.add_argument('--goal', help='bags: the goal id to draw, or all (default: the last)')
+    parser.add_argument('--window', help='bags: T0:T1, the stretch of time to draw [s]')
     parser.add_argument('--out', required=True, help='output .png or .svg')
     return parser
 
@@ -50,6 +55,45 @@ def _robot(path: str | None):
     return robot_from_flat(load_table_values(path, 'sphere_planner', ROBOT_TABLE))
 
 
+def _window(text: str | None) -> tuple[float, float] | None:
+    if not text:
+        return None
+    try:
+        start, end = (float(v) for v in text.split(':'))
+    except ValueError:
+        raise SphereError(f'--window must be T0:T1 in seconds, got {text!r}') from None
+    if not start < end:
+        raise SphereError(f'--window {text}: T0 must be before T1')
+    return start, end
+
+
+def _plot_bag(args: argparse.Namespace, robot) -> int:
+    """Draw a bag: its last goal, the chosen one, each one, or a window; list its goals."""
+    if args.goal and args.window:
+        raise SphereError('--goal and --window exclude each other')
+    window = _window(args.window)
+    if args.goal == 'all':
+        spans = series.from_bag(args.bag, robot, window=window).notes['goals']
+        if not spans:
+            raise SphereError(f'{args.bag}: no goal_status in the bag: --goal all needs it')
+        out = Path(args.out)
+        for span in spans:
+            data = series.from_bag(args.bag, robot, goal=span.goal_id)
+            name = out.with_name(f'{out.stem}_goal{span.goal_id}{out.suffix}')
+            figures.render(args.kind, data, str(name), args.title)
+            print(f'sphere_plot: {span.describe()} -> {name}')
+        return 0
+    try:
+        goal = int(args.goal) if args.goal else None
+    except ValueError:
+        raise SphereError(f'--goal must be a goal id or all, got {args.goal!r}') from None
+    data = series.from_bag(args.bag, robot, goal=goal, window=window)
+    for span in data.notes['goals']:
+        print(f'sphere_plot: {span.describe()}')
+    figures.render(args.kind, data, args.out, args.title)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -59,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.bag:
             if args.run:
                 raise SphereError('--run goes with --plan, not with --bag')
-            data = series.from_bag(args.bag, robot)
+            return _plot_bag(args, robot)
         else:
             data = series.from_csv(args.plan, args.run, robot.radius if robot else 1.0)
             if robot is not None:
