@@ -36,14 +36,20 @@ def test_readme_is_short_and_links_its_details():
 
 
 def test_benchmark_sections_are_generated_from_their_results():
-    """Every benchmark with results has its generated section in docs/benchmarks.md."""
+    """Every benchmark with results has its generated section in docs/benchmarks.md.
+
+    The README's copies of some of them are the same generated text (one source: the JSON).
+    """
     import json
     spec = importlib.util.spec_from_file_location('run_all', ROOT / 'bench/run_all.py')
     run_all = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(run_all)
     text = (ROOT / 'docs/benchmarks.md').read_text()
+    readme = (ROOT / 'README.md').read_text()
     for result in sorted((ROOT / 'bench/results').glob('*.json')):
         script = ROOT / 'bench' / f'bench_{result.stem}.py'
         table = run_all.load(script).markdown(json.loads(result.read_text()))
-        assert f'<!-- bench:{result.stem} -->\n{table}\n<!-- /bench:{result.stem} -->' in text, \
-            result.stem
+        section = f'<!-- bench:{result.stem} -->\n{table}\n<!-- /bench:{result.stem} -->'
+        assert section in text, result.stem
+        if f'<!-- bench:{result.stem} -->' in readme:
+            assert section in readme, f'README.md: {result.stem}'

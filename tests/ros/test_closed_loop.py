@@ -149,4 +149,6 @@ def test_saturation_is_clipped_and_reported_over_ros(context, executor, processe
           f'saturated, {err * 1000:.2f} mm ({status[1]})')
     assert peak <= limit + 1e-9 and np.all(np.isfinite(commands))
     assert int(status[0]['saturated']) > 0 and 'saturated in' in status[1]
-    assert status[0]['state'] in ('succeeded', 'aborted')
+    # the push leaves the ball more momentum than the rotors can hold (that is how it is
+    # sized): the ball cannot be stopped, so the goal is missed and says so
+    assert status[0]['state'] == 'aborted' and 'goal missed' in status[1], status

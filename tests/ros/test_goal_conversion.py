@@ -51,4 +51,4 @@ def test_truncated_bytes_are_a_planning_error(cut):
     """A message cut short is a clear PlanningError, never an IndexError or garbage."""
     data = serialize_message(a_path(20))
     with pytest.raises(PlanningError, match='goal_path'):
-        goal_from_cdr(data[:cut] if cut >= 0 else data[:cut])
+        goal_from_cdr(data[:cut])      # (negative: that many bytes short of the end)

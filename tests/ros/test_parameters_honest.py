@@ -18,10 +18,12 @@ from sphere_control.planner_node import PlannerNode
 from sphere_control.planner_params import PLANNER_TABLE
 from sphere_harness.closed_loop import PATH
 from sphere_log.log_params import RECORDER_TABLE, REPLAY_TABLE
+from sphere_sim.dynamics import P_DAMPING
 from sphere_sim.sim_node import SimNode, WALL_TICK
 from sphere_sim.sim_params import SIM_TABLE
 
 WALL = 1.8e9
+Q0 = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def set_ok(node, name, value):
@@ -40,37 +42,137 @@ class Published:
 
 
 # -- planner ------------------------------------------------------------------------------
-def _goal(node):
-    return node.goal_settings()
+# Each check observes what the node does: the plan it makes for a goal, the commands its closed
+# loop sends for a measurement off the plan, how a goal ends, a message it publishes; compared
+# with a planner left at its defaults, it must differ after the set and not before.
+CORNERED = np.array([[0.0, 0.0], [0.4, 0.0], [0.4, 0.35]])   # a corner of 90 degrees
+BENT = np.array([[0.0, 0.0], [0.4, 0.0], [0.7, 0.11]])        # a bend of 20 degrees
+Q_REQUIRED = np.array([np.cos(0.6), 0.3 * np.sin(0.6), 0.0, np.sqrt(0.91) * np.sin(0.6)])
+
+
+def _baseline(node):
+    """Return a planner of the same context left at its defaults (made once per node)."""
+    if not hasattr(node, 'test_baseline'):
+        node.test_baseline = PlannerNode(context=node.context)
+    return node.test_baseline
+
+
+def _executor(node, points=CORNERED, quat=None):
+    """Return (executor, record, worker): a goal planned from rest with the node's settings."""
+    from sphere_control.goal_executor import GoalExecutor, GoalPath
+    from sphere_harness.workers import FakeWorker
+    worker = FakeWorker()
+    goals = GoalExecutor(worker, node.goal_settings)
+    goals.on_odometry(_at_rest(0.0))
+    record = goals.on_goal(GoalPath('odom', points, Q0 if quat is None else quat), 0.0,
+                           'action', quat is not None)
+    goals.on_plan_ready(*worker.run(), 0.0, 0.0)
+    assert record.state == 'executing', record.message
+    return goals, record, worker
+
+
+def _plan(node, quat=None, points=CORNERED):
+    """Return the plan's rotor speeds every 10 ms and its duration."""
+    plan = _executor(node, points, quat)[1].run.plan
+    return plan.duration, plan.sample(plan.times(0.01)).rotor_speed
+
+
+def _changes_plan(node, quat=None, points=CORNERED):
+    (d1, w1), (d0, w0) = _plan(node, quat, points), _plan(_baseline(node), quat, points)
+    return d1 != d0 or w1.shape != w0.shape or not np.array_equal(w1, w0)
+
+
+def _commands(node, quat=None, offset=(0.0, 0.01), turn=0.2, ticks=5):
+    """Return the closed loop's commands for a ball beside and turned off its plan.
+
+    ``offset`` [m] (1 cm: the position correction stays below max_correction), ``turn`` [rad]
+    about the vertical.
+    """
+    from sphere_common.rotations import quat_multiply, rotvec_to_quat
+    goals, record, _ = _executor(node, quat=quat)
+    out = []
+    for k in range(ticks):
+        t = 0.3 + 0.01 * k
+        tab = record.run.plan.sample(np.array([t]))
+        q = quat_multiply(rotvec_to_quat([0.0, 0.0, turn]), tab.quat[0])
+        goals.on_odometry(Measurement(t, tab.position[0] + offset, q, tab.omega[0], None, 1.0,
+                                      0.0, 0.0, t))
+        goals.on_rotor_speeds(tab.rotor_speed[0])
+        out.append(np.concatenate(goals.tick(t, t, 0.0)))
+    return np.array(out)
+
+
+def _changes_commands(node, quat=None, offset=(0.0, 0.01)):
+    return not np.array_equal(_commands(node, quat, offset),
+                              _commands(_baseline(node), quat, offset))
+
+
+def _end(node, xy_error=0.0, angle_error=0.0, after=None):
+    """Return how a goal with a required orientation ends (state, message).
+
+    With ``after``: its state that long [s] past the plan's end. The fake ball is at rest,
+    ``xy_error`` [m] and ``angle_error`` [deg] off the goal.
+    """
+    from sphere_common.rotations import quat_multiply, rotvec_to_quat
+    goals, record, worker = _executor(node, quat=Q_REQUIRED)
+    end = record.run.plan.duration
+    q = quat_multiply(rotvec_to_quat([0.0, np.radians(angle_error), 0.0]), Q_REQUIRED)
+    xy = CORNERED[-1] + [xy_error, 0.0]
+    t = end
+    while record.state == 'executing' and t < end + (after if after else 60.0):
+        goals.on_odometry(Measurement(t, xy, q, np.zeros(3), None, 0.0, 0.0, 0.0, t))
+        goals.tick(t, t, 0.0)
+        t += 0.01
+    return record.state, record.message
+
+
+def _trajectory_rate(node):
+    """Return the time between the points of the timed plan the node publishes (open loop)."""
+    from sphere_control.goal_executor import PlanStarted
+    set_ok(node, 'mode', 'open_loop')
+    published = Published()
+    node.traj_pub, node.path_pub, node.trace_pub = published, Published(), Published()
+    goals, _, _ = _executor(node)
+    started = next(e for e in goals.events() if isinstance(e, PlanStarted))
+    node.publish_plan(started.run.plan, started.trajectory_rate, 0.01, 'odom', 0)
+    step = published.messages[-1].points[1].time_from_start
+    return step.sec + 1e-9 * step.nanosec
 
 
 PLANNER_CHECKS = {
-    'final_orientation': ('path', lambda n: _goal(n).orientation_required),
-    'duration': (30.0, lambda n: _goal(n).options.duration == 30.0),
-    'ball_curve': ('great_circle', lambda n: _goal(n).options.ball_curve == 'great_circle'),
-    'path_mode': ('corners', lambda n: _goal(n).options.path_mode == 'corners'),
-    'corner_angle_deg': (45.0, lambda n: abs(_goal(n).options.corner_angle - np.pi / 4) < 1e-12),
-    'profile': ('sin2', lambda n: _goal(n).options.profile == 'sin2'),
-    'orientation_method': ('wound', lambda n: _goal(n).options.orientation_method == 'wound'),
-    'motor_law': ('paper', lambda n: _goal(n).options.motor_law == 'paper'),
-    'trajectory_rate_hz': (250.0, lambda n: _goal(n).trajectory_rate == 250.0),
+    'final_orientation': ('path', lambda n: _topic_goal_requires_orientation(n)),
+    'duration': (30.0, lambda n: abs(_plan(n)[0] - 30.0) < 1e-9),
+    'ball_curve': ('great_circle', _changes_plan),
+    'path_mode': ('corners', lambda n: _changes_plan(n, points=BENT)),
+    'corner_angle_deg': (120.0, _changes_plan),
+    'profile': ('sin2', _changes_plan),
+    'orientation_method': ('wound', lambda n: _changes_plan(n, Q_REQUIRED)),
+    'motor_law': ('paper', _changes_commands),
+    'trajectory_rate_hz': (250.0, lambda n: abs(_trajectory_rate(n) - 1 / 250.0) < 1e-9),
     'max_waypoints': (3, lambda n: _rejected_long_goal(n)),
-    'mode': ('open_loop', lambda n: _goal(n).feedback is None),
-    'feedback.position_gain': (5.0, lambda n: _goal(n).feedback.gains.position == 5.0),
-    'feedback.integral_gain': (0.5, lambda n: _goal(n).feedback.gains.integral == 0.5),
-    'feedback.heading_gain': (1.5, lambda n: _goal(n).feedback.gains.heading == 1.5),
-    'feedback.max_correction': (0.1, lambda n: _goal(n).feedback.gains.max_correction == 0.1),
-    'feedback.orientation_gain': (0.5, lambda n: _goal(n).feedback.gains.orientation == 0.5),
-    'feedback.rotor_time_constant': (
-        0.02, lambda n: _goal(n).feedback.gains.rotor_time_constant == 0.02),
-    'orientation_tolerance_deg': (5.0, lambda n: abs(
-        _goal(n).feedback.orientation_tolerance - np.radians(5.0)) < 1e-12),
-    'settle_time': (7.0, lambda n: _goal(n).feedback.settle_time == 7.0),
-    'goal_tolerance': (0.002, lambda n: _goal(n).feedback.tolerance == 0.002),
+    'mode': ('open_loop', lambda n: _executor(n)[0].execution.tracker is None),
+    'feedback.position_gain': (5.0, _changes_commands),
+    'feedback.integral_gain': (0.5, _changes_commands),
+    'feedback.heading_gain': (1.5, _changes_commands),
+    'feedback.max_correction': (0.1, lambda n: _changes_commands(n, offset=(0.0, 0.1))),
+    'feedback.orientation_gain': (0.5, lambda n: _changes_commands(n, Q_REQUIRED)),
+    'feedback.rotor_time_constant': (0.02, _changes_commands),
+    'orientation_tolerance_deg': (5.0, lambda n: _end(n, angle_error=2.0)[0] == 'succeeded'),
+    'settle_time': (7.0, lambda n: _end(n, xy_error=0.01, after=5.0)[0] == 'executing'),
+    'goal_tolerance': (0.002, lambda n: _end(n, xy_error=0.003, after=1.0)[0] == 'executing'),
     'odom_timeout': (0.25, lambda n: _odometry_loss_message(n, 0.25)),
     'follow_odometry_clock': (False, lambda n: _clock_refused(n)),
     'clock_tolerance': (1e10, lambda n: _clock_accepted(n)),
 }
+
+
+def _topic_goal_requires_orientation(node):
+    from sphere_control.goal_node import make_path
+    from sphere_control.ros_conversions import goal_from_msg
+    node.goals.on_odometry(_at_rest(time.monotonic()))
+    record = node.on_goal(goal_from_msg(make_path(CORNERED, 'odom', tuple(Q_REQUIRED))))
+    node.goals.cancel(record.goal_id, node.now_s())
+    return record.quat is not None
 
 
 def _rejected_long_goal(node):
@@ -87,7 +189,11 @@ def _at_rest(received):
 
 
 def _odometry_loss_message(node, timeout):
-    """Start a plan and let no odometry arrive for longer than the timeout after its start."""
+    """Start a plan; its odometry then stops: aborted after the new timeout, not before.
+
+    The watchdog is given the steady clock's readings (0.8 and 1.2 of the timeout after the
+    last odometry) instead of waiting for them, with the timeout the node reads.
+    """
     from sphere_control.goal_node import make_path
     from sphere_control.goal_executor import GoalExecutor
     from sphere_control.ros_conversions import goal_from_msg
@@ -99,9 +205,13 @@ def _odometry_loss_message(node, timeout):
         time.sleep(0.01)
         node.on_plan_ready()
     assert record.state == 'executing', record.message
-    time.sleep(timeout + 0.1)
-    node.check_odometry()
-    return record.state == 'aborted' and f'odom_timeout {timeout:g} s' in record.message
+    last = time.monotonic()
+    node.goals.on_odometry(_at_rest(last))
+    node.goals.watchdog(node.now_s(), last + 0.8 * timeout, node.param('odom_timeout'))
+    before = record.state
+    node.goals.watchdog(node.now_s(), last + 1.2 * timeout, node.param('odom_timeout'))
+    return before == 'executing' and record.state == 'aborted' \
+        and 'no odometry' in record.message
 
 
 def _clock_refused(node):
@@ -146,6 +256,33 @@ def _odometry(node):
     return node.odom_pub.messages[-1]
 
 
+HELD = np.array([80.0, -40.0, 60.0])     # rotor speeds [rad/s] the checks command
+
+
+def _stale_after(node, seconds):
+    """Say whether the rotors are stale ``seconds`` of sim time after one command."""
+    node.sim.reset()
+    node.sim.command_speeds(HELD)
+    node.sim.advance(seconds)
+    return node.sim.stale
+
+
+def _rotors_stopped_after(node, seconds):
+    """Say whether the rotors are at rest ``seconds`` after one command (timeout 0.5 s)."""
+    _stale_after(node, seconds)
+    return bool(np.all(node.sim.y[12:15] == 0.0))
+
+
+def _momentum_change(node):
+    """Return the change of M (fixed axes) over 0.3 s of rolling with held rotor speeds."""
+    from sphere_sim.dynamics import momentum_fixed
+    node.sim.reset()
+    node.sim.command_speeds(HELD)
+    m0 = momentum_fixed(node.sim.robot, node.sim.y)
+    node.sim.advance(0.3)
+    return momentum_fixed(node.sim.robot, node.sim.y) - m0
+
+
 def _markers_after(node, rate):
     node.next_marker = 0.0
     node.publish()
@@ -168,14 +305,17 @@ SIM_CHECKS = {
     'marker_rate_hz': (2.0, lambda n: _markers_after(n, 2.0)),
     'real_time_factor': (3.0, lambda n: abs(_after_tick(n) - 3.0 * WALL_TICK) < 1e-6),
     'clock_rate_hz': (20.0, lambda n: abs(_next_clock(n) - 1 / 20.0) < 1e-12),
-    'command_timeout': (2.5, lambda n: n.sim.settings.command_timeout == 2.5),
-    'stop_ramp_time': (0.4, lambda n: n.sim.settings.stop_ramp_time == 0.4),
+    'command_timeout': (2.5, lambda n: not _stale_after(n, 1.0)),
+    'stop_ramp_time': (0.4, lambda n: _rotors_stopped_after(n, 0.5 + 0.5)),
     'initial_x': (0.7, lambda n: _reset_to(n, 0, 0.7)),
     'initial_y': (-0.3, lambda n: _reset_to(n, 1, -0.3)),
     'initial_orientation': ([0.0, 1.0, 0.0, 0.0], lambda n: _reset_to(n, 3, 1.0)),
-    'rolling_resistance': (0.02, lambda n: n.sim.floor.rolling_resistance == 0.02),
-    'spin_resistance': (0.01, lambda n: n.sim.floor.spin_resistance == 0.01),
-    'bearing_friction': (0.001, lambda n: n.sim.floor.bearing_friction == 0.001),
+    'rolling_resistance': (0.02, lambda n: np.abs(_momentum_change(n)[:2]).max() > 1e-6),
+    'spin_resistance': (0.01, lambda n: abs(_momentum_change(n)[2]) > 1e-6),
+    # (in voltage input only: the speed-driven simulator of the config prescribes the rotor
+    # speeds; the check reads the damping c_v + b the integrator's kernel is given)
+    'bearing_friction': (0.001, lambda n: abs(
+        n.sim.model.params[P_DAMPING] - n.sim.robot.c_v - 0.001) < 1e-15),
     'odom_noise_position': (0.01, lambda n: abs(_odometry(n).pose.covariance[0] - 1e-4) < 1e-15),
     'odom_noise_angle': (0.1, lambda n: abs(_odometry(n).pose.covariance[21] - 0.01) < 1e-15),
     'odom_noise_twist': (0.2, lambda n: abs(_odometry(n).twist.covariance[0] - 0.04) < 1e-15),
@@ -198,6 +338,8 @@ def _next_clock(node):
 
 # -- recorder -----------------------------------------------------------------------------
 RECORDER_CHECKS = {
+    # (the writer's own thread writes; that it splits at these is test_recorder's
+    # test_split_by_size_and_duration, over ROS: here, that a set reaches the writer)
     'max_bag_size': (123456, lambda n: n.writer.max_bag_size == 123456),
     'max_bag_duration': (2.5, lambda n: n.writer.max_bag_duration_ns == 2_500_000_000),
 }
@@ -265,4 +407,6 @@ def test_set_is_refused_or_takes_effect(node_name, param, context, tmp_path):
     finally:
         if node_name in ('replay', 'recorder'):
             node.on_shutdown()
+        if hasattr(node, 'test_baseline'):
+            node.test_baseline.destroy_node()
         node.destroy_node()

@@ -7,6 +7,9 @@ import numpy as np
 
 from sphere_control.goal_node import make_path
 from tests.ros.conftest import run_goal, spin_until, stamp_s
+#: The planner's goal_tolerance (config/sphere.yaml leaves the default): a closed-loop goal
+#: succeeds only within it.
+GOAL_TOLERANCE = 0.005
 
 
 def planner_state(diags):
@@ -120,7 +123,7 @@ def test_streamed_polyline_and_preemption(context, executor, processes):
                           timeout=180), planner_state(diags)
         xy, _ = final_pose(executor, odoms)
         print('streamed square: final error', np.linalg.norm(xy - square[-1]))
-        assert np.linalg.norm(xy - square[-1]) < 0.3, xy
+        assert np.linalg.norm(xy - square[-1]) < GOAL_TOLERANCE, xy
         long_goal = np.array([xy, xy + [1.0, 0.0]])
         pub.publish(make_path(long_goal, 'odom'))
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'executing', timeout=30)
@@ -136,7 +139,7 @@ def test_streamed_polyline_and_preemption(context, executor, processes):
                           timeout=60), (planner_state(diags), procs[1].output()[-3000:])
         xy2, _ = final_pose(executor, odoms)
         print('streamed preemption: final error', np.linalg.norm(xy2 - target))
-        assert np.linalg.norm(xy2 - target) < 0.3, xy2
+        assert np.linalg.norm(xy2 - target) < GOAL_TOLERANCE, xy2
         # an empty path while executing cancels: the ball is brought to rest
         pub.publish(make_path(np.array([xy2, xy2 + [0.8, 0.0]]), 'odom'))
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'executing', timeout=30)

@@ -8,6 +8,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
+from sphere_common.rotations import quat_to_matrix
 from sphere_sim.sim_node import SimNode
 from tests.ros.conftest import spin_until
 
@@ -45,10 +46,14 @@ def test_commands_move_the_ball_and_odometry_follows_conventions(context, execut
         assert msg.pose.pose.position.z == 0.15
         cov = np.array(msg.pose.covariance).reshape(6, 6)
         assert np.all(np.diag(cov) > 0) and np.all(np.diag(cov) < 1e-6)
-        # twist in base_link: |v| = R |Omega x gamma| for rolling
-        y = sim.sim.y
+        # twist in base_link: rolling without slipping, v = R Omega x gamma in body axes
+        # (gamma the vertical in body axes, from the message's own orientation)
+        q, w = msg.pose.pose.orientation, msg.twist.twist.angular
+        gamma = quat_to_matrix([q.w, q.x, q.y, q.z]).T @ [0.0, 0.0, 1.0]
         v = msg.twist.twist.linear
-        assert abs(np.linalg.norm([v.x, v.y, v.z])) > 0
+        want = 0.15 * np.cross([w.x, w.y, w.z], gamma)
+        assert np.linalg.norm(want) > 1e-3
+        np.testing.assert_allclose([v.x, v.y, v.z], want, rtol=1e-9, atol=1e-12)
         pub.publish(Float64MultiArray(data=[1.0, 2.0]))
         pub.publish(Float64MultiArray(data=[float('nan'), 0.0, 0.0]))
         pub.publish(Float64MultiArray(data=[1e4, 0.0, 0.0]))
@@ -60,7 +65,7 @@ def test_commands_move_the_ball_and_odometry_follows_conventions(context, execut
         assert np.all(sim.sim.y[12:15] == 0)
         assert spin_until(executor, lambda: any('stale' in s.message for d in diags
                                                 for s in d.status), timeout=10)
-        assert np.all(np.isfinite(y))
+        assert np.all(np.isfinite(sim.sim.y))       # (the NaN command never got in)
     finally:
         sim.destroy_node()
         probe.destroy_node()
