@@ -524,3 +524,46 @@ def test_every_transition_of_the_table_is_taken(sphere_robot):
     assert not missing, missing
     assert TAKEN <= TRANSITIONS
     assert all(a != NEW or b[0] != GoalState.EXECUTING for a, b in TAKEN)
+
+
+def test_what_the_executor_keeps_does_not_grow_with_the_goals(sphere_robot):
+    """Thirty goals back to back: after ten, the live memory stays within 100 kB.
+
+    Each goal's record, plan, tracker and events are let go when the next one starts (the
+    executor keeps the current and the latest goal only). Python's own allocations are
+    counted (tracemalloc), so the bound does not depend on the machine: a leak of 5 kB per
+    goal fails it (keeping every goal's record, with its plan, does by far). (The spin-basis cache, which required orientations fill, has its own bound:
+    test_plan_worker.)
+    """
+    import gc
+    import tracemalloc
+    h = Harness(sphere_robot, feedback=Feedback(Gains(), 0.01, settle_time=1.0))
+    rng = np.random.default_rng(11)
+    xy = np.zeros(2)
+
+    def one_goal():
+        nonlocal xy
+        h.odom(xy=xy)
+        goal = h.goal([xy, xy + rng.uniform(-0.2, 0.2, 2)])
+        h.plan()
+        plan = h.ex.execution.plan
+        while goal.active and h.now < 1e6:
+            tab = plan.sample(np.array([min(h.now - goal.run.t0, plan.duration)]))
+            h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0]))
+            h.tick()
+        xy = tab.position[0].copy()
+        h.events.clear()
+        assert goal.state == GoalState.SUCCEEDED, goal.message
+    for _ in range(10):
+        one_goal()
+    gc.collect()
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        for _ in range(20):
+            one_goal()
+        gc.collect()
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert grown < 100_000, f'{grown} bytes more after 20 goals'

@@ -13,6 +13,7 @@ Symbols follow docs/model.md and Borisov, Kilin, Mamaev (2012), Sec. 2:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Mapping
 
 import numpy as np
@@ -123,20 +124,27 @@ class RobotParams:
         object.__setattr__(self, 'rotor_axes', tuple(tuple(float(v) for v in row)
                                                      for row in axes))
 
+    # (the matrices are computed once per robot: the closed loop needs them every command;
+    # read-only, as the robot is)
     @property
     def D(self) -> float:  # noqa: N802 - the paper's symbol
         """D = m R^2 [kg m^2]."""
         return self.mass * self.radius ** 2
 
-    @property
+    @cached_property
     def I(self) -> Vec:  # noqa: N802,E743 - the paper's symbol
         """Principal central inertia as a diagonal matrix [kg m^2]."""
-        return np.diag(np.asarray(self.inertia, dtype=float))
+        return _read_only(np.diag(np.asarray(self.inertia, dtype=float)))
 
-    @property
+    @cached_property
     def N(self) -> Vec:  # noqa: N802 - the paper's symbol
         """Rotor axis matrix, rows n_k [1]."""
-        return np.asarray(self.rotor_axes, dtype=float)
+        return _read_only(np.asarray(self.rotor_axes, dtype=float))
+
+    @cached_property
+    def _speeds_of_momentum(self) -> Vec:
+        """(i N^T)^-1 = N^-T / i, the map from K to rotor speeds."""
+        return _read_only(np.linalg.inv(self.N.T) / self.rotor_inertia)
 
     def momentum(self, rotor_speeds: ArrayLike) -> Vec:
         """Return the gyrostatic momentum K = i N^T omega [kg m^2/s] in body axes.
@@ -145,6 +153,10 @@ class RobotParams:
             or (n, 3) (then K is (n, 3)).
         """
         return self.rotor_inertia * (np.asarray(rotor_speeds, dtype=float) @ self.N)
+
+    def rotor_speeds(self, momentum: ArrayLike) -> Vec:
+        """Return the rotor speeds omega = N^-T K / i [rad/s] that give K, (3,) or (n, 3)."""
+        return np.asarray(momentum, dtype=float) @ self._speeds_of_momentum.T
 
     def to_flat(self) -> dict[str, Any]:
         """Dotted ROS parameter names -> values (the inverse of :func:`robot_from_flat`)."""
@@ -162,6 +174,11 @@ class RobotParams:
         values = {name: getattr(self, name) for name in self.__dataclass_fields__}
         values.update(changes)
         return RobotParams(**values)
+
+
+def _read_only(a: Vec) -> Vec:
+    a.setflags(write=False)
+    return a
 
 
 def robot_from_flat(values: Mapping[str, Any]) -> RobotParams:

@@ -337,7 +337,7 @@ class Tracker:
         rq_mid = quat_to_matrix(quat_multiply(rotvec_to_quat(0.5 * self.dt * om_d), q_now))
         a = contact_matrix(robot.I, robot.D, rq_mid[2])
         k = rq_mid.T @ momentum - a @ (rq_mid.T @ om_d)
-        return np.linalg.solve(np.asarray(robot.N).T, k) / robot.rotor_inertia
+        return robot.rotor_speeds(k)
 
     def _advance(self, now: float) -> float:
         """Advance the plan's clock to ``now`` with the last rate; return the elapsed time."""

@@ -24,7 +24,7 @@ MOTOR_LAWS = ('exact', 'paper')
 
 def rotor_speeds(robot: RobotParams, momentum: Vec) -> Vec:
     """Omega = N^-T K / i for K of shape (n, 3); returns (n, 3) [rad/s]."""
-    return np.linalg.solve(robot.N.T, momentum.T).T / robot.rotor_inertia
+    return robot.rotor_speeds(momentum)
 
 
 def voltage_terms(robot: RobotParams, momentum: Vec, dmomentum: Vec, domega: Vec,
@@ -36,11 +36,11 @@ def voltage_terms(robot: RobotParams, momentum: Vec, dmomentum: Vec, domega: Vec
     """
     if law not in MOTOR_LAWS:
         raise ValueError(f'unknown motor law {law!r}; use one of {MOTOR_LAWS}')
-    nt = robot.N.T
-    a = np.linalg.solve(nt, dmomentum.T).T
+    i = robot.rotor_inertia
+    a = i * robot.rotor_speeds(dmomentum)          # N^-T K'
     if law == 'exact':
-        a = a + robot.rotor_inertia * domega @ robot.N.T
-    b = (robot.c_v / robot.rotor_inertia) * np.linalg.solve(nt, momentum.T).T
+        a = a + i * domega @ robot.N.T
+    b = robot.c_v * robot.rotor_speeds(momentum)   # N^-T (c_v / i) K
     return a / robot.c_u, b / robot.c_u
 
 

@@ -22,7 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 import rclpy.clock
-from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -113,10 +113,19 @@ class PlannerNode(Node):
         # plan's messages supersede an older one's still waiting), off the executor thread.
         self.plan_publisher = PlanWorker(self._published, name='plan_publisher')
         self.goals = GoalExecutor(self.worker, self.goal_settings)
-        # raw: a 100,000-pose Path read from its bytes costs milliseconds, not seconds
-        self.create_subscription(Path, 'goal_path', self.on_goal_bytes, reliable, raw=True)
-        self.create_subscription(Odometry, 'odom', self.on_odom, reliable)
-        self.create_subscription(JointState, 'joint_states', self.on_joints, reliable)
+        # raw: a 100,000-pose Path read from its bytes costs milliseconds, not seconds. The
+        # subscriptions report an incompatible QoS (which would silently drop their data), and
+        # nothing else: each event handler is one more entity in every wait of the executor
+
+        def qos_events() -> SubscriptionEventCallbacks:
+            return SubscriptionEventCallbacks(incompatible_qos=self.on_incompatible_qos,
+                                              use_default_callbacks=False)
+        self.create_subscription(Path, 'goal_path', self.on_goal_bytes, reliable, raw=True,
+                                 event_callbacks=qos_events())
+        self.create_subscription(Odometry, 'odom', self.on_odom, reliable,
+                                 event_callbacks=qos_events())
+        self.create_subscription(JointState, 'joint_states', self.on_joints, reliable,
+                                 event_callbacks=qos_events())
         self.action_server = ActionServer(
             self, FollowPath, '~/follow_path', execute_callback=self.execute_action,
             goal_callback=lambda request: GoalResponse.ACCEPT,
@@ -151,6 +160,11 @@ class PlannerNode(Node):
         for p in params:
             if p.name in self.values:
                 self.values[p.name] = plain_value(p.value)
+
+    def on_incompatible_qos(self, event: Any) -> None:
+        """Say that a publisher's QoS keeps its messages from a subscription (as rclpy would)."""
+        self.get_logger().warning(f'a publisher with an incompatible QoS cannot reach this node '
+                                  f'(policy {event.last_policy_kind}); its messages are lost')
 
     def goal_settings(self) -> GoalSettings:
         """Return what the next goal is checked and planned with: the current parameter values."""

@@ -59,7 +59,7 @@ def run_plan(plan: dict[str, NDArray[np.float64]], planner_robot: RobotParams,
     if mode == 'speed':
         w = np.column_stack([plan['w_1'], plan['w_2'], plan['w_3']])
         dk = np.column_stack([plan['dK_1'], plan['dK_2'], plan['dK_3']])
-        dw = np.linalg.solve(planner_robot.N.T, dk.T).T / planner_robot.rotor_inertia
+        dw = planner_robot.rotor_speeds(dk)
         model = Model(true_robot, floor, 'speed', speeds=HermiteSpeeds(t, w, dw))
         y0[12:15] = w[0]
     else:
