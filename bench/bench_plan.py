@@ -55,11 +55,11 @@ def main() -> int:
 
 def markdown(data: dict) -> str:
     """README table of a plan.json."""
-    lines = ['| waypoints | phases | samples (100 Hz) | plan [ms] | sample [ms] | total [ms] |',
-             '|---:|---:|---:|---:|---:|---:|']
+    lines = ['| waypoints | phases | plan duration [s] | samples (100 Hz) | plan [ms] | '
+             'sample [ms] | total [ms] |', '|---:|---:|---:|---:|---:|---:|---:|']
     for r in data['path_size']:
-        lines.append(f"| {r['waypoints']:,} | {r['phases']} | {r['samples']:,} | "
-                     f"{1e3 * r['plan_s']:.1f} | {1e3 * r['sample_s']:.1f} | "
+        lines.append(f"| {r['waypoints']:,} | {r['phases']} | {r['duration_s']:.2f} | "
+                     f"{r['samples']:,} | {1e3 * r['plan_s']:.1f} | {1e3 * r['sample_s']:.1f} | "
                      f"{1e3 * r['total_s']:.1f} |")
     lines += ['', '| sample step [s] | samples | sampling [ms] | per sample [us] |',
               '|---:|---:|---:|---:|']
