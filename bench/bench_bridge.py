@@ -19,16 +19,15 @@ Writes bench/results/bridge.json. Run alone: the machine's load changes the figu
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 import subprocess
 import sys
 import time
 
-import domain_coordinator
 import numpy as np
 
-from sphere_harness.processes import cpu_seconds, start_node, stop_processes
+from sphere_harness.processes import cpu_seconds, isolated_domain, ScriptNode, start_node
+from sphere_harness.processes import stop_processes
 
 ROOT = Path(__file__).resolve().parent.parent
 ROUNDS = 8
@@ -79,14 +78,9 @@ def start_bridge(port: int, out: Path,
 
 
 def main() -> int:
-    with domain_coordinator.domain_id() as domain:
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        os.environ.pop('ROS_LOCALHOST_ONLY', None)
-        import rclpy
+    with isolated_domain() as domain:
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry, Path as PathMsg
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64MultiArray
@@ -95,20 +89,10 @@ def main() -> int:
         from sphere_control.goal_node import make_path
         from sphere_control.goals import preset_path
 
-        rclpy.init()
-        node = rclpy.create_node('bench_bridge')
-        ex = SingleThreadedExecutor()
-        ex.add_node(node)
+        script = ScriptNode('bench_bridge')
+        node, spin = script.node, script.spin
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         state: dict = {'clock': [], 'cmds': [], 'odom': None, 'diag': {}}
-
-        def spin(seconds: float, until=None) -> bool:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.002)
-                if until is not None and until():
-                    return True
-            return until is None
 
         def on_diag(m: DiagnosticArray) -> None:
             for s in m.status:
@@ -205,8 +189,7 @@ def main() -> int:
                 out.unlink(missing_ok=True)
             fastest.append({'config': config, 'achieved_rtf': rtf})
             print(fastest[-1], flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        script.close()
 
     summary: dict = {}
     for config, _ in CONFIGS:

@@ -18,15 +18,14 @@ Writes bench/results/pipeline.json. Run alone: the machine's load changes the fi
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 import sys
 import time
 
-import domain_coordinator
 import numpy as np
 
-from sphere_harness.processes import cpu_seconds, start_node, stop_processes
+from sphere_harness.processes import cpu_seconds, isolated_domain, ScriptNode, start_node
+from sphere_harness.processes import stop_processes
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -80,35 +79,20 @@ def hold_while_planning(start, spin, state, goal_pub, make_path, planner_state) 
 
 
 def main() -> int:
-    with domain_coordinator.domain_id() as domain:
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        os.environ.pop('ROS_LOCALHOST_ONLY', None)
-        import rclpy
+    with isolated_domain():
         from builtin_interfaces.msg import Time
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry, Path as PathMsg
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64MultiArray
 
         from sphere_control.goal_node import make_path
 
-        rclpy.init()
-        node = rclpy.create_node('bench_pipeline')
-        ex = SingleThreadedExecutor()
-        ex.add_node(node)
+        script = ScriptNode('bench_pipeline')
+        node, spin = script.node, script.spin
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         state = {'clock': 0.0, 'fake': False, 'cmds': [], 'odom': None, 'diag': {}}
-
-        def spin(seconds: float, until=None) -> bool:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.002)
-                if until is not None and until():
-                    return True
-            return until is None
 
         clock_pub = node.create_publisher(Clock, '/clock', 10)
         odom_pub = node.create_publisher(Odometry, 'odom', reliable)
@@ -229,8 +213,7 @@ def main() -> int:
                          'command_gap_max_s': float(np.max(gaps))})
             print(runs[-1], flush=True)
             stop_processes(procs)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        script.close()
     ok = [r['real_time_factor'] for r in runs
           if r['source'] == 'trajectory' and r['relative_error'] < 1e-6]
     out = {'benchmark': 'pipeline', 'latency': latency, 'holding': holding, 'runs': runs,

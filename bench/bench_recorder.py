@@ -21,7 +21,6 @@ bench/results/recorder.json.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 import platform
 import shutil
@@ -334,11 +333,8 @@ def bench_replay_jitter(g: Graph, data: list[bytes], tmp: Path) -> dict:
 
 
 def main() -> int:
-    import domain_coordinator
-    with domain_coordinator.domain_id() as domain:
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    from sphere_harness.processes import isolated_domain
+    with isolated_domain():
         data = odometry_messages(N_WRITE)
         with tempfile.TemporaryDirectory() as tmp_name:
             tmp = Path(tmp_name)

@@ -17,15 +17,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 import sys
 import time
 
-import domain_coordinator
 import numpy as np
 
-from sphere_harness.processes import start_node, stop_processes
+from sphere_harness.processes import isolated_domain, start_node, stop_processes
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Goals before the slope is fitted, and between two memory readings.
@@ -44,9 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--goals', type=int, default=1000)
     args = parser.parse_args(argv)
-    with domain_coordinator.domain_id() as domain:
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    with isolated_domain():
         return run(args.goals)
 
 

@@ -81,6 +81,17 @@ class Harness:
     def drain(self):
         self.events += self.ex.events()
 
+    def follow_plan(self, record, limit=30.0):
+        """Report the ball on the executing plan's contact path until ``record`` ends."""
+        plan = self.ex.execution.plan
+        end = self.now + limit
+        while record.active and self.now < end:
+            tab = plan.sample(np.array([min(self.now - record.run.t0, plan.duration)]))
+            self.ex.on_odometry(odom_sample(self.now, tab.position[0], tab.quat[0],
+                                            tab.omega[0]))
+            self.tick()
+        return tab.position[0].copy()
+
     def ended(self):
         return [(e.record.goal_id, e.record.state) for e in self.events
                 if isinstance(e, GoalEnded)]
@@ -253,23 +264,23 @@ def test_lost_odometry_aborts_an_executing_goal(sphere_robot):
     assert h.ex.execution.ramp is not None               # the rotors ramp down
 
 
+def _reached(robot):
+    """Return a closed-loop harness whose fake ball reached LINE on its plan, and the goal."""
+    h = Harness(robot, feedback=Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005))
+    h.odom()
+    goal = h.goal(LINE)
+    h.plan()
+    h.follow_plan(goal)
+    assert goal.state == GoalState.SUCCEEDED, goal.message
+    return h, goal
+
+
 def test_closed_loop_success_then_holding_until_odometry_stops(sphere_robot):
     """Reach and then hold the goal when the fake ball follows the plan's contact path exactly.
 
     The odometry the tracker sees is the reference.
     """
-    fb = Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005)
-    h = Harness(sphere_robot, feedback=fb)
-    h.odom()
-    goal = h.goal(LINE)
-    h.plan()
-    plan = h.ex.execution.plan
-    while goal.active and h.now < 30:
-        t = min(h.now - goal.run.t0, plan.duration)
-        tab = plan.sample(np.array([t]))
-        h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0]))
-        h.tick()
-    assert goal.state == GoalState.SUCCEEDED, goal.message
+    h, _ = _reached(sphere_robot)
     assert h.ex.execution.holding and h.ex.needs_tick
     h.now += 1.0                                         # no odometry for a second
     h.tick()
@@ -295,17 +306,8 @@ def test_a_goal_right_after_a_closed_loop_success_waits_for_rest(sphere_robot):
 
     The held ball still settles; the goal is planned once the odometry says it is at rest.
     """
-    fb = Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005)
-    h = Harness(sphere_robot, feedback=fb)
-    h.odom()
-    first = h.goal(LINE)
-    h.plan()
-    plan = h.ex.execution.plan
-    while first.active and h.now < 30:      # the fake ball on the plan's contact path
-        tab = plan.sample(np.array([min(h.now - first.run.t0, plan.duration)]))
-        h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0]))
-        h.tick()
-    assert first.state == GoalState.SUCCEEDED and h.ex.execution.source == Source.HOLD
+    h, _ = _reached(sphere_robot)
+    assert h.ex.execution.source == Source.HOLD
     h.odom(xy=LINE[-1], motion=0.005)
     second = h.goal([[0.2, 0.0], [0.2, 0.2]])
     assert second.state == GoalState.WAITING and 'rest' in second.message
@@ -532,8 +534,8 @@ def test_what_the_executor_keeps_does_not_grow_with_the_goals(sphere_robot):
     Each goal's record, plan, tracker and events are let go when the next one starts (the
     executor keeps the current and the latest goal only). Python's own allocations are
     counted (tracemalloc), so the bound does not depend on the machine: a leak of 5 kB per
-    goal fails it (keeping every goal's record, with its plan, does by far). (The spin-basis cache, which required orientations fill, has its own bound:
-    test_plan_worker.)
+    goal fails it (keeping every goal's record, with its plan, does by far). (The spin-basis
+    cache, which required orientations fill, has its own bound: test_plan_worker.)
     """
     import gc
     import tracemalloc
@@ -546,12 +548,7 @@ def test_what_the_executor_keeps_does_not_grow_with_the_goals(sphere_robot):
         h.odom(xy=xy)
         goal = h.goal([xy, xy + rng.uniform(-0.2, 0.2, 2)])
         h.plan()
-        plan = h.ex.execution.plan
-        while goal.active and h.now < 1e6:
-            tab = plan.sample(np.array([min(h.now - goal.run.t0, plan.duration)]))
-            h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0]))
-            h.tick()
-        xy = tab.position[0].copy()
+        xy = h.follow_plan(goal)
         h.events.clear()
         assert goal.state == GoalState.SUCCEEDED, goal.message
     for _ in range(10):

@@ -88,15 +88,21 @@ def draw_momentum(ax, s: Series) -> bool:
     return True
 
 
-def _limit_lines(ax, limit, data) -> None:
-    """Draw dotted lines at +-limit when the limit is within reach of the data.
+def _with_limits(ax, limit, data, ylabel: str, xlabel: str = '') -> bool:
+    """Finish a panel of three curves: the limit, its labels and legend; returns True.
 
-    A limit far beyond it would squash the curves.
+    Dotted lines at +-limit when it is within reach of the data (a limit far beyond it would
+    squash the curves).
     """
     peak = max((float(np.abs(d).max()) for d in data if d is not None and d.size), default=0.0)
     if limit and limit <= 3 * peak:
         for sign in (1, -1):
             ax.axhline(sign * limit, color='r', ls=':', lw=1)
+    ax.set_ylabel(ylabel)
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    ax.legend(loc='best', fontsize=7, ncol=3)
+    return True
 
 
 def draw_speeds(ax, s: Series) -> bool:
@@ -107,10 +113,7 @@ def draw_speeds(ax, s: Series) -> bool:
             ax.plot(s.plan_w_t, s.plan_w[:, j], color=f'C{j}', label=f'$\\omega_{j + 1}$ cmd')
         if s.w is not None:
             ax.plot(s.w_t, s.w[:, j], ':', color=f'C{j}', lw=2, label=f'$\\omega_{j + 1}$')
-    _limit_lines(ax, s.limits and s.limits[0], [s.plan_w, s.w])
-    ax.set_ylabel('rotor speed [rad/s]')
-    ax.legend(loc='best', fontsize=7, ncol=3)
-    return True
+    return _with_limits(ax, s.limits and s.limits[0], [s.plan_w, s.w], 'rotor speed [rad/s]')
 
 
 def draw_voltages(ax, s: Series) -> bool:
@@ -118,11 +121,7 @@ def draw_voltages(ax, s: Series) -> bool:
         return _empty(ax, 'voltages')
     for j in range(3):
         ax.plot(s.plan_u_t, s.plan_u[:, j], color=f'C{j}', label=f'$u_{j + 1}$')
-    _limit_lines(ax, s.limits and s.limits[1], [s.plan_u])
-    ax.set_ylabel('voltage [V]')
-    ax.set_xlabel('t [s]')
-    ax.legend(loc='best', fontsize=7, ncol=3)
-    return True
+    return _with_limits(ax, s.limits and s.limits[1], [s.plan_u], 'voltage [V]', 't [s]')
 
 
 def draw_health(ax, s: Series) -> bool:

@@ -133,20 +133,18 @@ class SimNode(Node):
     def on_speeds(self, msg: Float64MultiArray) -> None:
         # The planner publishes speeds, voltages and the timed plan; the simulator follows the
         # one its parameters name and ignores the others without complaint.
-        if self.values['input'] != 'speed' or self.values['speed_source'] != 'stream':
-            return
-        try:
-            w = conv.command_from_msg(msg.data, 3, self.robot.rotor_speed_limit, 'rotor speed')
-            self.sim.command_speeds(w)
-        except SphereError as exc:
-            self._reject(exc)
+        if self.values['input'] == 'speed' and self.values['speed_source'] == 'stream':
+            self._command(msg, self.robot.rotor_speed_limit, 'rotor speed',
+                          self.sim.command_speeds)
 
     def on_voltages(self, msg: Float64MultiArray) -> None:
-        if self.values['input'] != 'voltage':
-            return
+        if self.values['input'] == 'voltage':
+            self._command(msg, self.robot.voltage_limit, 'voltage', self.sim.command_voltages)
+
+    def _command(self, msg: Float64MultiArray, limit: float, what: str, apply) -> None:
+        """Apply a streamed command within ``limit``, or reject it with the reason."""
         try:
-            u = conv.command_from_msg(msg.data, 3, self.robot.voltage_limit, 'voltage')
-            self.sim.command_voltages(u)
+            apply(conv.command_from_msg(msg.data, 3, limit, what))
         except SphereError as exc:
             self._reject(exc)
 

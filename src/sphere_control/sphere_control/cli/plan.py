@@ -10,6 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
+from sphere_common.cli import run_tool
 from sphere_common.errors import SphereError
 from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat
@@ -108,21 +109,16 @@ def make_plan(args: argparse.Namespace) -> Plan:
     return plan_waypoints(read_path_csv(args.path), robot, q0, qf, options)
 
 
+def _plan(args: argparse.Namespace) -> None:
+    if args.example and (args.initial_orientation or args.final_orientation
+                         or args.duration is not None):
+        raise SphereError('--example fixes the orientation and duration (as in the paper); '
+                          'drop --initial-orientation, --final-orientation, --duration')
+    plan = make_plan(args)
+    table = plan.sample(plan.times(args.dt))
+    write_plan_csv(table, sys.stdout if args.out == '-' else args.out)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        if args.example and (args.initial_orientation or args.final_orientation
-                             or args.duration is not None):
-            raise SphereError('--example fixes the orientation and duration (as in the paper); '
-                              'drop --initial-orientation, --final-orientation, --duration')
-        plan = make_plan(args)
-        table = plan.sample(plan.times(args.dt))
-        write_plan_csv(table, sys.stdout if args.out == '-' else args.out)
-    except SphereError as exc:
-        print(f'sphere_plan: error: {exc}', file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())
+    return run_tool('sphere_plan', lambda: _plan(args))

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-import sys
 from typing import Sequence
 
+from sphere_common.cli import run_tool
 from sphere_common.errors import SphereError
 from sphere_log import figures, series
 
@@ -67,7 +67,7 @@ def _window(text: str | None) -> tuple[float, float] | None:
     return start, end
 
 
-def _plot_bag(args: argparse.Namespace, robot) -> int:
+def _plot_bag(args: argparse.Namespace, robot) -> None:
     """Draw a bag: its last goal, the chosen one, each one, or a window; list its goals."""
     if args.goal and args.window:
         raise SphereError('--goal and --window exclude each other')
@@ -82,7 +82,7 @@ def _plot_bag(args: argparse.Namespace, robot) -> int:
             name = out.with_name(f'{out.stem}_goal{span.goal_id}{out.suffix}')
             figures.render(args.kind, data, str(name), args.title)
             print(f'sphere_plot: {span.describe()} -> {name}')
-        return 0
+        return
     try:
         goal = int(args.goal) if args.goal else None
     except ValueError:
@@ -91,31 +91,25 @@ def _plot_bag(args: argparse.Namespace, robot) -> int:
     for span in data.notes['goals']:
         print(f'sphere_plot: {span.describe()}')
     figures.render(args.kind, data, args.out, args.title)
-    return 0
+
+
+def _plot(args: argparse.Namespace) -> None:
+    if Path(args.out).suffix.lower() not in ('.png', '.svg'):
+        raise SphereError('--out must end in .png or .svg')
+    robot = _robot(args.params)
+    if args.bag:
+        if args.run:
+            raise SphereError('--run goes with --plan, not with --bag')
+        _plot_bag(args, robot)
+        return
+    data = series.from_csv(args.plan, args.run, robot.radius if robot else 1.0)
+    if robot is not None:
+        data.limits = (robot.rotor_speed_limit, robot.voltage_limit)
+    if args.kind in ('tracking', 'error', 'health') and not args.run:
+        raise SphereError(f'--kind {args.kind} needs --run')
+    figures.render(args.kind, data, args.out, args.title)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        if Path(args.out).suffix.lower() not in ('.png', '.svg'):
-            raise SphereError('--out must end in .png or .svg')
-        robot = _robot(args.params)
-        if args.bag:
-            if args.run:
-                raise SphereError('--run goes with --plan, not with --bag')
-            return _plot_bag(args, robot)
-        else:
-            data = series.from_csv(args.plan, args.run, robot.radius if robot else 1.0)
-            if robot is not None:
-                data.limits = (robot.rotor_speed_limit, robot.voltage_limit)
-            if args.kind in ('tracking', 'error', 'health') and not args.run:
-                raise SphereError(f'--kind {args.kind} needs --run')
-        figures.render(args.kind, data, args.out, args.title)
-    except SphereError as exc:
-        print(f'sphere_plot: error: {exc}', file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())
+    return run_tool('sphere_plot', lambda: _plot(args))

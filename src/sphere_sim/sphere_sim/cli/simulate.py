@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import csv
 from pathlib import Path
-import sys
 from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
+from sphere_common.cli import run_tool
 from sphere_common.errors import SphereError
 from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat, RobotParams
@@ -101,22 +101,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _simulate(args: argparse.Namespace) -> None:
+    if not (args.rtol > 0 and args.rtol < 1):
+        raise SphereError(f'--rtol must be in (0, 1), got {args.rtol}')
+    planner_robot, floor, _ = load_sim(args.params)
+    true_robot = load_sim(args.truth)[0] if args.truth else planner_robot
+    plan = read_plan(args.plan)
+    traj = run_plan(plan, planner_robot, true_robot, floor, args.input, args.rtol,
+                    args.integrator)
+    write_run(args.out, true_robot, floor, traj)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        if not (args.rtol > 0 and args.rtol < 1):
-            raise SphereError(f'--rtol must be in (0, 1), got {args.rtol}')
-        planner_robot, floor, _ = load_sim(args.params)
-        true_robot = load_sim(args.truth)[0] if args.truth else planner_robot
-        plan = read_plan(args.plan)
-        traj = run_plan(plan, planner_robot, true_robot, floor, args.input, args.rtol,
-                        args.integrator)
-        write_run(args.out, true_robot, floor, traj)
-    except SphereError as exc:
-        print(f'sphere_simulate: error: {exc}', file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())
+    return run_tool('sphere_simulate', lambda: _simulate(args))
