@@ -230,28 +230,37 @@ def test_topic_filter():
 
 
 def test_layout_file_is_the_generated_one_and_names_real_topics():
-    """docs/foxglove_layout.json is what sphere_viz.layout writes; every panel is placed."""
+    """docs/foxglove_layout.json is what sphere_viz.layout writes with the SDK's layouts API.
+
+    Every panel is in the split tree; the plots name only the bridge's channels and the
+    stack's topics; the 3D panel shows the ball and the floor.
+    """
+    import json
     assert (ROOT / 'docs/foxglove_layout.json').read_text() == layout.text()
-    data = layout.layout()
-    placed = []
+    data = json.loads(layout.text())
+    assert data['version'] == 1
+    panels = []
 
     def walk(node):
-        if isinstance(node, str):
-            placed.append(node)
+        if node['type'] == 'panel':
+            panels.append(node)
         else:
-            walk(node['first'])
-            walk(node['second'])
-    walk(data['layout'])
-    assert sorted(placed) == sorted(data['configById'])
-    kinds = {panel_id.split('!')[0] for panel_id in placed}
-    assert kinds == {'3D', 'Plot', 'DiagnosticSummary', 'RawMessages'}
+            assert node['type'] == 'split' and node['items']
+            for item in node['items']:
+                assert item['proportion'] > 0
+                walk(item['content'])
+    walk(data['content'])
+    kinds = sorted(p['panelType'] for p in panels)
+    assert kinds == ['DiagnosticsSummary', 'Plot', 'Plot', 'Plot', 'RawMessages', 'ThreeDee'], \
+        kinds
     stack_topics = {'/joint_states', layout.VOLTAGE_TOPIC, '/odom', '/diagnostics'}
-    for panel in data['configById'].values():
-        for series in panel.get('paths', []):
+    for panel in panels:
+        for series in panel['config'].get('paths', []):
             topic = series['value'].split('.')[0]
             assert topic in DERIVED or topic in stack_topics, topic
-    assert set(data['configById']['3D!sphere']['topics']) >= {scene.BALL_TOPIC,
-                                                              scene.FLOOR_TOPIC}
+    three_d = next(p for p in panels if p['panelType'] == 'ThreeDee')
+    assert set(three_d['config']['topics']) >= {scene.BALL_TOPIC, scene.FLOOR_TOPIC}
+    assert three_d['config']['followTf'] == 'base_link'
 
 
 CHILD = """

@@ -1,12 +1,12 @@
 """The Foxglove layout of the live view, ``docs/foxglove_layout.json`` (pure).
 
-The app's layout file (Layouts -> Import from file): panels by id in ``configById`` and their
-arrangement in ``layout`` (a tree of splits). Left, the 3D panel on the bridge's scene (the ball
-followed in ``base_link``, the floor grid in ``odom``); right, plots of the tracking error, the
-rotor speeds against their limits and the voltages against theirs, the diagnostics summary and
-the raw messages panel on ``/odom``. Rotor speeds and voltages are plotted from the ROS topics
-(``/joint_states``, ``rotor_voltage_controller/commands``), so those plots work on a recorded bag
-opened directly too; the limits and the tracking error come from the bridge.
+Built with the Foxglove SDK's layouts API (``foxglove.layouts``), which writes the layout file
+the app imports (Layouts -> Import from file). Left, the 3D panel on the bridge's scene (the
+ball followed in ``base_link``, the floor grid in ``odom``); right, plots of the tracking error,
+the rotor speeds against their limits and the voltages against theirs, above the diagnostics
+summary and the raw messages panel on ``/odom``. Rotor speeds and voltages are plotted from the
+ROS topics (``/joint_states``, ``rotor_voltage_controller/commands``), so those plots work on a
+recorded bag opened directly too; the limits and the tracking error come from the bridge.
 
     python -m sphere_viz.layout docs/foxglove_layout.json
 """
@@ -16,7 +16,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 import sys
-from typing import Any
+
+from foxglove import layouts as fl
 
 from sphere_viz import scene
 
@@ -27,90 +28,69 @@ LIMIT_COLOUR = '#9a9a9a'
 
 
 def _series(path: str, label: str, colour: str | None = None,
-            dashed: bool = False) -> dict[str, Any]:
-    out: dict[str, Any] = {'value': path, 'enabled': True, 'timestampMethod': 'receiveTime',
-                           'label': label}
-    if colour is not None:
-        out['color'] = colour
-    if dashed:
-        out['lineSize'] = 1
-    return out
+            dashed: bool = False) -> fl.PlotSeries:
+    return fl.PlotSeries(value=path, label=label, enabled=True, color=colour,
+                         timestamp_method='receiveTime', line_size=1.0 if dashed else None,
+                         line_style='dashed' if dashed else None)
 
 
-def _plot(title: str, paths: list[dict[str, Any]], unit: str) -> dict[str, Any]:
-    return {'foxglovePanelTitle': title, 'paths': paths, 'showXAxisLabels': True,
-            'showYAxisLabels': True, 'showLegend': True, 'legendDisplay': 'floating',
-            'showPlotValuesInLegend': True, 'isSynced': True, 'xAxisVal': 'timestamp',
-            'sidebarDimension': 200, 'followingViewWidth': 20, 'yAxisLabel': unit}
+def _plot(title: str, paths: list[fl.PlotSeries], unit: str) -> fl.PlotPanel:
+    return fl.PlotPanel(title=title, config=fl.PlotConfig(
+        paths=paths, show_x_axis_labels=True, show_y_axis_labels=True, show_legend=True,
+        legend_display='floating', show_plot_values_in_legend=True, is_synced=True,
+        x_axis_val='timestamp', sidebar_dimension=200, following_view_width=20,
+        y_axis_label=unit))
 
 
-def layout() -> dict[str, Any]:
-    """Return the layout as the app imports it."""
-    three_d = {
-        'foxglovePanelTitle': 'Ball, plan and rotors',
-        'cameraState': {'distance': 1.6, 'perspective': True, 'phi': 55.0, 'thetaOffset': 35.0,
-                        'target': [0, 0, 0], 'targetOffset': [0, 0, 0],
-                        'targetOrientation': [0, 0, 0, 1], 'fovy': 45.0, 'near': 0.01,
-                        'far': 5000},
-        'followMode': 'follow-position',
-        'followTf': 'base_link',
-        'scene': {'enableStats': False, 'transforms': {'showLabel': False, 'axisScale': 0.5}},
-        'transforms': {},
-        'topics': {scene.BALL_TOPIC: {'visible': True}, scene.FLOOR_TOPIC: {'visible': True},
-                   '/markers': {'visible': False}, '/planned_ball_trace': {'visible': False}},
-        'layers': {'grid': {'visible': True, 'frameLocked': True, 'label': 'Floor',
-                            'instanceId': 'grid', 'layerId': 'foxglove.Grid', 'frameId': 'odom',
-                            'size': 4, 'divisions': 40, 'lineWidth': 1, 'color': '#248eff40',
-                            'position': [0, 0, 0], 'rotation': [0, 0, 0]}},
-        'publish': {'type': 'point', 'poseTopic': '/move_base_simple/goal',
-                    'pointTopic': '/clicked_point', 'poseEstimateTopic': '/initialpose'},
-        'imageMode': {},
-    }
+def _rotor_plot(title: str, path: str, limit: str, unit: str) -> fl.PlotPanel:
+    """Three rotors' values at ``path[k]`` with the bridge's +-limit."""
+    return _plot(title, [
+        *(_series(f'{path}[{k}]', f'rotor {k + 1}', ROTOR_COLOURS[k]) for k in range(3)),
+        _series(f'{scene.ROTORS_TOPIC}.{limit}', 'limit', LIMIT_COLOUR, True),
+        _series(f'{scene.ROTORS_TOPIC}.negative_{limit}', '-limit', LIMIT_COLOUR, True)], unit)
+
+
+def _split(direction: str, *items: tuple[float, fl.Content]) -> fl.SplitContainer:
+    return fl.SplitContainer(direction=direction, items=[
+        fl.SplitItem(proportion=p, content=c) for p, c in items])
+
+
+def layout() -> fl.Layout:
+    """Return the live view's layout."""
+    three_d = fl.ThreeDeePanel(title='Ball, plan and rotors', config=fl.ThreeDeeConfig(
+        camera_state=fl.ThreeDeeCameraState(
+            distance=1.6, perspective=True, phi=55.0, theta_offset=35.0, target=(0, 0, 0),
+            target_offset=(0, 0, 0), target_orientation=(0, 0, 0, 1), fovy=45.0, near=0.01,
+            far=5000),
+        follow_mode='follow-position', follow_tf='base_link',
+        topics={scene.BALL_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                scene.FLOOR_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)},
+        layers={'grid': fl.BaseRendererGridLayerSettings(
+            visible=True, label='Floor', instance_id='grid', layer_id='foxglove.Grid',
+            frame_id='odom', size=4, divisions=40, line_width=1, color='#248eff40',
+            position=(0, 0, 0), rotation=(0, 0, 0))}))
     tracking = _plot('Tracking error [m]', [
         _series(f'{scene.TRACKING_TOPIC}.error', 'to where the plan is now'),
         _series(f'{scene.TRACKING_TOPIC}.cross_track', 'to the planned path'),
         _series(f'{scene.TRACKING_TOPIC}.distance_to_goal', 'to the goal')], 'm')
-    speeds = _plot('Rotor speeds [rad/s]', [
-        *(_series(f'{JOINTS_TOPIC}.velocity[{k}]', f'rotor {k + 1}', ROTOR_COLOURS[k])
-          for k in range(3)),
-        _series(f'{scene.ROTORS_TOPIC}.speed_limit', 'limit', LIMIT_COLOUR, True),
-        _series(f'{scene.ROTORS_TOPIC}.negative_speed_limit', '-limit', LIMIT_COLOUR, True)],
-        'rad/s')
-    volts = _plot('Motor voltages [V]', [
-        *(_series(f'{VOLTAGE_TOPIC}.data[{k}]', f'rotor {k + 1}', ROTOR_COLOURS[k])
-          for k in range(3)),
-        _series(f'{scene.ROTORS_TOPIC}.voltage_limit', 'limit', LIMIT_COLOUR, True),
-        _series(f'{scene.ROTORS_TOPIC}.negative_voltage_limit', '-limit', LIMIT_COLOUR, True)],
-        'V')
-    panels = {
-        '3D!sphere': three_d,
-        'Plot!tracking': tracking,
-        'Plot!rotor_speeds': speeds,
-        'Plot!voltages': volts,
-        'DiagnosticSummary!diagnostics': {'minLevel': 0, 'pinnedIds': [],
-                                          'hardwareIdFilter': '',
-                                          'topicToRender': '/diagnostics',
-                                          'sortByLevel': True},
-        'RawMessages!odom': {'topicPath': '/odom', 'diffEnabled': False,
-                             'diffMethod': 'custom', 'diffTopicPath': '',
-                             'showFullMessageForDiff': False, 'fontSize': 12},
-    }
-    arrangement = {
-        'direction': 'row', 'splitPercentage': 55, 'first': '3D!sphere',
-        'second': {
-            'direction': 'column', 'splitPercentage': 70,
-            'first': {'direction': 'column', 'splitPercentage': 33, 'first': 'Plot!tracking',
-                      'second': {'direction': 'column', 'first': 'Plot!rotor_speeds',
-                                 'second': 'Plot!voltages'}},
-            'second': {'direction': 'row', 'first': 'DiagnosticSummary!diagnostics',
-                       'second': 'RawMessages!odom'}}}
-    return {'configById': panels, 'globalVariables': {}, 'userNodes': {},
-            'playbackConfig': {'speed': 1.0}, 'layout': arrangement}
+    speeds = _rotor_plot('Rotor speeds [rad/s]', f'{JOINTS_TOPIC}.velocity', 'speed_limit',
+                         'rad/s')
+    volts = _rotor_plot('Motor voltages [V]', f'{VOLTAGE_TOPIC}.data', 'voltage_limit', 'V')
+    diagnostics = fl.DiagnosticsSummaryPanel(config=fl.DiagnosticsSummaryConfig(
+        min_level=0, pinned_ids=[], hardware_id_filter='', topic_to_render='/diagnostics',
+        sort_by_level=True))
+    raw = fl.RawMessagesPanel(config=fl.RawMessagesConfig(
+        topic_path='/odom', diff_enabled=False, diff_method='custom', diff_topic_path='',
+        show_full_message_for_diff=False, font_size=12))
+    right = _split('column',
+                   (0.7, _split('column', (1.0, tracking), (1.0, speeds), (1.0, volts))),
+                   (0.3, _split('row', (1.0, diagnostics), (1.0, raw))))
+    return fl.Layout(content=_split('row', (0.55, three_d), (0.45, right)))
 
 
 def text() -> str:
-    """Return the layout file's text."""
-    return json.dumps(layout(), indent=2) + '\n'
+    """Return the layout file's text: the SDK's JSON, indented."""
+    return json.dumps(json.loads(layout().to_json()), indent=2) + '\n'
 
 
 def main(argv: list[str] | None = None) -> int:
