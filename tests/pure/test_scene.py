@@ -312,3 +312,33 @@ def test_lower_priority_refuses_an_unknown_mode():
     with pytest.raises(ValueError, match='low or normal'):
         lower_priority('idle')
     assert lower_priority('normal') == 0
+
+
+def test_subscriptions_come_from_the_sdk_server_listener():
+    """A real SDK server on a free port with the bridge's listener, and a WebSocket client.
+
+    Subscribing to two channels and closing the connection: the listener's counts follow
+    (the server calls on_unsubscribe for every subscription of a client that goes).
+    """
+    import foxglove
+    from sphere_harness.foxglove_client import FoxgloveClient
+    from sphere_viz.client_health import SubscriptionListener
+    listener = SubscriptionListener()
+    context = foxglove.Context()
+    channels = [foxglove.Channel(topic, context=context, message_encoding='json')
+                for topic in ('/a', '/b', '/c')]
+    server = foxglove.start_server(port=0, context=context, server_listener=listener)
+    try:
+        client = FoxgloveClient(server.port)
+        assert client.wait(lambda: {'/a', '/b', '/c'} <= set(client.channels), 30)
+        client.subscribe('/a', '/b')
+        assert client.wait(lambda: listener.snapshot()['subscriptions'] == 2, 30)
+        assert listener.snapshot() == {'clients_subscribed': 1, 'subscriptions': 2}
+        client.close()
+        assert FoxgloveClient(server.port).wait(
+            lambda: listener.snapshot()['subscriptions'] == 0, 30), listener.snapshot()
+        assert listener.snapshot() == {'clients_subscribed': 0, 'subscriptions': 0}
+    finally:
+        server.stop()
+        for channel in channels:
+            channel.close()

@@ -97,6 +97,10 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
     assert client.wait(done, 120, spin), (
         planner_values(diags), {t: len(m) for t, m in client.messages.items()}, bool(planned),
         traced(), client.statuses[-3:], bridge.output()[-3000:])
+    # the bridge's /diagnostics counts the subscriptions the SDK's listener reported
+    assert client.wait(lambda: int(bridge_status(diags)[2].get('subscriptions', 0))
+                       == len(wanted), 30, spin), bridge_status(diags)
+    assert bridge_status(diags)[2]['clients_subscribed'] == '1'
 
     # every relayed ROS topic: cdr with the ros2msg schema of its real type, nested types in it
     graph = dict(node.get_topic_names_and_types())

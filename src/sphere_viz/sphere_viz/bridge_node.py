@@ -52,7 +52,7 @@ from sphere_log.topic_filter import TopicFilter
 from sphere_viz import ros_conversions as conv
 from sphere_viz import scene
 from sphere_viz.channels import DERIVED
-from sphere_viz.client_health import ClientHealth
+from sphere_viz.client_health import ClientHealth, SubscriptionListener
 from sphere_viz.priority import lower_priority
 from sphere_viz.relay import clock_ns, CLOCK_TOPIC, log_times, RelayCounts
 from sphere_viz.viz_params import BRIDGE_TABLE, NODE_NAME
@@ -106,12 +106,14 @@ class BridgeNode(Node):
             v['trace_length'])
         self.health = ClientHealth()
         self.health.attach()
+        self.listener = SubscriptionListener()
         self.context_fg = foxglove.Context()
         try:
             self.server = foxglove.start_server(
                 name='sphere_bridge', host=v['address'], port=v['port'],
                 capabilities=[Capability.Time], supported_encodings=['cdr', 'json'],
-                context=self.context_fg, message_backlog_size=v['message_backlog'])
+                context=self.context_fg, message_backlog_size=v['message_backlog'],
+                server_listener=self.listener)
         except RuntimeError as exc:
             self.health.detach()
             reason = str(exc).replace('FoxgloveError: ', '')
@@ -306,6 +308,7 @@ class BridgeNode(Node):
         values: dict[str, Any] = {'url': f'ws://localhost:{self.port}',
                                   'receive_path': RECEIVE_PATH}
         values.update(self.health.snapshot())
+        values.update(self.listener.snapshot())
         with self.lock:
             relayed = list(self.relayed.values())
         values['topics_relayed'] = sum(rec.channel is not None for rec in relayed)
@@ -320,8 +323,8 @@ class BridgeNode(Node):
             values[name] = f'not relayed: {why}'
         level, message = 'ok', (f'serving {values["clients_connected"]} clients on port '
                                 f'{self.port}, {values["topics_relayed"]} topics')
-        # (a topic whose type has no schema here, e.g. an action's feedback, is listed with
-        # the reason but is no warning: the others are served as usual)
+        # (a topic whose type has no schema here is listed with the reason but is no warning:
+        # the others are served as usual)
         message += f'; {len(self.skipped)} topics not relayed' if self.skipped else ''
         if values['slow_client_reports'] or drops:
             level = 'warn'

@@ -1,5 +1,10 @@
 """What the Foxglove SDK's WebSocket server says about its clients, counted (pure).
 
+Subscriptions come from the SDK's API: :class:`SubscriptionListener` is the server's
+``ServerListener`` (``on_subscribe`` / ``on_unsubscribe``, also called when a client
+disconnects). What the SDK (0.30) has no API for, a client's connection and the slow-client
+drop, is read from its log text, in :class:`ClientHealth` alone.
+
 The server (``foxglove-sdk``, Rust core) reports through Python's ``logging`` under the
 ``foxglove`` logger: a client registered or unregistered, and "outbox for client ADDR full"
 when a client reads too slowly. Then the server drops that client's oldest queued data messages
@@ -16,6 +21,9 @@ from __future__ import annotations
 import logging
 import re
 import threading
+from typing import Any
+
+import foxglove
 
 REGISTERED = re.compile(r'^Registered client (\S+)')
 UNREGISTERED = re.compile(r'^Unregistered client (\S+)')
@@ -67,3 +75,28 @@ class ClientHealth(logging.Handler):
                     'slow_clients': ', '.join(sorted(self.outbox_full)) or 'none',
                     'server_problems': self.problems,
                     'last_server_problem': self.last_problem or 'none'}
+
+
+class SubscriptionListener(foxglove.ServerListener):
+    """The server's listener: which channels each client is subscribed to, by client id."""
+
+    def __init__(self) -> None:
+        self.guard = threading.Lock()
+        self.by_client: dict[int, set[str]] = {}
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        with self.guard:
+            self.by_client.setdefault(client.id, set()).add(channel.topic)
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        with self.guard:
+            topics = self.by_client.get(client.id, set())
+            topics.discard(channel.topic)
+            if not topics:
+                self.by_client.pop(client.id, None)
+
+    def snapshot(self) -> dict[str, object]:
+        """Return the counts for /diagnostics."""
+        with self.guard:
+            return {'clients_subscribed': len(self.by_client),
+                    'subscriptions': sum(len(t) for t in self.by_client.values())}
