@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sphere_common.errors import PlanningError
-from sphere_control.motor import rotor_speeds, voltages
+from sphere_control.motor import voltages
 from sphere_control.planning import plan_waypoints, PlanOptions
 from sphere_sim.dynamics import rest_state
 from sphere_sim.integrators import integrate_adaptive, Model
@@ -109,7 +109,7 @@ def test_rotor_speed_round_trip(sphere_robot):
     axes = ((1.0, 0.0, 0.0), (0.6, 0.8, 0.0), (0.3, 0.3, np.sqrt(0.82)))
     robot = sphere_robot.replace(rotor_axes=axes)
     k = np.random.default_rng(0).normal(size=(10, 3))
-    w = rotor_speeds(robot, k)
+    w = robot.rotor_speeds(k)
     np.testing.assert_allclose(robot.rotor_inertia * w @ robot.N, k, atol=1e-14)
     u = voltages(robot, k, 0 * k, 0 * k, 'paper')
     np.testing.assert_allclose(u, robot.c_v * w / robot.c_u, atol=1e-12)

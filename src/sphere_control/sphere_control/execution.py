@@ -163,8 +163,11 @@ def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotPar
     # the ball's own position joins it.
     pts = clean_points(points)
     detour = float(np.linalg.norm(pts[0] - xy))
+    notes: tuple[str, ...] = ()
     if detour > START_SNAP:
         pts = np.vstack([xy, pts])
+        notes = (f'the path starts {detour:.3f} m from the ball: it rolls to the first point '
+                 'first',)
     else:
         pts = np.vstack([xy, pts[1:]])
     planning_robot = robot
@@ -175,9 +178,8 @@ def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotPar
     plan = plan_waypoints(pts, planning_robot, q0 / np.linalg.norm(q0), qf, options)
     if planning_robot is not robot:
         plan = replace(plan, robot=robot)   # executed (and clipped) with the real limits
-    if detour > START_SNAP:
-        plan = replace(plan, notes=(f'the path starts {detour:.3f} m from the ball: it rolls '
-                                    'to the first point first',) + plan.notes)
+    if notes:
+        plan = replace(plan, notes=notes + plan.notes)
     return plan, pts[-1].copy()
 
 
@@ -188,7 +190,6 @@ class Execution:
         self.source = Source.NONE
         self.run: Run | None = None
         self.ramp: Ramp | None = None
-        self.robot: RobotParams | None = None
         self.last = np.zeros(3)
         self.feedback: Feedback | None = None
         self.tracker: Tracker | None = None
@@ -199,6 +200,11 @@ class Execution:
     def plan(self) -> Plan | None:
         """The plan being followed (None while holding, ramping or idle)."""
         return self.run.plan if self.run is not None and self.source == Source.PLAN else None
+
+    @property
+    def robot(self) -> RobotParams | None:
+        """The robot of the latest plan (its limits hold for the stop ramp too)."""
+        return self.run.plan.robot if self.run is not None else None
 
     @property
     def moving(self) -> bool:
@@ -225,7 +231,7 @@ class Execution:
         The time the plan is ready, so the first command samples the plan at its start however
         long planning took.
         """
-        self.run, self.robot, self.ramp, self.feedback = run, run.plan.robot, None, feedback
+        self.run, self.ramp, self.feedback = run, None, feedback
         self.tracker = Tracker(run.plan, run.t0, feedback.dt, feedback.gains) if feedback \
             else None
         self.rest = RestAverage()

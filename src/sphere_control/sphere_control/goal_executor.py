@@ -484,7 +484,7 @@ class GoalExecutor:
             self._emit(Log('warning', 'odometry lost: no longer holding the ball at the goal'))
         command, outcome = ex.command(now, self.measurement())
         record = self.current
-        if record is not None and record.phase == Phase.CANCELING and ex.ramp is None:
+        if record is not None and record.phase == Phase.CANCELING and ex.source != Source.RAMP:
             self._end(record, GoalState.CANCELED, f'{record.cancel_reason}: ball brought to '
                       'rest', level='info')
         elif record is not None and record.phase == Phase.PLAN and outcome is not None:

@@ -27,7 +27,7 @@ from sphere_control.control_law import aligned_rotation, roll_angular_velocity
 from sphere_control.control_law import roll_momentum, RollJets, spin_momentum
 from sphere_control.curves.ball import BallCurve
 from sphere_control.curves.plane import PlanePath
-from sphere_control.motor import rotor_speeds, voltage_terms
+from sphere_control.motor import voltage_terms
 from sphere_control.timing import DurationBound, min_duration, Profile
 
 Vec = NDArray[np.float64]
@@ -202,7 +202,7 @@ class Plan:
             om[sel], dom[sel], k[sel], dk[sel] = st.omega, st.domega, st.momentum, st.dmomentum
             speed[sel] = st.speed
             names[sel] = phase.kind
-        w = rotor_speeds(self.robot, k)
+        w = self.robot.rotor_speeds(k)
         a, b = voltage_terms(self.robot, k, dk, dom, self.motor_law)
         return PlanTable(t, names, pos, quat, om, k, dk, w, a + b, dom, speed)
 
@@ -227,7 +227,7 @@ def _bound_at(robot: RobotParams, unit: Phase, t: Vec, law: str
     """
     st = unit.state(robot, t)
     a, b = voltage_terms(robot, st.momentum, st.dmomentum, st.domega, law)
-    w = rotor_speeds(robot, st.momentum)
+    w = robot.rotor_speeds(st.momentum)
     return (min_duration(w, a, b, st.speed, robot.rotor_speed_limit, robot.voltage_limit,
                          robot.speed_limit), w, a, b, st.speed)
 

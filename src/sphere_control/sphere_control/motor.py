@@ -4,7 +4,7 @@ Symbols: ``N`` (3, 3) rotor axes as rows n_k; ``i`` rotor axial inertia [kg m^2]
 ``c_u`` [N m/V], ``c_v`` [N m s]; ``K`` gyrostatic momentum [N m s] (body axes);
 ``Omega'`` body angular acceleration [rad/s^2].
 
-- Rotor speeds: K = i N^T omega, so omega = N^-T K / i [rad/s].
+- Rotor speeds: K = i N^T omega, so omega = N^-T K / i [rad/s] (RobotParams.rotor_speeds).
 - Paper's law (Sec. 3, remark; N^-1 corrected to N^-T): u = c_u^-1 N^-T (K' + (c_v / i) K).
 - Exact law (from the kinetic energy (2.4): the rotor's axial momentum is
   i (omega_k + (n_k, Omega))): u = c_u^-1 [N^-T (K' + (c_v / i) K) + i N Omega'].
@@ -20,11 +20,6 @@ from sphere_common.robot import RobotParams
 Vec = NDArray[np.float64]
 
 MOTOR_LAWS = ('exact', 'paper')
-
-
-def rotor_speeds(robot: RobotParams, momentum: Vec) -> Vec:
-    """Omega = N^-T K / i for K of shape (n, 3); returns (n, 3) [rad/s]."""
-    return robot.rotor_speeds(momentum)
 
 
 def voltage_terms(robot: RobotParams, momentum: Vec, dmomentum: Vec, domega: Vec,

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import maximum_filter1d
 
 from sphere_common.robot import RobotParams
-from sphere_control.motor import rotor_speeds, voltage_terms
+from sphere_control.motor import voltage_terms
 from sphere_control.numerics import smallest_positive_root, smallest_positive_roots, TINY
 
 Vec = NDArray[np.float64]
@@ -126,7 +126,7 @@ def coefficients(robot: RobotParams, phase, motor_law: str, grid: int = GRID) ->
     s2 = replace(phase, profile=_Probe(sign * p, 0.0, sign)).state(robot, p)
     b, c = voltage_terms(robot, s1.momentum, s1.dmomentum, s1.domega, motor_law)
     a, _ = voltage_terms(robot, s2.momentum, s2.dmomentum, s2.domega, motor_law)
-    return Coefficients(p, rotor_speeds(robot, s1.momentum), a, b, c, np.abs(s1.speed))
+    return Coefficients(p, robot.rotor_speeds(s1.momentum), a, b, c, np.abs(s1.speed))
 
 
 @dataclass(frozen=True)
@@ -379,7 +379,7 @@ def loads(robot: RobotParams, phase, motor_law: str, law: TimedLaw) -> tuple[Vec
     st = timed.state(robot, t)
     a, b = voltage_terms(robot, st.momentum, st.dmomentum, st.domega, motor_law)
     load = np.abs(a + b).max(axis=1) / robot.voltage_limit
-    load = np.maximum(load, np.abs(rotor_speeds(robot, st.momentum)).max(axis=1)
+    load = np.maximum(load, np.abs(robot.rotor_speeds(st.momentum)).max(axis=1)
                       / robot.rotor_speed_limit)
     if robot.speed_limit > 0:
         load = np.maximum(load, st.speed / robot.speed_limit)

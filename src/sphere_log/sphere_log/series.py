@@ -22,7 +22,7 @@ Topics are matched by their last name component, so namespaced robots work
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -165,6 +165,16 @@ def _stamp(header) -> float:
     return header.stamp.sec + 1e-9 * header.stamp.nanosec
 
 
+@dataclass
+class Recording:
+    """A bag read once: the whole run's series, every planned path, the goals' spans."""
+
+    path: Path
+    series: Series                          #: the whole bag, drawn against its last plan
+    plans: list[tuple[float, Arr, Arr]]     #: (stamp, xy, per-pose times) of each plan
+    spans: list[GoalSpan]
+
+
 def from_bag(path: str | Path, robot=None, goal: int | None = None,
              window: tuple[float, float] | None = None) -> Series:
     """Return the series of a recorded run (see the module docstring for the topics used).
@@ -174,6 +184,31 @@ def from_bag(path: str | Path, robot=None, goal: int | None = None,
     :param window: (start, end) [s] on the odometry's clock, when no goal is given.
     :raises SphereError: for a goal the bag does not hold, or an empty window.
     """
+    return select(read_bag(path, robot), goal, window)
+
+
+def select(rec: Recording, goal: int | None = None,
+           window: tuple[float, float] | None = None) -> Series:
+    """Return the part of a recording :func:`from_bag` describes (the recording is kept)."""
+    spans = rec.spans
+    s = replace(rec.series, notes=dict(rec.series.notes, goals=spans))
+    if goal is not None or (window is None and spans):
+        chosen = [g for g in spans if g.goal_id == goal] if goal is not None else spans[-1:]
+        if not chosen:
+            raise SphereError(f'{rec.path}: no goal {goal} in goal_status (the bag has '
+                              + (', '.join(str(g.goal_id) for g in spans) or 'none') + ')')
+        window = (chosen[0].start, chosen[0].end)
+        s.title += f', goal {chosen[0].goal_id} ({chosen[0].state})'
+    s.plan_xy, plan_pose_t = _plan_in(rec.plans, window)
+    if plan_pose_t is not None and np.all(np.diff(plan_pose_t) > 0):
+        s.notes['plan_pose_t'] = plan_pose_t
+    if window is not None:
+        _crop(s, *window)
+    return s
+
+
+def read_bag(path: str | Path, robot=None) -> Recording:
+    """Read a recorded run once (see the module docstring for the topics used)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     from sphere_common.errors import BagError
@@ -236,21 +271,8 @@ def from_bag(path: str | Path, robot=None, goal: int | None = None,
                         continue
     if not odom_t:
         raise SphereError(f'{path}: no odom (nav_msgs/Odometry) messages to plot')
-    spans = goal_spans(reports, max(odom_t))
-    title = str(Path(path).name)
-    if goal is not None or (window is None and spans):
-        chosen = [g for g in spans if g.goal_id == goal] if goal is not None else spans[-1:]
-        if not chosen:
-            raise SphereError(f'{path}: no goal {goal} in goal_status (the bag has '
-                              + (', '.join(str(g.goal_id) for g in spans) or 'none') + ')')
-        window = (chosen[0].start, chosen[0].end)
-        title += f', goal {chosen[0].goal_id} ({chosen[0].state})'
-    plan_xy, plan_pose_t = _plan_in(plans, window)
-    s = Series(title=title, plan_xy=plan_xy, t=np.array(odom_t),
-               xy=np.array(xy), quat=np.array(quat))
-    s.notes['goals'] = spans
-    if plan_pose_t is not None and np.all(np.diff(plan_pose_t) > 0):
-        s.notes['plan_pose_t'] = plan_pose_t
+    s = Series(title=str(Path(path).name), t=np.array(odom_t), xy=np.array(xy),
+               quat=np.array(quat))
     order = np.argsort(s.t, kind='stable')
     s.t, s.xy, s.quat = s.t[order], s.xy[order], s.quat[order]
     log = np.array(odom_log)[order]
@@ -274,9 +296,7 @@ def from_bag(path: str | Path, robot=None, goal: int | None = None,
         if s.plan_w is not None:
             s.plan_k = robot.momentum(s.plan_w)
             s.plan_t = s.plan_w_t
-    if window is not None:
-        _crop(s, *window)
-    return s
+    return Recording(Path(path), s, plans, goal_spans(reports, max(odom_t)))
 
 
 def _plan_in(plans: list[tuple[float, Arr, Arr]], window: tuple[float, float] | None

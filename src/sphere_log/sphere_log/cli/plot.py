@@ -72,13 +72,13 @@ def _plot_bag(args: argparse.Namespace, robot) -> None:
     if args.goal and args.window:
         raise SphereError('--goal and --window exclude each other')
     window = _window(args.window)
+    recording = series.read_bag(args.bag, robot)
     if args.goal == 'all':
-        spans = series.from_bag(args.bag, robot, window=window).notes['goals']
-        if not spans:
+        if not recording.spans:
             raise SphereError(f'{args.bag}: no goal_status in the bag: --goal all needs it')
         out = Path(args.out)
-        for span in spans:
-            data = series.from_bag(args.bag, robot, goal=span.goal_id)
+        for span in recording.spans:
+            data = series.select(recording, goal=span.goal_id)
             name = out.with_name(f'{out.stem}_goal{span.goal_id}{out.suffix}')
             figures.render(args.kind, data, str(name), args.title)
             print(f'sphere_plot: {span.describe()} -> {name}')
@@ -87,7 +87,7 @@ def _plot_bag(args: argparse.Namespace, robot) -> None:
         goal = int(args.goal) if args.goal else None
     except ValueError:
         raise SphereError(f'--goal must be a goal id or all, got {args.goal!r}') from None
-    data = series.from_bag(args.bag, robot, goal=goal, window=window)
+    data = series.select(recording, goal=goal, window=window)
     for span in data.notes['goals']:
         print(f'sphere_plot: {span.describe()}')
     figures.render(args.kind, data, args.out, args.title)
