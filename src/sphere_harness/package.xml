@@ -15,6 +15,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <!-- the Foxglove client of the live-view tests and benchmark (PyPI: websockets) -->
   <exec_depend>python3-websockets</exec_depend>
+  <exec_depend>python3-protobuf</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

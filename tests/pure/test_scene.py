@@ -13,8 +13,8 @@ import pytest
 from sphere_common.errors import ParameterError
 from sphere_common.rotations import quat_to_matrix
 from sphere_log.topic_filter import TopicFilter
-from sphere_viz import layout, scene
-from sphere_viz.channels import DERIVED
+from sphere_viz import layout, scene, typed
+from sphere_viz.channels import PLOTS
 from sphere_viz.client_health import ClientHealth
 from sphere_viz.relay import clock_ns, log_times, RelayCounts
 
@@ -257,7 +257,7 @@ def test_layout_file_is_the_generated_one_and_names_real_topics():
     for panel in panels:
         for series in panel['config'].get('paths', []):
             topic = series['value'].split('.')[0]
-            assert topic in DERIVED or topic in stack_topics, topic
+            assert topic in PLOTS or topic in typed.TYPED or topic in stack_topics, topic
     three_d = next(p for p in panels if p['panelType'] == 'ThreeDee')
     assert set(three_d['config']['topics']) >= {scene.BALL_TOPIC, scene.FLOOR_TOPIC}
     assert three_d['config']['followTf'] == 'base_link'
@@ -342,3 +342,45 @@ def test_subscriptions_come_from_the_sdk_server_listener():
         server.stop()
         for channel in channels:
             channel.close()
+
+
+def test_typed_messages_decode_back_to_the_scene_by_the_sdks_schemas():
+    """Scene dict -> the SDK's typed message -> protobuf bytes -> Google's decoder -> the dict.
+
+    The decoder is built from the FileDescriptorSet the SDK ships for the channel's schema (what
+    a client gets in the advertisement); every field the scene sets comes back to the last
+    digit, and the channel types are the SDK's.
+    """
+    from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
+    from sphere_harness.foxglove_client import protobuf_decoder
+
+    s = scene.LiveScene(LOOK, trace_length=600, trace_spacing=0.001)
+    q = RNG.normal(size=4)
+    q /= np.linalg.norm(q)
+    s.on_plan(RNG.normal(size=(40, 2)), np.linspace(0.0, 3.0, 40), 'odom')
+    s.on_rotor_speeds([50.0, -20.0, 5.0])
+    updates = []
+    for k in range(1000):     # long enough that chunks fall out: deletions in an update
+        s.on_odometry(10**9 + k * 10**7, (0.002 * k, 0.0, 0.15), q, 'odom', 'base_link')
+        updates.append(s.floor(full=False))
+    floor = next(u for u in updates if u is not None and u['deletions'])
+    messages = {scene.TRANSFORM_TOPIC: s.transform(), scene.BALL_TOPIC: s.ball(),
+                scene.FLOOR_TOPIC: s.floor(full=True)}
+    assert typed.TYPED[scene.TRANSFORM_TOPIC][0] is FrameTransformChannel
+    assert typed.TYPED[scene.BALL_TOPIC][0] is SceneUpdateChannel
+    for topic, d in [*messages.items(), (scene.FLOOR_TOPIC, floor)]:
+        message = typed.TYPED[topic][1](d)
+        schema = type(message).get_schema()
+        decoded = protobuf_decoder(schema.name, schema.data)(message.encode())
+        assert _subset(d, decoded), (topic, d, decoded)
+
+
+def _subset(want, got):
+    """Every key of ``want`` in ``got`` with an equal value (``got`` may have more keys)."""
+    if isinstance(want, dict):
+        return isinstance(got, dict) and all(k in got and _subset(v, got[k])
+                                             for k, v in want.items())
+    if isinstance(want, list):
+        return isinstance(got, list) and len(want) == len(got) and all(
+            _subset(a, b) for a, b in zip(want, got))
+    return want == got

@@ -84,12 +84,19 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
     assert client.wait(lambda: all(t in client.channels for t in wanted), 60, spin), \
         (sorted(client.channels), bridge.output()[-3000:])
     client.subscribe(*wanted)
+    # the scene on the SDK's typed channels: protobuf with the SDK's schemas
+    for topic, name in ((scene.TRANSFORM_TOPIC, 'foxglove.FrameTransform'),
+                        (scene.BALL_TOPIC, 'foxglove.SceneUpdate'),
+                        (scene.FLOOR_TOPIC, 'foxglove.SceneUpdate')):
+        adv = client.channels[topic]
+        assert (adv['encoding'], adv['schemaEncoding'], adv['schemaName']) == (
+            'protobuf', 'protobuf', name), adv
 
     def traced():     # the last floor update has a trace chunk of some length
         floors = client.messages.get(scene.FLOOR_TOPIC)
-        return bool(floors) and any(
-            len(e['lines'][0]['points']) > 10 for e in json.loads(floors[-1][1])['entities']
-            if e['id'].startswith('trace/'))
+        last = client.decoded(scene.FLOOR_TOPIC, last=1)[0]['entities'] if floors else []
+        return any(len(e['lines'][0]['points']) > 10 for e in last
+                   if e['id'].startswith('trace/'))
 
     def done():
         return planner_values(diags)[0].get('state') == 'succeeded' and \
@@ -132,7 +139,7 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
     assert matched > 30
 
     # the ball's frame: the odometry's pose at the odometry's stamp, to the last digit
-    transforms = client.json_messages(scene.TRANSFORM_TOPIC)
+    transforms = client.decoded(scene.TRANSFORM_TOPIC)
     checked = 0
     for tf in transforms:
         ros = by_stamp.get(tf['timestamp']['sec'] * 10**9 + tf['timestamp']['nsec'])
@@ -146,7 +153,7 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
     assert checked > 5
 
     # the ball: a sphere of radius R in base_link, the body axes, the rotor axes and bars
-    ball = client.json_messages(scene.BALL_TOPIC)[-1]['entities'][0]
+    ball = client.decoded(scene.BALL_TOPIC)[-1]['entities'][0]
     radius = ROBOT['radius']
     assert (ball['frame_id'], ball['frame_locked']) == ('base_link', True)
     assert ball['spheres'][0]['size'] == {'x': 2 * radius, 'y': 2 * radius, 'z': 2 * radius}
@@ -158,7 +165,7 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
                                    atol=1e-12)
 
     # the floor: the planned path as the planner published it, the trace on the floor
-    floor = {e['id']: e for m in client.json_messages(scene.FLOOR_TOPIC) for e in m['entities']}
+    floor = {e['id']: e for m in client.decoded(scene.FLOOR_TOPIC) for e in m['entities']}
     path_pts = np.array([[pt['x'], pt['y']] for pt in floor['planned_path']['lines'][0]['points']])
     np.testing.assert_array_equal(path_pts, [[p.pose.position.x, p.pose.position.y]
                                              for p in planned[-1].poses])

@@ -3,6 +3,8 @@
 Written from the protocol (server -> client text ops ``serverInfo``, ``advertise``,
 ``unadvertise``, ``status``; binary op 1 "message data": uint32 subscription id, uint64 log time,
 payload; binary op 2 "time": uint64), with the ``websockets`` package: no code of the SDK.
+Protobuf channels are decoded with Google's ``protobuf`` package from the FileDescriptorSet the
+channel advertised (:func:`protobuf_decoder`), JSON channels with ``json``.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import struct
 import time
 from typing import Any, Callable
 
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.descriptor import FieldDescriptor
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
@@ -110,11 +114,56 @@ class FoxgloveClient:
     def json_messages(self, topic: str) -> list[dict[str, Any]]:
         return [json.loads(data) for _, data in self.messages.get(topic, [])]
 
+    def decoded(self, topic: str, last: int | None = None) -> list[dict[str, Any]]:
+        """Return the topic's messages (the ``last`` ones) as dicts, by its channel's encoding."""
+        channel = self.channels[topic]
+        kept = self.messages.get(topic, [])
+        kept = kept[-last:] if last else kept
+        if channel['encoding'] == 'json':
+            return [json.loads(data) for _, data in kept]
+        if channel['encoding'] != 'protobuf':
+            raise ValueError(f'{topic}: no decoder here for {channel["encoding"]!r}')
+        decode = protobuf_decoder(channel['schemaName'], base64.b64decode(channel['schema']))
+        return [decode(data) for _, data in kept]
+
     def close(self) -> None:
         try:
             self._stack.close()
         except ConnectionClosed:
             pass
+
+
+#: well-known protobuf times in Foxglove's JSON form
+_TIMES = ('google.protobuf.Timestamp', 'google.protobuf.Duration')
+
+
+def protobuf_decoder(schema_name: str,
+                     file_descriptor_set: bytes) -> Callable[[bytes], dict[str, Any]]:
+    """Return a decoder of ``schema_name`` messages to dicts in Foxglove's JSON form.
+
+    Every field is present (defaults included), enums are their numbers, and times are
+    ``{sec, nsec}`` as in the JSON form of Foxglove's schemas.
+    """
+    pool = descriptor_pool.DescriptorPool()
+    files = descriptor_pb2.FileDescriptorSet.FromString(file_descriptor_set)
+    for f in files.file:
+        pool.Add(f)
+    cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema_name))
+
+    def plain(msg: Any) -> dict[str, Any]:
+        if msg.DESCRIPTOR.full_name in _TIMES:
+            return {'sec': msg.seconds, 'nsec': msg.nanos}
+        out: dict[str, Any] = {}
+        for field in msg.DESCRIPTOR.fields:
+            value = getattr(msg, field.name)
+            message = field.type == FieldDescriptor.TYPE_MESSAGE
+            if field.is_repeated:
+                out[field.name] = [plain(v) for v in value] if message else list(value)
+            else:
+                out[field.name] = plain(value) if message else value
+        return out
+
+    return lambda data: plain(cls.FromString(data))
 
 
 def _masked_text_frame(text: str) -> bytes:

@@ -13,7 +13,9 @@ Scene: the raw messages of ``odom``, ``planned_path``, ``joint_states`` and
 ``rotor_voltage_controller/commands`` (read by the same reader thread, relayed or not) are
 deserialised and feed :class:`sphere_viz.scene.LiveScene`; timers send the ball, its transform
 and the plot channels at ``scene_rate_hz`` and the floor (trace, plan) at ``floor_rate_hz`` when
-it changed.
+it changed. The ball, its frame and the floor go out on the SDK's typed channels
+(``FrameTransformChannel``, ``SceneUpdateChannel``: protobuf with the SDK's schemas, converted
+by :mod:`sphere_viz.typed`); the two plot channels are JSON.
 
 The server never waits for a client: a slow one loses its oldest messages (counted on
 /diagnostics), one that disconnects or sends garbage is the SDK's to drop.
@@ -51,10 +53,11 @@ from sphere_log.schema import definition
 from sphere_log.topic_filter import TopicFilter
 from sphere_viz import ros_conversions as conv
 from sphere_viz import scene
-from sphere_viz.channels import DERIVED
+from sphere_viz.channels import PLOTS
 from sphere_viz.client_health import ClientHealth, SubscriptionListener
 from sphere_viz.priority import lower_priority
 from sphere_viz.relay import clock_ns, CLOCK_TOPIC, log_times, RelayCounts
+from sphere_viz.typed import TYPED
 from sphere_viz.viz_params import BRIDGE_TABLE, NODE_NAME
 
 DESCRIPTION = """\
@@ -122,8 +125,14 @@ class BridgeNode(Node):
         self.port = self.server.port
         self.get_logger().info(f'Foxglove WebSocket server on ws://{v["address"]}:{self.port} '
                                f'(open it in the app as ws://localhost:{self.port})')
-        self.derived: dict[str, Channel] = {}
-        for topic, (name, schema) in DERIVED.items():
+        # the scene on the SDK's typed channels (protobuf, the SDK's schemas); the plots on
+        # JSON channels of this project's types
+        self.derived: dict[str, Any] = {}
+        self.convert: dict[str, Any] = {}
+        for topic, (channel_type, convert) in TYPED.items():
+            self.derived[topic] = channel_type(topic, context=self.context_fg)
+            self.convert[topic] = convert
+        for topic, (name, schema) in PLOTS.items():
             self.derived[topic] = Channel(
                 topic, context=self.context_fg, message_encoding='json',
                 schema=Schema(name=name, encoding='jsonschema',
@@ -276,7 +285,9 @@ class BridgeNode(Node):
 
     def _send(self, topic: str, message: dict | None) -> None:
         if message is not None:
-            self.derived[topic].log(message, log_time=_ns(message))
+            convert = self.convert.get(topic)
+            self.derived[topic].log(message if convert is None else convert(message),
+                                    log_time=_ns(message))
 
     def publish_scene(self) -> None:
         """Send the ball, its transform and the plot channels (built only for a listener)."""

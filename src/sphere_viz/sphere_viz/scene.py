@@ -1,7 +1,8 @@
-"""The live 3D scene of the ball, its plan and its rotors, as Foxglove messages in JSON (pure).
+"""The live 3D scene of the ball, its plan and its rotors, as Foxglove messages (pure).
 
-What the bridge draws (Foxglove's well-known schemas, JSON encoded so that any client decodes
-them without a protobuf library):
+What the bridge draws, described here in the JSON form of Foxglove's well-known schemas (plain
+dicts; :mod:`sphere_viz.typed` turns them into the SDK's typed messages, which the bridge sends
+protobuf encoded on the SDK's typed channels):
 
 - ``foxglove.FrameTransform`` ``odom`` -> ``base_link``: the ball centre (x, y, R) and the
   shell's orientation from the odometry, so whatever is drawn in ``base_link`` turns with the
@@ -46,6 +47,9 @@ ROTOR_AXIS_COLOUR = (0.55, 0.55, 0.6, 1.0)
 BALL_COLOUR = (0.35, 0.6, 0.9, 0.25)
 TRACE_COLOUR = (0.95, 0.55, 0.1, 1.0)
 PLAN_COLOUR = (0.3, 0.85, 0.95, 0.8)
+#: The primitive lists of a foxglove.SceneEntity.
+PRIMITIVE_KINDS = ('arrows', 'cubes', 'spheres', 'cylinders', 'lines', 'triangles', 'texts',
+                   'models')
 #: Trace points per floor entity: the floor's updates cost what one chunk costs.
 TRACE_CHUNK = 250
 
@@ -118,8 +122,7 @@ def entity(t_ns: int, frame: str, name: str, frame_locked: bool = False,
     out: dict[str, Any] = {'timestamp': stamp(t_ns), 'frame_id': frame, 'id': name,
                            'lifetime': {'sec': 0, 'nsec': 0}, 'frame_locked': frame_locked,
                            'metadata': []}
-    for kind in ('arrows', 'cubes', 'spheres', 'cylinders', 'lines', 'triangles', 'texts',
-                 'models'):
+    for kind in PRIMITIVE_KINDS:
         out[kind] = primitives.get(kind, [])
     return out
 
