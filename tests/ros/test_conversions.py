@@ -6,9 +6,12 @@ boundary the topics form), through CDR bytes too.
 
 from nav_msgs.msg import Odometry, Path
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from sphere_common.errors import PlanningError
 from sphere_common.robot import RobotParams
 from sphere_control import ros_conversions as planner
 from sphere_control.planning import plan_waypoints
@@ -57,11 +60,46 @@ def test_odometry_reading_round_trip_and_the_planners_view(sphere_robot: RobotPa
         np.testing.assert_array_equal(seen.quat, reading.quat)
         np.testing.assert_array_equal(seen.omega, reading.omega)
         assert seen.t == 7.25 and seen.received == 1.0
+        # the planner's reader of the raw bytes: the same measurement, field for field
+        raw, stamp = planner.odometry_from_cdr(serialize_message(msg), received=1.0, now=99.0)
+        assert stamp == 7.25 and _same(raw, seen)
     # a noiseless reading is the state's own: the centre above the contact point, |v| = R |Omega
     # horizontal| (no slip)
     exact = read_odometry(sphere_robot, y)
     np.testing.assert_allclose(exact.position, [0.4, -0.3, sphere_robot.radius])
     assert np.linalg.norm(exact.velocity) > 0
+
+
+def _same(a, b) -> bool:
+    for name in a.__dataclass_fields__:
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        else:
+            assert x == y, (name, x, y)
+    return True
+
+
+def test_odometry_cdr_reader_on_every_alignment():
+    """Frame ids of every length mod 8 (all alignments), odd covariances, a stamp of 0."""
+    rng = np.random.default_rng(17)
+    for k in range(16):
+        msg = Odometry()
+        msg.header.frame_id, msg.child_frame_id = 'o' * k, 'b' * (3 * k % 11)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = (0, 0) if k == 3 else (k, 123456789)
+        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+        p.x, p.y, p.z = rng.normal(size=3)
+        o.w, o.x, o.y, o.z = rng.normal(size=4)
+        t = msg.twist.twist
+        t.linear.x, t.linear.y, t.linear.z = rng.normal(size=3)
+        t.angular.x, t.angular.y, t.angular.z = rng.normal(size=3)
+        msg.pose.covariance = list(rng.uniform(0, 1e-4, 36))
+        msg.twist.covariance = list(rng.uniform(0, 1e-4, 36)) if k % 4 else [np.nan] * 36
+        want = planner.odometry_from_msg(msg, received=2.0, now=5.0)
+        got, stamp = planner.odometry_from_cdr(serialize_message(msg), received=2.0, now=5.0)
+        assert _same(got, want) and stamp == planner.seconds_from_stamp(msg.header.stamp)
+    with pytest.raises(PlanningError, match='odom'):
+        planner.odometry_from_cdr(serialize_message(msg)[:100], 0.0, 0.0)
 
 
 def test_planned_trajectory_read_by_the_simulator(sphere_robot):
@@ -86,6 +124,17 @@ def test_commands_read_by_the_simulator():
     msg = planner.command_to_msg(values)
     np.testing.assert_array_equal(sim.command_from_msg(msg.data, 3, 550.0, 'rotor speed'),
                                   values)
+
+
+def test_serialized_commands_are_the_messages_cdr():
+    """The planner's hand-packed command bytes decode (by rclpy) to the values, any length."""
+    for n in (0, 1, 3, 4, 7):
+        values = RNG.uniform(-500, 500, n)
+        data = planner.command_cdr(values)
+        msg = deserialize_message(data, Float64MultiArray)
+        np.testing.assert_array_equal(msg.data, values)
+        assert (msg.layout.dim, msg.layout.data_offset) == ([], 0)
+        assert len(data) == len(serialize_message(planner.command_to_msg(values)))
 
 
 def test_planned_path_and_pose_round_trips(sphere_robot):

@@ -134,7 +134,9 @@ def test_follow_path_action(context, executor, processes):
         progress = [f.progress for f in feedback if f.state == 'executing']
         assert len(progress) >= 3 and progress == sorted(progress) and progress[-1] > 0.5
         tracking = [f.tracking_error for f in feedback if math.isfinite(f.tracking_error)]
-        assert tracking and max(tracking) < 0.05
+        assert tracking and max(tracking) < 0.05, [
+            (f.state, round(f.progress, 3), f.distance_to_goal, f.tracking_error)
+            for f in feedback]
         # cancel while executing: the ball is brought to rest, the goal ends canceled
         start = _xy(odoms)
         assert commander.follow_path([start, start + [0.6, 0.0]])

@@ -3,6 +3,13 @@
 SIGINT and SIGTERM become KeyboardInterrupt here (rclpy's own signal handler is turned off), so a
 node's ``on_shutdown()`` still runs with a live context and can publish its last, safe command
 (zero rotor speeds) before the node is destroyed.
+
+Every node spins on rclpy's ``EventsExecutor`` (C++, event queue): the Python
+``SingleThreadedExecutor`` rebuilds its wait set from every entity (subscriptions, timers,
+parameter services, the action server's parts) on each wake-up, hundreds of times a second at
+100 Hz, which was half of a holding planner's CPU and of the simulator's. Work handed over from
+another thread goes through ``executor.create_task`` (thread-safe in both executors), not a
+guard condition, which the EventsExecutor of Jazzy does not take.
 """
 
 from __future__ import annotations
@@ -15,8 +22,8 @@ import threading
 from typing import Callable, Mapping, Sequence
 
 import rclpy
-import rclpy.executors
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
@@ -105,7 +112,7 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     code = 0
     try:
         node = factory()
-        executor = rclpy.executors.SingleThreadedExecutor()
+        executor = EventsExecutor()
         executor.add_node(node)
         # Wake up regularly: on sim time with no /clock nothing else would, and a signal is
         # only handled between waits.

@@ -1,5 +1,10 @@
 """Rotations as unit quaternions and matrices (pure numpy, vectorised over leading axes).
 
+A single quaternion, vector or matrix (no leading axes) takes a scalar path with the same
+formulas: the closed loop's 100 Hz tick calls these on one rotation at a time, where numpy's
+per-call overhead was most of their cost (the batch and single results agree to round-off,
+checked by a test).
+
 Convention (docs/model.md, "Frames and conventions"): ``Q = [alpha | beta | gamma]`` maps
 fixed components to body components. The quaternion ``q = (w, x, y, z)`` used in files and in
 ``nav_msgs/Odometry`` is the rotation taking body components to fixed components, so its matrix
@@ -7,6 +12,8 @@ is ``Q^T``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +42,11 @@ def cross(a: Vec, b: Vec) -> Vec:
 def quat_to_matrix(q: ArrayLike) -> Vec:
     """Rotation matrix of unit quaternion(s) ``(w, x, y, z)``, shape (..., 3, 3)."""
     q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        w, x, y, z = q.tolist()
+        return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     out = np.empty(q.shape[:-1] + (3, 3))
     out[..., 0, 0] = 1 - 2 * (y * y + z * z)
@@ -55,6 +67,8 @@ def matrix_to_quat(m: ArrayLike) -> Vec:
     Uses the numerically stable branch on the largest of the four candidates.
     """
     m = np.asarray(m, dtype=float)
+    if m.shape == (3, 3):
+        return _matrix_to_quat_single(m.tolist())
     shape = m.shape[:-2]
     m = m.reshape(-1, 3, 3)
     tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
@@ -87,10 +101,40 @@ def matrix_to_quat(m: ArrayLike) -> Vec:
     return q.reshape(shape + (4,))
 
 
+def _matrix_to_quat_single(m: list) -> Vec:
+    """:func:`matrix_to_quat` of one matrix (nested lists), the same branches and formulas."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
+    tr = m00 + m11 + m22
+    cand = [tr, m00, m11, m22]
+    k = cand.index(max(cand))
+    if k == 0:
+        t = math.sqrt(1.0 + tr) * 2
+        q = [0.25 * t, (m21 - m12) / t, (m02 - m20) / t, (m10 - m01) / t]
+    elif k == 1:
+        t = math.sqrt(1.0 + m00 - m11 - m22) * 2
+        q = [(m21 - m12) / t, 0.25 * t, (m01 + m10) / t, (m02 + m20) / t]
+    elif k == 2:
+        t = math.sqrt(1.0 + m11 - m00 - m22) * 2
+        q = [(m02 - m20) / t, (m01 + m10) / t, 0.25 * t, (m12 + m21) / t]
+    else:
+        t = math.sqrt(1.0 + m22 - m00 - m11) * 2
+        q = [(m10 - m01) / t, (m02 + m20) / t, (m12 + m21) / t, 0.25 * t]
+    norm = math.sqrt(sum(c * c for c in q))
+    sign = -1.0 if q[0] < 0 else 1.0
+    return np.array([sign * c / norm for c in q])
+
+
 def quat_multiply(p: ArrayLike, q: ArrayLike) -> Vec:
     """Hamilton product p q of quaternions (..., 4)."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
+    if p.ndim == 1 and q.ndim == 1:
+        pw, px, py, pz = p.tolist()
+        qw, qx, qy, qz = q.tolist()
+        return np.array([pw * qw - px * qx - py * qy - pz * qz,
+                         pw * qx + px * qw + py * qz - pz * qy,
+                         pw * qy - px * qz + py * qw + pz * qx,
+                         pw * qz + px * qy - py * qx + pz * qw])
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
     qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.stack([pw * qw - px * qx - py * qy - pz * qz,
@@ -104,18 +148,25 @@ def quat_to_rotvec(q: ArrayLike) -> Vec:
 
     The SO(3) logarithm: q and -q give the same vector; exact down to the smallest angles.
     """
-    q = np.asarray(q, dtype=float)
-    if q[0] < 0:
-        q = -q
-    s = float(np.linalg.norm(q[1:]))
+    w, x, y, z = np.asarray(q, dtype=float).tolist()
+    if w < 0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
     if s < SMALL_SINE:
-        return 2.0 * q[1:]      # 2 atan2(s, w) / s -> 2 / w = 2 to round-off
-    return 2.0 * np.arctan2(s, q[0]) * q[1:] / s
+        return np.array([2.0 * x, 2.0 * y, 2.0 * z])  # 2 atan2(s, w) / s -> 2 / w = 2
+    k = 2.0 * math.atan2(s, w) / s
+    return np.array([k * x, k * y, k * z])
 
 
 def rotvec_to_quat(theta: ArrayLike) -> Vec:
     """Quaternion of the rotation by |theta| about theta/|theta|, for theta (..., 3)."""
     theta = np.asarray(theta, dtype=float)
+    if theta.ndim == 1:
+        tx, ty, tz = theta.tolist()
+        angle = math.sqrt(tx * tx + ty * ty + tz * tz)
+        k = 0.5 - angle ** 2 / 48.0 + angle ** 4 / 3840.0 if angle < 1e-4 \
+            else math.sin(0.5 * angle) / angle
+        return np.array([math.cos(0.5 * angle), k * tx, k * ty, k * tz])
     angle = np.linalg.norm(theta, axis=-1)
     half = 0.5 * angle
     # sin(half)/angle, written so that it stays exact for tiny angles.

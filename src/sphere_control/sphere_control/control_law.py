@@ -31,6 +31,9 @@ from numpy.typing import NDArray
 from sphere_common.rotations import cross
 
 Vec = NDArray[np.float64]
+#: E, the 3x3 identity (read-only).
+EYE3 = np.eye(3)
+EYE3.flags.writeable = False
 _Z = np.array([0.0, 0.0, 1.0])
 
 
@@ -135,4 +138,7 @@ def spin_momentum(inertia: Vec, gamma0: Vec, mu: Vec, mu_dot: Vec) -> tuple[Vec,
 
 def contact_matrix(inertia: Vec, d_mass: float, gamma: Vec) -> Vec:
     """A(gamma) = I + D (E - gamma gamma^T) (2.6), for gamma (3,) or (n, 3)."""
-    return inertia + d_mass * (np.eye(3) - np.einsum('...i,...j->...ij', gamma, gamma))
+    gamma = np.asarray(gamma, dtype=float)
+    outer = np.outer(gamma, gamma) if gamma.ndim == 1 else \
+        np.einsum('...i,...j->...ij', gamma, gamma)
+    return inertia + d_mass * (EYE3 - outer)

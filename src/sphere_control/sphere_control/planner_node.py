@@ -35,7 +35,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from sphere_common import ros_diagnostics
-from sphere_common.errors import SphereError
+from sphere_common.errors import PlanningError, SphereError
 from sphere_common.node_main import run_node
 from sphere_common.robot import robot_from_flat
 from sphere_common.ros_params import declare_table, plain_value
@@ -67,9 +67,10 @@ class PlannerNode(Node):
     It converts messages, calls the executor, publishes the commands a tick returns and turns the
     executor's events into log lines, statuses and action results.
 
-    Planning runs on a :class:`sphere_control.plan_worker.PlanWorker` thread; its result wakes
-    the executor through a guard condition, and the plan starts on the node clock when it is
-    ready. The node clock follows the odometry's time base (:mod:`sphere_control.time_base`).
+    Planning runs on a :class:`sphere_control.plan_worker.PlanWorker` thread; its result is
+    handed to the executor's thread as a task (``executor.create_task``), and the plan starts on
+    the node clock when it is ready. The node clock follows the odometry's time base
+    (:mod:`sphere_control.time_base`).
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -122,7 +123,7 @@ class PlannerNode(Node):
                                               use_default_callbacks=False)
         self.create_subscription(Path, 'goal_path', self.on_goal_bytes, reliable, raw=True,
                                  event_callbacks=qos_events())
-        self.create_subscription(Odometry, 'odom', self.on_odom, reliable,
+        self.create_subscription(Odometry, 'odom', self.on_odom, reliable, raw=True,
                                  event_callbacks=qos_events())
         self.create_subscription(JointState, 'joint_states', self.on_joints, reliable,
                                  event_callbacks=qos_events())
@@ -130,7 +131,6 @@ class PlannerNode(Node):
             self, FollowPath, '~/follow_path', execute_callback=self.execute_action,
             goal_callback=lambda request: GoalResponse.ACCEPT,
             cancel_callback=self.cancel_action)
-        self.plan_ready = self.create_guard_condition(self.on_plan_ready)
         # The command tick runs only while there is something to command (a plan, a stop
         # ramp, a held goal, a goal waiting for rest or odometry): an idle planner costs
         # nothing but its subscriptions.
@@ -176,12 +176,15 @@ class PlannerNode(Node):
                             float(values['trajectory_rate_hz']))
 
     # -- inputs -------------------------------------------------------------------------------
-    def on_odom(self, msg: Odometry) -> None:
-        sample = conv.odometry_from_msg(msg, time.monotonic(), self.now_s())
+    def on_odom(self, data: bytes) -> None:
+        now = self.now_s()
+        try:
+            sample, stamp = conv.odometry_from_cdr(data, time.monotonic(), now)
+        except PlanningError as exc:
+            self.get_logger().error(f'odometry dropped: {exc}', throttle_duration_sec=1.0)
+            return
         self.goals.on_odometry(sample)
-        stamp = conv.seconds_from_stamp(msg.header.stamp)
-        if self.goals.clock_problem \
-                or abs(self.now_s() - stamp) > self.param('clock_tolerance'):
+        if self.goals.clock_problem or abs(now - stamp) > self.param('clock_tolerance'):
             self.check_time_base(stamp)
 
     def check_time_base(self, stamp: float) -> None:
@@ -263,10 +266,12 @@ class PlannerNode(Node):
         return CancelResponse.REJECT
 
     def _deliver(self, token: int, result: Any) -> None:
-        """Planning thread: keep the result and wake the executor."""
+        """Planning thread: keep the result and hand the start to the executor's thread."""
         with self._ready_lock:
             self._ready = (token, result)
-        self.plan_ready.trigger()
+        executor = self.executor
+        if executor is not None:        # (a node driven by hand calls on_plan_ready itself)
+            executor.create_task(self.on_plan_ready)
 
     def on_plan_ready(self) -> None:
         """Start the plan that is ready and send its first command at once (executor thread).
@@ -352,8 +357,11 @@ class PlannerNode(Node):
         command = self.goals.tick(self.now_s(), time.monotonic(), self.param('odom_timeout'))
         if command is not None:
             speeds, volts = command
-            self.speed_pub.publish(conv.command_to_msg(speeds))
-            self.volt_pub.publish(conv.command_to_msg(volts))
+            # (as serialized bytes: the message's conversion was a third of a tick; a command
+            # stream nobody reads is not sent: the simulator reads one of the two)
+            for pub, values in ((self.speed_pub, speeds), (self.volt_pub, volts)):
+                if pub.get_subscription_count():
+                    pub.publish(conv.command_cdr(values))
         self._ticks += 1
         if self._ticks % self._feedback_every == 0:
             self.publish_feedback()

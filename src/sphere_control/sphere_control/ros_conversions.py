@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import Sequence
 
@@ -21,6 +22,9 @@ from sphere_control.goal_executor import GoalPath, GoalRecord
 from sphere_control.maneuver import PlanTable
 
 Vec = NDArray[np.float64]
+
+#: CDR encapsulation header: plain CDR, little endian.
+CDR_LE = b'\x00\x01\x00\x00'
 
 
 def goal_to_msg(points, frame: str, quat=(1.0, 0.0, 0.0, 0.0),
@@ -118,45 +122,78 @@ def goal_from_cdr(data: bytes) -> GoalPath:
     return GoalPath(frame, pts, quat, stamp)
 
 
-def _std(covariance) -> Vec:
+def _std(covariance) -> list[float]:
     """Return the six standard deviations of a 6x6 row-major covariance (zeros if unusable)."""
-    cov = np.asarray(covariance, dtype=float)
-    if cov.size == 36 and np.all(np.isfinite(cov)):
-        return np.sqrt(np.clip(np.diag(cov.reshape(6, 6)), 0.0, None))
-    return np.zeros(6)
+    cov = [float(c) for c in covariance]
+    if len(cov) == 36 and all(map(math.isfinite, cov)):
+        return [math.sqrt(max(cov[7 * k], 0.0)) for k in range(6)]
+    return [0.0] * 6
 
 
-def _odometry_parts(msg: Odometry) -> tuple[Vec, Vec, float]:
-    """Return (x, y), quaternion (w, x, y, z) and motion of an odometry message.
+def _measurement(stamp: float, p: Sequence[float], q_wxyz: Sequence[float],
+                 v: Sequence[float], w: Sequence[float], pose_covariance, twist_covariance,
+                 received: float, now: float) -> Measurement:
+    """Return the planner's view of one odometry reading (the fields of nav_msgs/Odometry).
 
-    The motion is |v| + |omega| less what the twist covariance explains
-    (:func:`sphere_control.feedback.measured_motion`).
+    One conversion for planning and the closed loop: contact point, orientation, Omega in body
+    axes (twist.angular), the motion that decides rest (|v| + |omega| less what the twist
+    covariance explains, :func:`sphere_control.feedback.measured_motion`), its stamp (``now``
+    when it has none), its arrival time on the steady clock, and the position and angle
+    standard deviations of the pose covariance (the averaging at rest needs them).
     """
-    p, o = msg.pose.pose.position, msg.pose.pose.orientation
-    v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    speed, rate = np.linalg.norm([v.x, v.y, v.z]), np.linalg.norm([w.x, w.y, w.z])
-    sigma = _std(msg.twist.covariance)
-    motion = measured_motion(speed, rate, sigma[:3].max(), sigma[3:].max())
-    return np.array([p.x, p.y]), np.array([o.w, o.x, o.y, o.z]), motion
+    twist_sigma = _std(twist_covariance)
+    motion = measured_motion(math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2),
+                             math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2),
+                             max(twist_sigma[:3]), max(twist_sigma[3:]))
+    sigma = _std(pose_covariance)
+    qw, qx, qy, qz = (float(c) for c in q_wxyz)
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    # (a zero or non-finite quaternion stays non-finite: the closed loop then aborts)
+    q = np.array([qw, qx, qy, qz]) / norm if norm > 0 else np.full(4, np.nan)
+    return Measurement(stamp if stamp > 0 else now, np.array([p[0], p[1]], dtype=float), q,
+                       np.array(w, dtype=float), None, motion, max(sigma[:2]), max(sigma[3:]),
+                       received)
 
 
 def odometry_from_msg(msg: Odometry, received: float, now: float) -> Measurement:
-    """Return the planner's view of one odometry message.
+    """Return the planner's view of one odometry message (:func:`_measurement`)."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    return _measurement(seconds_from_stamp(msg.header.stamp), (p.x, p.y, p.z),
+                        (o.w, o.x, o.y, o.z), (v.x, v.y, v.z), (w.x, w.y, w.z),
+                        msg.pose.covariance, msg.twist.covariance, received, now)
 
-    One conversion for planning and the closed loop: contact point, orientation, Omega in body axes
-    (twist.angular), the motion that decides rest (:func:`_odometry_parts`), its stamp (``now``
-    when it has none), its arrival time on the steady clock, and the position and angle standard
-    deviations of the pose covariance (the averaging at rest needs them).
+
+def odometry_from_cdr(data: bytes, received: float, now: float) -> tuple[Measurement, float]:
+    """Return :func:`odometry_from_msg` of a serialized nav_msgs/Odometry, and its stamp [s].
+
+    (The stamp as it is, 0 included: the clock check needs it.)
+
+    The 50-100 Hz odometry read from its bytes: rclpy's conversion to Python objects (two
+    36-element covariances among them) was most of a reading's cost. Layout (CDR, aligned
+    relative to the payload): header (stamp int32 + uint32, frame_id string), child_frame_id
+    string, then 8-byte aligned: position 3, orientation 4, covariance 36, linear 3, angular 3,
+    covariance 36 doubles.
+
+    :raises PlanningError: when the bytes are not a whole nav_msgs/Odometry.
     """
-    xy, q, motion = _odometry_parts(msg)
-    w = msg.twist.twist.angular
-    stamp = seconds_from_stamp(msg.header.stamp)
-    sigma = _std(msg.pose.covariance)
-    norm = np.linalg.norm(q)
-    # (a zero or non-finite quaternion stays non-finite: the closed loop then aborts)
-    q = q / norm if norm > 0 else np.full(4, np.nan)
-    return Measurement(stamp if stamp > 0 else now, xy, q, np.array([w.x, w.y, w.z]), None,
-                       motion, float(sigma[:2].max()), float(sigma[3:].max()), received)
+    buf = bytes(data)
+    if len(buf) < 16 or buf[0] != 0 or buf[1] not in (0, 1):
+        raise PlanningError('odom: not a CDR-encoded message')
+    e = '<' if buf[1] == 1 else '>'
+    try:
+        sec, nsec, size = struct.unpack_from(e + 'iII', buf, 4)
+        pos = 16 + size                                   # after frame_id
+        pos = 4 + -(-(pos - 4) // 4) * 4
+        (size,) = struct.unpack_from(e + 'I', buf, pos)
+        pos += 4 + size                                   # after child_frame_id
+        pos = 4 + -(-(pos - 4) // 8) * 8
+        values = struct.unpack_from(e + '85d', buf, pos)
+    except struct.error as exc:
+        raise PlanningError(f'odom: truncated message ({exc})') from exc
+    stamp = sec + nsec * 1e-9
+    return _measurement(stamp, values[0:3], values[6:7] + values[3:6], values[43:46],
+                        values[46:49], values[7:43], values[49:85], received, now), stamp
 
 
 def rotor_speeds_from_msg(msg, joints: Sequence[str]) -> Vec | None:
@@ -180,6 +217,18 @@ def seconds_from_stamp(stamp) -> float:
 def command_to_msg(values: Sequence[float]) -> Float64MultiArray:
     """Return a forward command; the caller guarantees finite values within limits."""
     return Float64MultiArray(data=[float(v) for v in values])
+
+
+def command_cdr(values: Sequence[float]) -> bytes:
+    """Return a forward command as serialized ``std_msgs/Float64MultiArray`` (CDR, little end).
+
+    What a publisher sends for :func:`command_to_msg` (published as bytes, the message's
+    conversion to C is skipped: the 100 Hz command stream's cost): the encapsulation header,
+    an empty layout (no dimensions, data_offset 0), the data's length and, aligned to 8 bytes
+    from the header's end, the values. The caller guarantees finite values within limits.
+    """
+    n = len(values)
+    return struct.pack(f'<4sIII4x{n}d', CDR_LE, 0, 0, n, *map(float, values))
 
 
 def _duration(t: float) -> Duration:
