@@ -155,3 +155,53 @@ def test_voltage_input_drives_rotors_through_the_motor_law(context, executor):
     finally:
         sim.destroy_node()
         probe.destroy_node()
+
+
+def test_transport_delays_of_odometry_joint_states_and_commands(context, executor):
+    """Odometry and joint states leave their transport delay after their stamp (sim time).
+
+    Each reading stamped t is published at a sim time in [t + delay, t + delay + jitter + one
+    stepping tick] (seen at the publisher: the verdict does not depend on how fast a listener
+    reads); a streamed command takes effect command_delay (+ jitter) after it reached the
+    simulator, on the first physics step at or after that time.
+    """
+    from sphere_sim.sim_node import WALL_TICK
+    delays = {'odom_delay': 0.03, 'joint_states_delay': 0.05, 'command_delay': 0.04}
+    jitter = 0.01
+    sim = make_sim(context, real_time_factor=1.0, delay_jitter=jitter, **delays)
+    probe = rclpy.create_node('probe', context=context)
+    executor.add_node(sim)
+    executor.add_node(probe)
+    published = {'odom': [], 'joint_states': []}
+
+    def recorder(topic, publish):
+        def record(msg):
+            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            published[topic].append(sim.sim.t - t)
+            publish(msg)
+        return record
+    sim.odom_pub.publish = recorder('odom', sim.odom_pub.publish)
+    sim.joint_pub.publish = recorder('joint_states', sim.joint_pub.publish)
+    pub = probe.create_publisher(Float64MultiArray, 'rotor_speed_controller/commands', 10)
+    try:
+        assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and len(
+            published['odom']) > 40 and len(published['joint_states']) > 40, timeout=60)
+        for topic, lags in published.items():
+            delay = delays[f'{topic}_delay']
+            assert min(lags) >= delay - 1e-9, (topic, min(lags))
+            assert max(lags) <= delay + jitter + WALL_TICK + 1e-9, (topic, max(lags))
+            assert max(lags) - min(lags) > 0.2 * jitter       # (jittered)
+        w = [100.0, 0.0, 0.0]
+        pub.publish(Float64MultiArray(data=w))
+        assert spin_until(executor, lambda: len(sim.sim.commands.queue) > 0
+                          or sim.sim.y[12] != 0.0)
+        queued, t_seen = list(sim.sim.commands.queue), sim.sim.t
+        assert queued and sim.sim.y[12] == 0.0, 'the command took effect before its delay'
+        due = queued[0][0]
+        assert due <= t_seen + delays['command_delay'] + jitter + 1e-9
+        assert spin_until(executor, lambda: sim.sim.y[12] == 100.0)
+        # on the first physics step at or after the delivery time
+        assert due - 1e-9 <= sim.sim.last_command <= due + 1e-3 + 1e-9
+    finally:
+        sim.destroy_node()
+        probe.destroy_node()

@@ -10,6 +10,10 @@ Inputs (parameter ``input``):
   timed plan (rotor speeds with their derivatives) joined by Hermite interpolation.
 - ``voltage``: streamed motor voltages, held between updates.
 
+Delay: a streamed command (speeds or voltages) takes effect ``command_delay`` plus a uniform
+0..``delay_jitter`` after it is given (order kept, :class:`sphere_sim.delays.DelayLine`), on the
+physics step at or after that time; a timed plan starts at once.
+
 Watchdog: when streamed commands are older than ``command_timeout``, the rotor speed setpoint
 ramps linearly to zero over ``stop_ramp_time`` (voltages drop to zero), so the ball comes to
 rest; a finished timed plan holds its last point (at rest).
@@ -25,6 +29,7 @@ from numpy.typing import NDArray
 from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
 from sphere_sim.compiled import fixed_step_compiled
+from sphere_sim.delays import DelayLine
 from sphere_sim.dynamics import energy, Floor, kinematics, momentum_fixed, push_jump
 from sphere_sim.dynamics import rest_state, rotation, rotor_jump, SERVO_TIME_CONSTANT, slip
 from sphere_sim.inputs import HermiteSpeeds, reached, SplineVoltages
@@ -50,6 +55,11 @@ class SimSettings:
     #: step with the compiled RK4 (sphere_sim.compiled) between events, else with the Python
     #: RK4 (sphere_sim.integrators.FixedStep, the reference): one loop, two steppers
     compiled: bool = True
+    #: delay before a streamed command takes effect [s], and the width of its uniform jitter
+    command_delay: float = 0.0
+    delay_jitter: float = 0.0
+    #: seed of the jitter's generator
+    delay_seed: int = 0
 
 
 class RealTimeSim:
@@ -72,7 +82,7 @@ class RealTimeSim:
         old = self.settings
         if settings is not None:
             for name in ('input_mode', 'stream_follow', 'servo_time_constant', 'physics_rate_hz',
-                         'compiled'):
+                         'compiled', 'command_delay', 'delay_jitter', 'delay_seed'):
                 if getattr(settings, name) != getattr(old, name):
                     raise SimulationError(f'{name} cannot change while running')
             self.settings = settings
@@ -101,6 +111,9 @@ class RealTimeSim:
         self.pending_pushes = sorted(map(tuple, triples))
         self.model = self._model()
         self.h = 1.0 / s.physics_rate_hz
+        #: streamed commands on their way: (kind, value)
+        self.commands = DelayLine(s.command_delay, s.delay_jitter,
+                                  np.random.default_rng(s.delay_seed))
 
     def _model(self) -> Model:
         s = self.settings
@@ -139,8 +152,15 @@ class RealTimeSim:
         return np.zeros(3) if self.stale else self.held
 
     def command_speeds(self, w: Vec) -> None:
-        """Set a streamed rotor-speed setpoint [rad/s], effective now."""
+        """Set a streamed rotor-speed setpoint [rad/s], effective now (or after the delay)."""
         self._check_stream('speed')
+        w = np.asarray(w, dtype=float).copy()
+        if self.commands.active:
+            self.commands.push(self.t + self.carry, ('speed', w))
+        else:
+            self._apply_speeds(w)
+
+    def _apply_speeds(self, w: Vec) -> None:
         self.trajectory = None
         self.stale = False
         self.last_command = self.t
@@ -149,8 +169,15 @@ class RealTimeSim:
         self.held = np.asarray(w, dtype=float).copy()
 
     def command_voltages(self, u: Vec) -> None:
-        """Set a streamed motor-voltage command [V], held until the next."""
+        """Set a streamed motor-voltage command [V], held until the next (after the delay)."""
         self._check_stream('voltage')
+        u = np.asarray(u, dtype=float).copy()
+        if self.commands.active:
+            self.commands.push(self.t + self.carry, ('voltage', u))
+        else:
+            self._apply_voltages(u)
+
+    def _apply_voltages(self, u: Vec) -> None:
         self.stale = False
         self.last_command = self.t
         self.held = np.asarray(u, dtype=float).copy()
@@ -186,6 +213,8 @@ class RealTimeSim:
         self.carry -= steps * self.h
         done = 0
         while done < steps:
+            for kind, value in self.commands.pop_due(self.t):
+                (self._apply_speeds if kind == 'speed' else self._apply_voltages)(value)
             self._watchdog()
             model, offset, limit = self._segment()
             n = min(steps - done, limit)
@@ -231,6 +260,8 @@ class RealTimeSim:
         limit = 1 << 30
         if self.pending_pushes:
             limit = min(limit, self._steps_to(self.pending_pushes[0][0]))
+        if self.commands.queue:
+            limit = min(limit, self._steps_to(self.commands.next_due()))
         timeout = self.settings.command_timeout
         if self.model.mode == 'voltage':
             u = np.zeros(3) if self.stale else self.held

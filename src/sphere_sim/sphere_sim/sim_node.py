@@ -33,6 +33,7 @@ from sphere_common.node_main import run_node
 from sphere_common.robot import robot_from_flat
 from sphere_common.ros_params import declare_table
 from sphere_sim import ros_conversions as conv
+from sphere_sim.delays import DelayLine
 from sphere_sim.dynamics import Floor, rotation
 from sphere_sim.realtime import RealTimeSim, SimSettings
 from sphere_sim.sensors import read_odometry
@@ -59,7 +60,8 @@ def settings_from(v: dict) -> SimSettings:
     return SimSettings(v['input'], v['stream_follow'], v['servo_time_constant'],
                        v['physics_rate_hz'], v['command_timeout'], v['stop_ramp_time'],
                        v['initial_x'], v['initial_y'], tuple(v['initial_orientation']),
-                       tuple(v['pushes']), v['stepper'] == 'compiled')
+                       tuple(v['pushes']), v['stepper'] == 'compiled', v['command_delay'],
+                       v['delay_jitter'], v['delay_seed'])
 
 
 def floor_from(v: dict) -> Floor:
@@ -78,6 +80,10 @@ class SimNode(Node):
         self.sim = RealTimeSim(self.robot, floor_from(v), settings_from(v))
         self.joints: Sequence[str] = list(v['joints'])
         self.rng = np.random.default_rng(v['noise_seed'])
+        # the readings' transport delays (the commands' is the simulator's own)
+        jitter = np.random.default_rng(v['delay_seed'] + 1)
+        self.odom_line = DelayLine(v['odom_delay'], v['delay_jitter'], jitter)
+        self.joint_line = DelayLine(v['joint_states_delay'], v['delay_jitter'], jitter)
         self.paused = False
         self.problem = ''
         self.trail: list[tuple[float, float, float]] = []
@@ -160,6 +166,8 @@ class SimNode(Node):
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         self.sim.reset()
+        self.odom_line.clear()
+        self.joint_line.clear()
         self.trail.clear()
         self.contact.clear()
         self.next_publish = self.next_marker = self.next_diag = self.next_clock = 0.0
@@ -227,15 +235,18 @@ class SimNode(Node):
                    self.get_parameter('odom_noise_angle').value,
                    self.get_parameter('odom_noise_twist').value)
             reading = read_odometry(self.robot, self.sim.y, self.rng, std)
-            self.odom_pub.publish(conv.odometry_to_msg(reading, t, v['odom_frame'],
-                                                       v['base_frame']))
-            self.joint_pub.publish(conv.joint_state_to_msg(self.joints, self.sim.y,
-                                                           self.sim.motor_torque(), t))
+            self._send(self.odom_line, self.odom_pub, conv.odometry_to_msg(
+                reading, t, v['odom_frame'], v['base_frame']))
+            self._send(self.joint_line, self.joint_pub, conv.joint_state_to_msg(
+                self.joints, self.sim.y, self.sim.motor_torque(), t))
             self.trail.append((self.sim.y[0], self.sim.y[1], 0.0))
             del self.trail[:-2000]
             # contact direction gamma in body axes: the trace the floor leaves on the shell
             self.contact.append(rotation(self.sim.y[2:6])[2].copy())
             del self.contact[:-2000]
+        for line, pub in ((self.odom_line, self.odom_pub), (self.joint_line, self.joint_pub)):
+            for msg in line.pop_due(self.sim.t):
+                pub.publish(msg)
         rate = self.get_parameter('marker_rate_hz').value
         if rate > 0 and self.sim.t + SCHEDULE_SLACK >= self.next_marker:
             self.next_marker = self.sim.t + 1.0 / rate
@@ -248,6 +259,13 @@ class SimNode(Node):
         if self.sim.t + SCHEDULE_SLACK >= self.next_diag or self.problem:
             self.next_diag = self.sim.t + 1.0
             self.publish_diagnostics(t)
+
+    def _send(self, line: DelayLine, pub: Any, msg: Any) -> None:
+        """Publish a reading now, or hold it for its transport delay (sim time)."""
+        if line.active:
+            line.push(self.sim.t, msg)
+        else:
+            pub.publish(msg)
 
     def publish_diagnostics(self, t: float) -> None:
         health = self.sim.health()

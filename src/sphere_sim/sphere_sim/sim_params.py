@@ -73,6 +73,18 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               '[m/s and rad/s]', low=0.0),
     ParamSpec('noise_seed', 0, 'seed of the odometry noise generator (a set restarts the '
               'generator) [-]', kind='integer', low=0),
+    ParamSpec('odom_delay', 0.0, 'transport delay of odom: a reading stamped t is published '
+              'at sim time t + odom_delay (+ jitter) [s]', low=0.0, high=10.0,
+              read_only=True),
+    ParamSpec('joint_states_delay', 0.0, 'transport delay of joint_states, as odom_delay [s]',
+              low=0.0, high=10.0, read_only=True),
+    ParamSpec('command_delay', 0.0, 'delay before a streamed command (speeds or voltages) '
+              'takes effect (+ jitter) [s]', low=0.0, high=10.0, read_only=True),
+    ParamSpec('delay_jitter', 0.0, 'width of a uniform extra delay of each delayed message '
+              '(order kept; with a delay of 0 the jitter alone delays) [s]', low=0.0,
+              high=10.0, read_only=True),
+    ParamSpec('delay_seed', 0, 'seed of the jitter generators [-]', kind='integer', low=0,
+              read_only=True),
     ParamSpec('pushes', (), 'impulsive pushes as triples t, J_x, J_y (sim time [s], impulse '
               'in odom [N s]); set while running, it replaces the pushes still to come and '
               'those whose time has passed are applied at once [-]', kind='double_array'),
