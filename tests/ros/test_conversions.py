@@ -119,6 +119,38 @@ def test_planned_trajectory_read_by_the_simulator(sphere_robot):
     assert dw.shape == w.shape
 
 
+def test_joint_states_cdr_reader_equals_the_message_reader():
+    """Names of every length and order, empty positions, a missing joint, a NaN speed."""
+    from sensor_msgs.msg import JointState
+    rng = np.random.default_rng(5)
+    joints = ['rotor_1', 'rotor_2', 'rotor_3']
+    read = 0
+    for k in range(24):
+        msg = JointState()
+        msg.header.frame_id = 'f' * (k % 9)
+        names = ['x' * (k % 5)] + joints + ['another_joint_' + 'y' * (k % 3)]
+        order = rng.permutation(len(names))
+        msg.name = [names[i] for i in order]
+        if k % 6 == 5:
+            msg.name = msg.name[:-2]                 # (one rotor may be missing)
+        n = len(msg.name)
+        msg.position = [] if k % 2 else list(rng.normal(size=n))
+        msg.velocity = list(rng.normal(0, 300, n))
+        if k % 7 == 3:
+            msg.velocity[n // 2] = float('nan')
+        msg.effort = list(rng.normal(size=n)) if k % 3 else []
+        want = planner.rotor_speeds_from_msg(msg, joints)
+        got = planner.rotor_speeds_from_cdr(serialize_message(msg), joints)
+        if want is None:
+            assert got is None, k
+        else:
+            np.testing.assert_array_equal(got, want)
+            read += 1
+    assert read > 12
+    with pytest.raises(PlanningError, match='joint_states'):
+        planner.rotor_speeds_from_cdr(serialize_message(msg)[:30], joints)
+
+
 def test_commands_read_by_the_simulator():
     values = RNG.uniform(-500, 500, 3)
     msg = planner.command_to_msg(values)

@@ -126,7 +126,7 @@ class PlannerNode(Node):
         self.create_subscription(Odometry, 'odom', self.on_odom, reliable, raw=True,
                                  event_callbacks=qos_events())
         self.create_subscription(JointState, 'joint_states', self.on_joints, reliable,
-                                 event_callbacks=qos_events())
+                                 raw=True, event_callbacks=qos_events())
         self.action_server = ActionServer(
             self, FollowPath, '~/follow_path', execute_callback=self.execute_action,
             goal_callback=lambda request: GoalResponse.ACCEPT,
@@ -211,8 +211,12 @@ class PlannerNode(Node):
                 self.get_logger().info('the planner clock and the odometry stamps agree')
             self.publish_diagnostics()
 
-    def on_joints(self, msg: JointState) -> None:
-        speeds = conv.rotor_speeds_from_msg(msg, self.joints)
+    def on_joints(self, data: bytes) -> None:
+        try:
+            speeds = conv.rotor_speeds_from_cdr(data, self.joints)
+        except PlanningError as exc:
+            self.get_logger().error(f'joint_states dropped: {exc}', throttle_duration_sec=1.0)
+            return
         if speeds is not None:
             self.goals.on_rotor_speeds(speeds)
 

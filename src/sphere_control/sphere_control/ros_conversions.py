@@ -209,6 +209,52 @@ def rotor_speeds_from_msg(msg, joints: Sequence[str]) -> Vec | None:
     return speeds if np.all(np.isfinite(speeds)) else None
 
 
+def rotor_speeds_from_cdr(data: bytes, joints: Sequence[str]) -> Vec | None:
+    """Return :func:`rotor_speeds_from_msg` of a serialized sensor_msgs/JointState.
+
+    Layout (CDR, aligned relative to the payload): header (stamp, frame_id), name (a sequence
+    of strings), then position, velocity and effort (sequences of doubles, 8-byte aligned).
+
+    :raises PlanningError: when the bytes are not a whole sensor_msgs/JointState.
+    """
+    buf = bytes(data)
+    if len(buf) < 16 or buf[0] != 0 or buf[1] not in (0, 1):
+        raise PlanningError('joint_states: not a CDR-encoded message')
+    e = '<' if buf[1] == 1 else '>'
+
+    def align(pos: int, n: int) -> int:
+        return 4 + -(-(pos - 4) // n) * n
+
+    try:
+        (size,) = struct.unpack_from(e + 'I', buf, 12)
+        pos = align(16 + size, 4)
+        (count,) = struct.unpack_from(e + 'I', buf, pos)
+        pos += 4
+        names = []
+        for _ in range(count):
+            pos = align(pos, 4)
+            (size,) = struct.unpack_from(e + 'I', buf, pos)
+            names.append(buf[pos + 4:pos + 3 + size].decode('utf-8', 'replace'))
+            pos += 4 + size
+        arrays = []
+        for _ in range(2):                 # position, velocity
+            pos = align(pos, 4)
+            (n,) = struct.unpack_from(e + 'I', buf, pos)
+            pos += 4
+            if n:
+                pos = align(pos, 8)
+            arrays.append(struct.unpack_from(f'{e}{n}d', buf, pos))
+            pos += 8 * n
+    except struct.error as exc:
+        raise PlanningError(f'joint_states: truncated message ({exc})') from exc
+    try:
+        index = [names.index(j) for j in joints]
+        speeds = np.array([arrays[1][k] for k in index], dtype=float)
+    except (ValueError, IndexError):
+        return None
+    return speeds if np.all(np.isfinite(speeds)) else None
+
+
 def seconds_from_stamp(stamp) -> float:
     """Return a builtin_interfaces/Time as seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec
