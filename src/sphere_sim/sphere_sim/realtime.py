@@ -153,12 +153,7 @@ class RealTimeSim:
 
     def command_speeds(self, w: Vec) -> None:
         """Set a streamed rotor-speed setpoint [rad/s], effective now (or after the delay)."""
-        self._check_stream('speed')
-        w = np.asarray(w, dtype=float).copy()
-        if self.commands.active:
-            self.commands.push(self.t + self.carry, ('speed', w))
-        else:
-            self._apply_speeds(w)
+        self._stream('speed', w)
 
     def _apply_speeds(self, w: Vec) -> None:
         self.trajectory = None
@@ -170,12 +165,19 @@ class RealTimeSim:
 
     def command_voltages(self, u: Vec) -> None:
         """Set a streamed motor-voltage command [V], held until the next (after the delay)."""
-        self._check_stream('voltage')
-        u = np.asarray(u, dtype=float).copy()
+        self._stream('voltage', u)
+
+    def _stream(self, kind: str, value: Vec) -> None:
+        """Apply a streamed command now, or queue it for the command delay."""
+        self._check_stream(kind)
+        value = np.asarray(value, dtype=float).copy()
         if self.commands.active:
-            self.commands.push(self.t + self.carry, ('voltage', u))
+            self.commands.push(self.t + self.carry, (kind, value))
         else:
-            self._apply_voltages(u)
+            self._apply(kind, value)
+
+    def _apply(self, kind: str, value: Vec) -> None:
+        (self._apply_speeds if kind == 'speed' else self._apply_voltages)(value)
 
     def _apply_voltages(self, u: Vec) -> None:
         self.stale = False
@@ -214,7 +216,7 @@ class RealTimeSim:
         done = 0
         while done < steps:
             for kind, value in self.commands.pop_due(self.t):
-                (self._apply_speeds if kind == 'speed' else self._apply_voltages)(value)
+                self._apply(kind, value)
             self._watchdog()
             model, offset, limit = self._segment()
             n = min(steps - done, limit)
