@@ -123,7 +123,9 @@ def estimate_rotor_response(cmd_t: Vec, cmd_u: Vec, meas_t: Vec, meas_w: Vec) ->
 
     delays = np.arange(0.0, DELAY_MAX + 1e-12, DELAY_STEP)
     taus = np.concatenate([[TAU_FLOOR], np.geomspace(0.002, TAU_MAX, 30)])
-    rss = np.array([[float(np.sum(residuals(tau, d) ** 2)) for tau in taus] for d in delays])
+    # (the pieces depend on the delay only: split once per delay of the grid)
+    rss = np.array([[float(np.sum((_predict(pieces, w, t, tau) - w[1:]) ** 2)) for tau in taus]
+                    for pieces in (_pieces(cmd_t, cmd_u, t, d) for d in delays)])
     i, j = np.unravel_index(np.argmin(rss), rss.shape)
     best = (rss[i, j], taus[j], delays[i])
     fit = least_squares(lambda p: residuals(p[0], p[1]), x0=[best[1], best[2]],

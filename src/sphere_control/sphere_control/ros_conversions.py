@@ -64,6 +64,21 @@ def goal_from_msg(msg: Path) -> GoalPath:
 _POSE_MIN_BYTES = 8 + 4 + 1 + 56    # stamp, string length, NUL, position and orientation
 
 
+def _cdr_align(pos: int, n: int) -> int:
+    """Return ``pos`` rounded up to a multiple of ``n`` counted from the payload start."""
+    return 4 + -(-(pos - 4) // n) * n
+
+
+def _cdr_byte_order(buf: bytes, what: str, least: int) -> str:
+    """Return the struct byte order of CDR bytes of at least ``least`` bytes.
+
+    :raises PlanningError: when they are not CDR (named ``what`` in the message).
+    """
+    if len(buf) < least or buf[0] != 0 or buf[1] not in (0, 1):
+        raise PlanningError(f'{what}: not a CDR-encoded message')
+    return '<' if buf[1] == 1 else '>'
+
+
 def goal_from_cdr(data: bytes) -> GoalPath:
     """Return the goal of a serialized nav_msgs/Path (CDR, as a raw subscription delivers it).
 
@@ -75,12 +90,7 @@ def goal_from_cdr(data: bytes) -> GoalPath:
     """
     buf = bytes(data)
     try:
-        if len(buf) < 4 or buf[0] != 0 or buf[1] not in (0, 1):
-            raise PlanningError('goal_path: not a CDR-encoded message')
-        e = '<' if buf[1] == 1 else '>'
-
-        def align(pos: int, n: int) -> int:     # CDR aligns relative to the payload start
-            return 4 + -(-(pos - 4) // n) * n
+        e = _cdr_byte_order(buf, 'goal_path', 4)
 
         def string(pos: int) -> tuple[str, int]:
             (size,) = struct.unpack_from(e + 'I', buf, pos)
@@ -90,8 +100,8 @@ def goal_from_cdr(data: bytes) -> GoalPath:
                 pos + 4 + size
 
         stamp = struct.unpack_from(e + 'iI', buf, 4)
-        frame, pos = string(align(4, 4) + 8)
-        pos = align(pos, 4)
+        frame, pos = string(_cdr_align(4, 4) + 8)
+        pos = _cdr_align(pos, 4)
         (count,) = struct.unpack_from(e + 'I', buf, pos)
         pos += 4
         if count * _POSE_MIN_BYTES > len(buf) - pos:
@@ -100,9 +110,9 @@ def goal_from_cdr(data: bytes) -> GoalPath:
         last = np.empty(7)
         k = 0
         while k < count:
-            start = align(pos, 4)
+            start = _cdr_align(pos, 4)
             (size,) = struct.unpack_from(e + 'I', buf, start + 8)
-            body = align(start + 12 + size, 8)
+            body = _cdr_align(start + 12 + size, 8)
             stride, n = body + 56 - start, count - k
             if k == 1 and n > 8 and start + n * stride <= len(buf):     # (tried once)
                 sizes = np.ndarray((n,), e + 'u4', buf, start + 8, (stride,))
@@ -178,16 +188,12 @@ def odometry_from_cdr(data: bytes, received: float, now: float) -> tuple[Measure
     :raises PlanningError: when the bytes are not a whole nav_msgs/Odometry.
     """
     buf = bytes(data)
-    if len(buf) < 16 or buf[0] != 0 or buf[1] not in (0, 1):
-        raise PlanningError('odom: not a CDR-encoded message')
-    e = '<' if buf[1] == 1 else '>'
+    e = _cdr_byte_order(buf, 'odom', 16)
     try:
         sec, nsec, size = struct.unpack_from(e + 'iII', buf, 4)
-        pos = 16 + size                                   # after frame_id
-        pos = 4 + -(-(pos - 4) // 4) * 4
+        pos = _cdr_align(16 + size, 4)                    # after frame_id
         (size,) = struct.unpack_from(e + 'I', buf, pos)
-        pos += 4 + size                                   # after child_frame_id
-        pos = 4 + -(-(pos - 4) // 8) * 8
+        pos = _cdr_align(pos + 4 + size, 8)               # after child_frame_id
         values = struct.unpack_from(e + '85d', buf, pos)
     except struct.error as exc:
         raise PlanningError(f'odom: truncated message ({exc})') from exc
@@ -218,31 +224,25 @@ def rotor_speeds_from_cdr(data: bytes, joints: Sequence[str]) -> Vec | None:
     :raises PlanningError: when the bytes are not a whole sensor_msgs/JointState.
     """
     buf = bytes(data)
-    if len(buf) < 16 or buf[0] != 0 or buf[1] not in (0, 1):
-        raise PlanningError('joint_states: not a CDR-encoded message')
-    e = '<' if buf[1] == 1 else '>'
-
-    def align(pos: int, n: int) -> int:
-        return 4 + -(-(pos - 4) // n) * n
-
+    e = _cdr_byte_order(buf, 'joint_states', 16)
     try:
         (size,) = struct.unpack_from(e + 'I', buf, 12)
-        pos = align(16 + size, 4)
+        pos = _cdr_align(16 + size, 4)
         (count,) = struct.unpack_from(e + 'I', buf, pos)
         pos += 4
         names = []
         for _ in range(count):
-            pos = align(pos, 4)
+            pos = _cdr_align(pos, 4)
             (size,) = struct.unpack_from(e + 'I', buf, pos)
             names.append(buf[pos + 4:pos + 3 + size].decode('utf-8', 'replace'))
             pos += 4 + size
         arrays = []
         for _ in range(2):                 # position, velocity
-            pos = align(pos, 4)
+            pos = _cdr_align(pos, 4)
             (n,) = struct.unpack_from(e + 'I', buf, pos)
             pos += 4
             if n:
-                pos = align(pos, 8)
+                pos = _cdr_align(pos, 8)
             arrays.append(struct.unpack_from(f'{e}{n}d', buf, pos))
             pos += 8 * n
     except struct.error as exc:
