@@ -1,8 +1,14 @@
 """The Jazzy ``main()`` every node shares: help text, init, spin, safe shutdown.
 
-SIGINT and SIGTERM become KeyboardInterrupt here (rclpy's own signal handler is turned off), so a
-node's ``on_shutdown()`` still runs with a live context and can publish its last, safe command
-(zero rotor speeds) before the node is destroyed.
+SIGINT and SIGTERM end the spin here (rclpy's own signal handler is turned off), so a node's
+``on_shutdown()`` still runs with a live context and can publish its last, safe command (zero
+rotor speeds) before the node is destroyed. While the node spins, a signal only sets a flag the
+spin loop checks between callbacks: an exception raised wherever the main thread happens to be
+would cut a callback in half (seen: the recorder's chunk flush, interrupted after the chunk's
+bytes were taken and before they were written, left a bag whose index named 221 messages and
+whose data held none). A second signal while spinning, or one during start-up, raises
+KeyboardInterrupt (a way out of a callback that hangs); signals during ``on_shutdown()`` are
+noted and nothing more, so that the last command and the bag's summary are written whole.
 
 Every node spins on rclpy's ``EventsExecutor`` (C++, event queue): the Python
 ``SingleThreadedExecutor`` rebuilds its wait set from every entity (subscriptions, timers,
@@ -71,14 +77,20 @@ def help_parser(prog: str, description: str,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
-#: Set by SIGINT/SIGTERM: the spin loop ends even if the KeyboardInterrupt raised with it is
-#: swallowed by library code it lands in (seen under load during the first numba compile).
+#: Set by SIGINT/SIGTERM: the spin loop ends when it sees it (between callbacks), also when a
+#: KeyboardInterrupt raised at start-up is swallowed by library code it lands in (seen under
+#: load during the first numba compile).
 _stop_requested = threading.Event()
+#: What a signal does now: 'raise' (start-up), 'flag' (spinning), 'ignore' (shutting down).
+_signal_mode = 'raise'
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
+def _on_signal(signum: int, frame: object) -> None:
+    """SIGINT/SIGTERM handler (main thread, between two bytecodes of whatever runs there)."""
+    again = _stop_requested.is_set()
     _stop_requested.set()
-    raise KeyboardInterrupt
+    if _signal_mode == 'raise' or (_signal_mode == 'flag' and again):
+        raise KeyboardInterrupt
 
 
 def run_node(factory: Callable[[], Node], prog: str, description: str,
@@ -102,18 +114,23 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     except SphereError as exc:
         print(f'{prog}: error: {exc}', file=sys.stderr)
         return 2
+    global _signal_mode
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     _stop_requested.clear()
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    _signal_mode = 'raise'
+    signal.signal(signal.SIGTERM, _on_signal)
     # explicitly, too: a process started in the background by a non-interactive shell
     # inherits SIGINT ignored, and Python then installs no handler of its own
-    signal.signal(signal.SIGINT, _raise_interrupt)
+    signal.signal(signal.SIGINT, _on_signal)
     node = None
     code = 0
     try:
         node = factory()
         executor = EventsExecutor()
         executor.add_node(node)
+        _signal_mode = 'flag'
+        if _stop_requested.is_set():    # a signal swallowed during start-up
+            raise KeyboardInterrupt
         # Wake up regularly: on sim time with no /clock nothing else would, and a signal is
         # only handled between waits.
         while rclpy.ok() and not getattr(node, 'finished', False) \
@@ -134,6 +151,7 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
         print(f'{prog}: {exc}', file=sys.stderr)
         code = 2
     finally:
+        _signal_mode = 'ignore'
         if node is not None:
             on_shutdown = getattr(node, 'on_shutdown', None)
             if on_shutdown is not None and rclpy.ok():
