@@ -85,7 +85,10 @@ def test_voltage_saturation_is_clipped_and_counted(sphere_robot):
     (_, u), _ = ex.command(0.01, far)       # hundreds of rad/s within 10 ms
     assert np.abs(u).max() == pytest.approx(sphere_robot.voltage_limit)
     assert ex.voltage_saturated == 1
-    _, outcome = ex.command(ex.run.duration + 1.0, far)
+    t, outcome = ex.run.duration, None
+    while outcome is None and t < ex.run.duration + 10.0:
+        t += 0.01
+        _, outcome = ex.command(t, replace(far, t=t))
     assert 'voltages saturated in' in outcome.message
 
 
@@ -147,29 +150,40 @@ def test_the_tracker_uses_the_plans_motor_law(sphere_robot):
     np.testing.assert_allclose(u_e - u_p, expected, rtol=1e-9, atol=1e-12)
 
 
-def test_a_goal_counts_as_reached_only_at_rest_until_the_settle_time_is_over(sphere_robot):
-    """Apply the one at-rest rule (feedback.at_rest) to closed-loop success.
+def test_a_goal_counts_as_reached_only_once_the_ball_is_held_still_and_stopped(sphere_robot):
+    """Succeed only when stopped (the settle rule), else end missed after the settle time.
 
-    At the goal but still moving, the goal is not reached; at rest it is; and once the settle
-    time is over it ends whatever the motion (reached, since within the tolerance).
+    At the goal and at rest the ball is set still at once; the goal is reached STILL_TIME
+    later, when the motion is below STOPPED_MOTION and the pose averaged at rest is ready. A
+    ball that keeps moving (more than REST_MOTION, less than PUSH_MOTION) is set still after
+    the settle time but never counts as stopped: the goal ends missed STILL_EXTRA later, and
+    says the ball did not come to rest.
     """
+    from sphere_control.execution import STILL_EXTRA, STILL_TIME, STOPPED_MOTION
     fb = Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005)
+    ex = Execution()
+    ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,
+             fb)
+    end = ex.run.duration
+    q_end = ex.plan.sample(np.array([end])).quat[0]
 
-    def at_goal(t, motion):
-        ex = Execution()
-        ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(),
-                 0.0, fb)
-        q_end = ex.plan.sample(np.array([ex.plan.duration])).quat[0]
-        _, outcome = ex.command(t, Measurement(t, ex.run.point.copy(), q_end, np.zeros(3),
-                                               np.zeros(3), motion))
-        return outcome
+    def run_until_outcome(motion):
+        t, outcome = end, None
+        while outcome is None and t < end + 20.0:
+            t += 0.01
+            _, outcome = ex.command(t, Measurement(t, ex.run.point.copy(), q_end, np.zeros(3),
+                                                   np.zeros(3), motion))
+        return t, outcome
 
-    t_end = Execution().start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot,
-                              PlanOptions(), 0.0, fb).duration
-    assert at_goal(t_end + 0.1, 2 * REST_MOTION) is None
-    assert at_goal(t_end + 0.1, measured_motion(0.004, 0.0, 0.001)).reached
-    assert at_goal(t_end + 0.1, REST_MOTION / 2).reached
-    assert at_goal(t_end + 1.1, 2 * REST_MOTION).reached
+    t, outcome = run_until_outcome(STOPPED_MOTION / 2)
+    assert outcome.reached and outcome.stopped and ex.tracker.still
+    assert STILL_TIME <= t - end <= STILL_TIME + 0.05
+    ex.start(PATH, PATH[0], np.array([1.0, 0, 0, 0]), None, sphere_robot, PlanOptions(), 0.0,
+             fb)
+    t, outcome = run_until_outcome(2 * REST_MOTION)
+    assert not outcome.reached and not outcome.stopped
+    assert 'did not come to rest' in outcome.message
+    assert t - end == pytest.approx(fb.settle_time + STILL_EXTRA, abs=0.02)
 
 
 def _random_quats(n, seed):
@@ -248,13 +262,17 @@ def test_the_mean_at_rest_is_better_than_one_sample_and_starts_again_on_motion()
         q = quat_multiply(rotvec_to_quat(rng.normal(0.0, sigma, 3)), q_true)
         q = -q if rng.random() < 0.5 else q          # either sign of the same rotation
         singles.append(angle_between(q_true, q))
-        avg.add(Measurement(0.0, np.array([1.0, 2.0]) + rng.normal(0, 1e-3, 2), q, np.zeros(3),
-                            np.zeros(3), 0.0, 1e-3, sigma), 0.005, tol)
-    assert avg.needed == 150 and avg.ready
+        stamp = 0.02 * len(singles)
+        avg.add(Measurement(stamp, np.array([1.0, 2.0]) + rng.normal(0, 1e-3, 2), q,
+                            np.zeros(3), np.zeros(3), 0.0, 1e-3, sigma), 0.005, tol)
+        # the same odometry again (commands are faster than odometry): not a new sample
+        avg.add(Measurement(stamp, np.array([1.0, 2.0]), q_true, np.zeros(3), np.zeros(3), 0.0,
+                            1e-3, sigma), 0.005, tol)
+    assert avg.needed == 150 and avg.ready and avg.count == 150
     xy, q = avg.pose()
     assert angle_between(q_true, q) < 0.2 * np.median(singles)
     assert np.linalg.norm(xy - [1.0, 2.0]) < 3e-4
-    avg.add(Measurement(0.0, xy, q, np.zeros(3), np.zeros(3), 2 * REST_MOTION), 0.005, tol)
+    avg.add(Measurement(7.0, xy, q, np.zeros(3), np.zeros(3), 2 * REST_MOTION), 0.005, tol)
     assert avg.count == 0 and not avg.ready
 
 
@@ -264,9 +282,10 @@ def test_a_held_ball_comes_to_rest_with_odometry_slower_than_the_commands(sphere
     Odometry at 50 Hz, commands at 100 Hz, as over ROS: the reference for a measurement is the
     plan at the measurement's own time, held at the end once the plan's clock got there (taken
     before the end, it alternated between two points 8 um apart and the held ball never came
-    to rest). Judged by the simulator: at rest at the goal to 1e-9.
+    to rest). Judged by the simulator: at rest (1e-9 rad/s) within HOLD_PRECISION of the goal.
     """
-    from sphere_sim.dynamics import Floor
+    from sphere_control.execution import HOLD_PRECISION
+    from sphere_sim.dynamics import Floor, kinematics
     from sphere_sim.realtime import RealTimeSim, SimSettings
     square = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.3], [0.0, 0.3]])
     ex = Execution()
@@ -278,14 +297,16 @@ def test_a_held_ball_comes_to_rest_with_odometry_slower_than_the_commands(sphere
     for k in range(int(round((plan.duration + 8.0) / 0.01))):
         if k % 2 == 0:
             y = sim.y
+            speed = float(np.linalg.norm(kinematics(sphere_robot, y)[0]))
             m = Measurement(t, y[0:2].copy(), y[2:6] / np.linalg.norm(y[2:6]), y[6:9].copy(),
-                            y[12:15].copy(), 0.0)
+                            y[12:15].copy(), measured_motion(speed, np.linalg.norm(y[6:9])))
         command, outcome = ex.command(t, m)
         outcomes += [outcome] if outcome is not None else []
         if command is not None:
             sim.command_speeds(command[0])
         sim.advance(0.01)
         t += 0.01
-    assert len(outcomes) == 1 and outcomes[0].reached and ex.holding
-    assert np.linalg.norm(sim.y[0:2] - square[-1]) < 1e-9
+    assert len(outcomes) == 1 and outcomes[0].reached and ex.holding and ex.tracker.still
+    # held still once within HOLD_PRECISION of the goal, at rest: it stays there
+    assert np.linalg.norm(sim.y[0:2] - square[-1]) < HOLD_PRECISION
     assert np.linalg.norm(sim.y[6:9]) < 1e-9

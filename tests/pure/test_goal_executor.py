@@ -334,24 +334,24 @@ def _required_goal(robot):
     return h, rec, q_req
 
 
-def test_a_missed_required_orientation_gets_corrective_loops_then_ends(sphere_robot):
-    """Plan corrective loops (at most three) while the ball ends off the required orientation.
+def test_a_missed_required_orientation_gets_corrections_then_ends(sphere_robot):
+    """Plan corrections (at most MAX_CORRECTIONS) while the ball ends off the orientation.
 
     Closed loop, the fake ball reported at the goal and at rest but 2 degrees off after each
-    plan: a loop is planned from there each time (the goal stays active), then the goal ends
-    aborted and says how far off it is.
+    plan: a reorientation is planned from there each time (the goal stays active), then the
+    goal ends aborted and says how far off it is.
     """
     h, rec, q_req = _required_goal(sphere_robot)
     for loop in range(1, MAX_CORRECTIONS + 1):
         assert h.run_until(lambda: rec.state == GoalState.PLANNING, xy=LINE[-1],
                            quat=_off(q_req, 2.0))
-        assert rec.corrections == loop and f'corrective loop {loop}' in rec.message
-        assert h.ex.execution.holding          # the ball is held while the loop is planned
+        assert rec.corrections == loop and f'planning correction {loop}' in rec.message
+        assert h.ex.execution.holding          # the ball is held while it is planned
         h.plan()
         assert rec.state == GoalState.EXECUTING
     assert h.run_until(lambda: not rec.active, xy=LINE[-1], quat=_off(q_req, 2.0))
     assert rec.state == GoalState.ABORTED and 'orientation missed' in rec.message
-    assert '2.00 deg off' in rec.message and f'{MAX_CORRECTIONS} corrective loops' in rec.message
+    assert '2.00 deg off' in rec.message and f'{MAX_CORRECTIONS} corrections' in rec.message
 
 
 def test_a_reached_required_orientation_succeeds_with_its_error(sphere_robot):
@@ -367,7 +367,7 @@ def test_a_required_orientation_is_judged_from_the_pose_averaged_at_rest(sphere_
     The fake ball is at the goal, at rest, 0.2 degree off the required orientation; its
     odometry jitters by 0.5 degree per angle (declared in its covariance). One sample is
     0.5-1.5 degrees off, more than the tolerance; the goal waits for the samples the average
-    needs (150 (sigma / tolerance)^2) and succeeds without a corrective loop, with the mean's
+    needs (150 (sigma / tolerance)^2) and succeeds without a correction, with the mean's
     error (0.2 degree, to 0.1).
     """
     h, rec, q_req = _required_goal(sphere_robot)
@@ -387,15 +387,15 @@ def test_a_required_orientation_is_judged_from_the_pose_averaged_at_rest(sphere_
     assert abs(error - 0.2) < 0.1, rec.message
 
 
-def test_progress_never_goes_back_during_corrective_loops(sphere_robot):
-    """The goal's progress (action feedback) stays 1 while a corrective loop runs."""
+def test_progress_never_goes_back_during_corrections(sphere_robot):
+    """The goal's progress (action feedback) stays 1 while a correction runs."""
     h, rec, q_req = _required_goal(sphere_robot)
     seen = []
     while rec.corrections == 0 and h.now < 60:
         h.odom(xy=LINE[-1], quat=_off(q_req, 2.0))
         h.tick()
         seen.append(h.ex.progress(rec, h.now))
-    h.plan()                                    # the corrective loop starts executing
+    h.plan()                                    # the correction starts executing
     assert rec.state == GoalState.EXECUTING and rec.corrections == 1
     for _ in range(20):
         h.odom(xy=LINE[-1], quat=_off(q_req, 2.0))
@@ -529,7 +529,7 @@ def test_every_transition_of_the_table_is_taken(sphere_robot):
 
 
 def test_what_the_executor_keeps_does_not_grow_with_the_goals(sphere_robot):
-    """Thirty goals back to back: after ten, the live memory stays within 100 kB.
+    """Thirty goals back to back: after ten, the live memory stays bounded.
 
     Each goal's record, plan, tracker and events are let go when the next one starts (the
     executor keeps the current and the latest goal only). Python's own allocations are
@@ -557,10 +557,15 @@ def test_what_the_executor_keeps_does_not_grow_with_the_goals(sphere_robot):
     tracemalloc.start()
     try:
         before = tracemalloc.get_traced_memory()[0]
-        for _ in range(20):
-            one_goal()
-        gc.collect()
-        grown = tracemalloc.get_traced_memory()[0] - before
+        sizes = []
+        for _ in range(2):
+            for _ in range(10):
+                one_goal()
+            gc.collect()
+            sizes.append(tracemalloc.get_traced_memory()[0] - before)
     finally:
         tracemalloc.stop()
-    assert grown < 100_000, f'{grown} bytes more after 20 goals'
+    # what the latest goals hold (their plans, the odometry kept for pairing) is bounded; what
+    # 10 more goals add is not a leak (5 kB per goal would be 50 kB)
+    assert sizes[0] < 150_000, f'{sizes[0]} bytes held after 10 goals'
+    assert sizes[1] - sizes[0] < 40_000, f'{sizes[1] - sizes[0]} bytes more after 10 more'

@@ -98,12 +98,19 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
         return any(len(e['lines'][0]['points']) > 10 for e in last
                    if e['id'].startswith('trace/'))
 
+    def recomputable():     # tracking samples whose odometry this test has too
+        stamps = {stamp_ns(m.header.stamp) for m in odoms}
+        return sum(1 for m in client.json_messages(scene.TRACKING_TOPIC)
+                   if m['error'] is not None
+                   and m['timestamp']['sec'] * 10**9 + m['timestamp']['nsec'] in stamps)
+
     def done():
         return planner_values(diags)[0].get('state') == 'succeeded' and \
-            len(client.messages.get('/odom', ())) > 40 and planned and traced()
+            len(client.messages.get('/odom', ())) > 40 and planned and traced() \
+            and recomputable() > 10
     assert client.wait(done, 120, spin), (
         planner_values(diags), {t: len(m) for t, m in client.messages.items()}, bool(planned),
-        traced(), client.statuses[-3:], bridge.output()[-3000:])
+        traced(), recomputable(), client.statuses[-3:], bridge.output()[-3000:])
     # the bridge's /diagnostics counts the subscriptions the SDK's listener reported
     assert client.wait(lambda: int(bridge_status(diags)[2].get('subscriptions', 0))
                        == len(wanted), 30, spin), bridge_status(diags)

@@ -157,9 +157,11 @@ PLANNER_CHECKS = {
     'feedback.max_correction': (0.1, lambda n: _changes_commands(n, offset=(0.0, 0.1))),
     'feedback.orientation_gain': (0.5, lambda n: _changes_commands(n, Q_REQUIRED)),
     'feedback.rotor_time_constant': (0.02, _changes_commands),
+    'feedback.rotor_delay': (0.02, _changes_commands),
     'orientation_tolerance_deg': (5.0, lambda n: _end(n, angle_error=2.0)[0] == 'succeeded'),
     'settle_time': (7.0, lambda n: _end(n, xy_error=0.01, after=5.0)[0] == 'executing'),
-    'goal_tolerance': (0.002, lambda n: _end(n, xy_error=0.003, after=1.0)[0] == 'executing'),
+    # (held still 3 mm off: within 5 mm it succeeds, within 2 mm a correction is planned)
+    'goal_tolerance': (0.002, lambda n: _end(n, xy_error=0.003, after=5.0)[0] != 'succeeded'),
     'odom_timeout': (0.25, lambda n: _odometry_loss_message(n, 0.25)),
     'follow_odometry_clock': (False, lambda n: _clock_refused(n)),
     'clock_tolerance': (1e10, lambda n: _clock_accepted(n)),

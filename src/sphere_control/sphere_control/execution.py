@@ -39,8 +39,8 @@ from numpy.typing import ArrayLike, NDArray
 from sphere_common.robot import RobotParams
 from sphere_control.correction import ORIENTATION_TOLERANCE
 from sphere_control.curves.waypoints import clean_points
-from sphere_control.feedback import at_rest, Gains, Measurement, RestAverage
-from sphere_control.feedback import samples_needed, Tracker
+from sphere_control.feedback import at_rest, Gains, Measurement, REST_MOTION, RestAverage
+from sphere_control.feedback import HOLD_NOISE_SIGMAS, samples_needed, Tracker
 from sphere_control.maneuver import Plan
 from sphere_control.motor import voltages
 from sphere_control.planning import plan_waypoints, PlanOptions
@@ -136,12 +136,50 @@ class Run:
         return self.plan.duration
 
 
+#: A held ball counts as stopped after this long held still at rest [s] (the rotors' servo
+#: settles meanwhile).
+STILL_TIME = 0.5
+#: Largest motion (|v| + |Omega|, less what the odometry's declared noise explains) of a ball
+#: that counts as stopped: 0.05 mm and 0.01 degree in 2 s are 2.5e-5 m/s and 8.7e-5 rad/s.
+STOPPED_MOTION = 5e-5
+#: How much longer than the settle time a ball within the tolerance may take to stop [s].
+STILL_EXTRA = 2.0
+#: How long the feedback holds the ball after the plan's end (or after a push) before it is
+#: held still, if it has not come to rest by then [s] (with noisy odometry it never looks at
+#: rest while the feedback acts on the noise).
+HOLD_FEEDBACK_TIME = 1.0
+#: How near the goal [m] a noiseless ball must be before it is held still (with noisy odometry:
+#: HOLD_NOISE_SIGMAS of its standard deviations).
+HOLD_PRECISION = 1e-6
+#: Motion (|v| + |Omega|, as :func:`sphere_control.feedback.at_rest` measures it) of a ball
+#: held still that counts as pushed: the feedback on the pose takes over again.
+PUSH_MOTION = 10 * REST_MOTION
+#: ... and only when it moves this many times faster than it did at its slowest since it
+#: was set still (it may have been set still while still moving).
+PUSH_FACTOR = 3.0
+
+
 @dataclass(frozen=True)
 class Outcome:
     """How a plan ended: reached or not, and the message that says so."""
 
     reached: bool
     message: str
+    #: closed loop: the ball was held still at rest when it ended (a missed goal can then be
+    #: corrected from its averaged pose)
+    stopped: bool = False
+
+
+def planning_robot(robot: RobotParams, feedback: Feedback | None) -> RobotParams:
+    """Return the robot a plan is made for.
+
+    Closed loop: ``feedback.reserve`` of the rotor-speed and voltage limits kept free for the
+    feedback (the plan is executed with the real ones).
+    """
+    if feedback is None or feedback.reserve <= 0:
+        return robot
+    return robot.replace(rotor_speed_limit=robot.rotor_speed_limit * (1 - feedback.reserve),
+                         voltage_limit=robot.voltage_limit * (1 - feedback.reserve))
 
 
 def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
@@ -170,13 +208,9 @@ def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotPar
                  'first',)
     else:
         pts = np.vstack([xy, pts[1:]])
-    planning_robot = robot
-    if feedback is not None and feedback.reserve > 0:
-        planning_robot = robot.replace(
-            rotor_speed_limit=robot.rotor_speed_limit * (1 - feedback.reserve),
-            voltage_limit=robot.voltage_limit * (1 - feedback.reserve))
-    plan = plan_waypoints(pts, planning_robot, q0 / np.linalg.norm(q0), qf, options)
-    if planning_robot is not robot:
+    planner = planning_robot(robot, feedback)
+    plan = plan_waypoints(pts, planner, q0 / np.linalg.norm(q0), qf, options)
+    if planner is not robot:
         plan = replace(plan, robot=robot)   # executed (and clipped) with the real limits
     if notes:
         plan = replace(plan, notes=notes + plan.notes)
@@ -195,6 +229,12 @@ class Execution:
         self.tracker: Tracker | None = None
         #: the pose averaged while the ball is at rest after a closed-loop plan
         self.rest = RestAverage()
+        #: when the held ball was last set still, and when the feedback took over after a
+        #: push (node clock)
+        self.still_since = 0.0
+        self.feedback_since = -np.inf
+        #: the slowest motion of the ball since it was set still
+        self.still_motion = 0.0
 
     @property
     def plan(self) -> Plan | None:
@@ -311,26 +351,52 @@ class Execution:
         ended = tracker.ended_at
         if ended is None:
             return (w, u), None
-        self.rest.add(m, fb.tolerance, fb.orientation_tolerance)
+        resting = at_rest(m.motion)
+        if not tracker.still:
+            # after the plan (or a push) the feedback brings the ball to the goal; once it is
+            # at rest there (as near as the odometry's noise tells), or HOLD_FEEDBACK_TIME
+            # later, or the settle time later wherever it is, it is held still
+            waited = now - max(ended, self.feedback_since)
+            near = float(np.hypot(*(m.xy - self.run.point))) <= max(
+                HOLD_PRECISION, HOLD_NOISE_SIGMAS * m.position_sigma)
+            if (near and (resting or waited >= HOLD_FEEDBACK_TIME)) \
+                    or waited >= fb.settle_time:
+                tracker.hold_still(True)
+                self.still_since = now
+                self.still_motion = m.motion
+                self.rest.reset()
+        elif m.motion > max(PUSH_MOTION, PUSH_FACTOR * self.still_motion):
+            tracker.hold_still(False)       # moving faster while held still: pushed
+            self.feedback_since = now
+            self.rest.reset()
+        if tracker.still:
+            self.still_motion = min(self.still_motion, m.motion)
+        # the pose is averaged only while the ball is held still (and the servo has settled)
+        if tracker.still and now - self.still_since >= STILL_TIME:
+            self.rest.add(m, fb.tolerance, fb.orientation_tolerance)
         if self.source != Source.PLAN:
             return (w, u), None
+        # reached means stopped: held still, at rest, its averaged pose known (a required
+        # orientation is judged from it too) and within the tolerance
+        stopped = tracker.still and now - self.still_since >= STILL_TIME \
+            and m.motion <= STOPPED_MOTION and self.rest.ready
         xy = self.rest.pose()[0] if self.rest.count else m.xy
         err = float(np.hypot(*(xy - self.run.point)))
-        # a required orientation is judged from the pose averaged at rest: wait for it
-        # (at most REST_SAMPLES_MAX samples past the settle time while the ball is at rest)
-        settled = self.rest.ready or not self.run.plan.required_orientation
-        over = now - ended >= fb.settle_time and (settled or not at_rest(m.motion))
-        if not ((err <= fb.tolerance and at_rest(m.motion) and settled) or over):
+        if not (stopped or now - ended >= fb.settle_time + STILL_EXTRA):
             return (w, u), None
         self.source = Source.HOLD
-        return (w, u), Outcome(err <= fb.tolerance, self._judgement(err))
+        return (w, u), Outcome(err <= fb.tolerance and stopped, self._judgement(err, stopped),
+                               stopped)
 
-    def _judgement(self, err: float) -> str:
+    def _judgement(self, err: float, stopped: bool = True) -> str:
         """Return the message of a closed-loop plan's end, ``err`` [m] from the goal."""
         assert self.tracker is not None
         tracker = self.tracker
-        if err <= self.feedback.tolerance:
+        if err <= self.feedback.tolerance and stopped:
             text = f'goal reached (closed loop): {err * 1000:.2f} mm from the goal'
+        elif err <= self.feedback.tolerance:
+            text = (f'goal missed (closed loop): the ball did not come to rest within the '
+                    f'settle time (+ {STILL_EXTRA:g} s), {err * 1000:.2f} mm from the goal')
         else:
             text = (f'goal missed (closed loop): {err * 1000:.2f} mm from the goal after the '
                     'settle time')

@@ -53,6 +53,11 @@ Vec = NDArray[np.float64]
 REST_MOTION = 1e-3
 #: Standard deviations of the odometry's noise per component that the at-rest test forgives.
 REST_NOISE_SIGMAS = 4.0
+#: A held ball farther from the goal than this many standard deviations of its odometry's
+#: position gets the full gains, not the slow ones for noisy odometry.
+HOLD_NOISE_SIGMAS = 4.0
+#: Time constant of the momentum filter while the ball is held still [s].
+STILL_FILTER = 0.25
 #: Slowest rate of the plan's clock against the node clock (path-velocity control).
 LAMBDA_MIN = 0.25
 #: Fastest recovery of the rate [1/s] (from LAMBDA_MIN back to 1 in 0.75 s).
@@ -79,6 +84,10 @@ def at_rest(motion: float) -> bool:
     return motion <= REST_MOTION
 
 
+#: Conjugation of a unit quaternion (w, x, y, z): the inverse rotation.
+CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
 @dataclass(frozen=True)
 class Gains:
     """Feedback gains.
@@ -96,11 +105,14 @@ class Gains:
         0.04 degree for 2 mm noise at 0.5/s and 100 Hz instead of 0.3 mm at 4/s, plus the
         integral's share); no integral term then (a ball at rest meets no rolling resistance).
     :param rotor_time_constant: tau_r [s] of the rotors' first-order speed servo
-        (omega' = (omega_c - omega) / tau_r), 0 for rotors that follow a command at once. With
-        tau_r > 0 the command is pre-compensated so that the rotor speed averaged over the
-        period is the one asked for: omega_c = omega + (omega* - omega) / (1 - beta),
-        beta = (tau_r / dt) (1 - exp(-dt / tau_r)), omega the speed the servo model predicts
-        from the commands sent (started from the measured speeds).
+        (omega' = (omega_c - omega) / tau_r), 0 for rotors that follow a command at once, and
+    :param rotor_delay: d [s] before a command reaches them (the bus). A command sent now
+        shows in the ball's motion d + tau_r later (the lag of a first-order servo behind a
+        ramp is tau_r), so the feedforward is taken that much ahead on the plan, and the
+        orientation the rotor speeds are computed for is carried forward along the plan to
+        then (the commands in flight steer the ball along it). The feedback itself is not
+        inverted through the servo: its 1 / (1 - exp(-dt / tau_r)) gain amplified the delay
+        into an instability.
     """
 
     position: float = 4.0
@@ -111,6 +123,7 @@ class Gains:
     max_spin: float = 1.0
     rotor_time_constant: float = 0.0
     hold_noise_gain: float = 0.5
+    rotor_delay: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -180,6 +193,7 @@ class RestAverage:
         self.needed = 1
         self._angle_sigma = 0.0
         self._position_sigma = 0.0
+        self._last_stamp = -np.inf
 
     @property
     def count(self) -> int:
@@ -189,6 +203,7 @@ class RestAverage:
     def reset(self) -> None:
         """Forget the samples (the ball moved)."""
         self._xy, self._quat = [], []
+        self._last_stamp = -np.inf
 
     def add(self, m: Measurement, position_tolerance: float, angle_tolerance: float) -> None:
         """Add a measurement at rest, or start again when it moves.
@@ -198,6 +213,9 @@ class RestAverage:
         if not at_rest(m.motion):
             self.reset()
             return
+        if m.t == self._last_stamp:
+            return      # the same odometry again (commands are faster than odometry)
+        self._last_stamp = m.t
         q = np.asarray(m.quat, dtype=float)
         if self._quat and q @ self._quat[0] < 0:
             q = -q
@@ -273,11 +291,13 @@ class Tracker:
         self._end = None
         self._end_rq: Vec | None = None
         self.ticks = 0
-        #: the rotor speeds the servo model predicts (rotor_time_constant > 0)
-        self._w_servo: Vec | None = None
         #: the odometry is noisy against the goal's tolerances (set by the execution from the
         #: measurements' covariance, :func:`samples_needed`): hold slowly after the plan
         self.noisy = False
+        #: holding still (set by the execution once the held ball has come to rest at the
+        #: goal): no feedback on the noisy pose, Omega_d = 0 from the filtered momentum
+        self.still = False
+        self._m_still: Vec | None = None
 
     def plan_time(self, now: float) -> float:
         """Return the plan's clock tau at node time ``now`` (in [0, duration])."""
@@ -355,11 +375,52 @@ class Tracker:
         self._last_now = now
         return elapsed
 
+    def hold_still(self, on: bool) -> None:
+        """Hold the ball still (True) or go back to the feedback on its pose (False)."""
+        if on != self.still:
+            self.still, self._m_still = on, None
+
+    def _still_command(self, now: float, m: Measurement) -> tuple[Vec, Vec, bool]:
+        """Rotor speeds that keep a ball at rest at rest: Omega = 0.
+
+        Omega = A^-1 (M - K) in body axes; a ball at rest meets no torque about its contact
+        point (no rolling, so no rolling resistance) and does not turn, so M is constant in the
+        body too, and the ball stays at rest exactly while K = M. K starts at the measured M
+        (K of the measured rotor speeds plus A Omega) and follows the measured Omega,
+        K += A Omega dt / STILL_FILTER, an integral loop that drives Omega to zero also where
+        the config's A and rotor axes are a few per cent off the robot's. All in body axes:
+        the orientation's noise (a fraction of a degree, times a rotor momentum that may be
+        large at rest) never enters. Nothing is fed back from the position or the
+        orientation: the noise of those would move the ball by gain x noise x dt per command.
+        """
+        robot = self.robot
+        a = contact_matrix(robot.I, robot.D, quat_to_matrix(m.quat)[2])
+        drive = a @ m.omega
+        if self._m_still is None:
+            self._m_still = robot.momentum(m.rotor_speed) + drive
+        else:
+            self._m_still = self._m_still + drive * min(1.0, self.dt / STILL_FILTER)
+        w = robot.rotor_speeds(self._m_still)
+        limit = robot.rotor_speed_limit
+        saturated = bool(np.abs(w).max() > limit)
+        if saturated:
+            w = np.clip(w, -limit, limit)
+            self.saturated += 1
+        dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
+        u = voltages(robot, robot.momentum(w)[None], robot.momentum(dw)[None],
+                     np.zeros((1, 3)), self.plan.motor_law)[0]
+        u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
+        self.last_w = w
+        self.ticks += 1
+        return w, u, saturated
+
     def command(self, now: float, m: Measurement) -> tuple[Vec, Vec, bool]:
         """(rotor speeds, voltages, saturated) to send now (one plan sample per call)."""
         robot, g = self.robot, self.gains
         r = robot.radius
         elapsed = self._advance(now)
+        if self.still and self.ended_at is not None:
+            return self._still_command(now, m)
         # row 0: the reference at the measurement's time (position, orientation); row 1: half
         # a period ahead (angular velocity and its rate, held for the period)
         # the plan's clock at the measurement's time (held at the end once it got there)
@@ -367,14 +428,23 @@ class Tracker:
             tau_m = self.plan.duration - self.rate * max(0.0, self.ended_at - m.t)
         else:
             tau_m = self.tau - self.rate * max(0.0, now - m.t)
-        tab = self._sample(np.array([tau_m, self.tau + 0.5 * self.dt * self.rate]))
-        row = min(1, tab.t.size - 1)
+        lead = g.rotor_delay + g.rotor_time_constant
+        if lead > 0:
+            # rows: the measurement's time, now, now + lead (when a command sent now has taken
+            # effect: the delay plus the servo's lag) and half a period past that
+            tab = self._sample(np.array([tau_m, self.tau, self.tau + self.rate * lead,
+                                         self.tau + self.rate * (lead + 0.5 * self.dt)]))
+        else:
+            tab = self._sample(np.array([tau_m, self.tau + 0.5 * self.dt * self.rate]))
+        row = tab.t.size - 1
         ref_xy, ref_q = tab.position[0], tab.quat[0]
         om_ref = quat_to_matrix(tab.quat[row]) @ tab.omega[row]
         err = ref_xy - m.xy
         # holding at the end with odometry noisy against the tolerances: slow, proportional
         # feedback only (Gains.hold_noise_gain)
-        noisy_hold = self.ended_at is not None and self.noisy
+        # (far off the goal, farther than the noise explains, the full gains act)
+        noisy_hold = self.ended_at is not None and self.noisy \
+            and float(np.hypot(*err)) <= HOLD_NOISE_SIGMAS * m.position_sigma
         k_p = min(g.position, g.hold_noise_gain) if noisy_hold else g.position
         v_c = k_p * err + (0.0 if noisy_hold else g.integral) * self.integral
         speed = float(np.hypot(*v_c))
@@ -395,6 +465,10 @@ class Tracker:
         # orientation forward with its own angular velocity first
         age = max(0.0, now - m.t)
         q_now = quat_multiply(rotvec_to_quat(age * (rq @ m.omega)), m.quat)
+        if lead > 0 and tab.t.size > 2:
+            # and on to now + lead as the plan turns meanwhile (the commands in flight steer
+            # the ball along it)
+            q_now = quat_multiply(quat_multiply(tab.quat[2], tab.quat[1] * CONJ), q_now)
         limit = robot.rotor_speed_limit
         rate = min(1.0, self.rate + LAMBDA_RECOVERY * elapsed)
         w = self._rotor_speeds(om_fb + rate * om_ref, momentum, q_now)
@@ -412,19 +486,6 @@ class Tracker:
                 best = min(best, max(edge, 0.0))
             rate = float(np.clip(best, LAMBDA_MIN, rate))
             w = self._rotor_speeds(om_fb + rate * om_ref, momentum, q_now)
-        tau_r = g.rotor_time_constant
-        if tau_r > 0:
-            # first-order servo: the rotors get to the speed asked for only gradually; ask for
-            # more so that their mean over the period is it. Where they are now comes from the
-            # servo model driven by our own commands (joint_states arrive late and noisy, and
-            # the 1 / (1 - beta) gain would amplify that)
-            if self._w_servo is None:
-                self._w_servo = np.asarray(m.rotor_speed, dtype=float).copy()
-            else:
-                decay = np.exp(-elapsed / tau_r)
-                self._w_servo = self.last_w + (self._w_servo - self.last_w) * decay
-            beta = tau_r / self.dt * (1.0 - np.exp(-self.dt / tau_r))
-            w = self._w_servo + (w - self._w_servo) / (1.0 - beta)
         self.rate = rate
         if rate < 1.0:
             self.slowed += 1

@@ -9,8 +9,8 @@ state (:class:`GoalState`, what ~/goal_status and /diagnostics show) and its sub
       |                                                              |
       +--> planning/goal --> executing/plan --> succeeded | aborted  |
       |                          |    ^                              |
-      |                          |    +-- planning/correction <------+ (a required orientation
-      |                          +--> executing/canceling --> canceled  missed: a corrective loop)
+      |                          |    +-- planning/correction <------+ (position or required
+      |                          +--> executing/canceling --> canceled  orientation missed)
       +--> rejected                  (and from every active state: preempted, canceled, rejected
                                       as the table says)
 
@@ -24,7 +24,8 @@ state (:class:`GoalState`, what ~/goal_status and /diagnostics show) and its sub
 - **executing/plan**: :class:`sphere_control.execution.Execution` produces the commands at each
   :meth:`GoalExecutor.tick`; the goal ends as the execution's :class:`Outcome` says
   (``succeeded``; ``aborted`` for a missed goal, a command beyond the limits or lost odometry),
-  or, with a required orientation missed, plans a corrective loop (at most MAX_CORRECTIONS).
+  or, with the ball held still but off the goal's position or required orientation, plans a
+  correction from its averaged pose (at most MAX_CORRECTIONS).
 - **executing/canceling**: a cancel ramps the rotors to zero; ``canceled`` when the ramp has
   ended. Preempting an executing goal ends it at once (``preempted``); the new goal waits for
   the ramp and for rest.
@@ -40,6 +41,7 @@ drained :meth:`GoalExecutor.events` into log lines, status messages and action r
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, replace
 from enum import StrEnum
 import math
@@ -52,13 +54,15 @@ from numpy.typing import NDArray
 from sphere_common.errors import PlanningError, SphereError
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion
-from sphere_control.correction import loop_path, MAX_CORRECTIONS
+from sphere_control.correction import MAX_CORRECTIONS
 from sphere_control.correction import orientation_error, orientation_reached
 from sphere_control.curves.waypoints import clean_points
-from sphere_control.execution import Execution, Feedback, Outcome, prepare, Run, Source
+from sphere_control.execution import Execution, Feedback, Outcome, planning_robot, prepare
+from sphere_control.execution import Run, Source
 from sphere_control.feedback import at_rest, Measurement
 from sphere_control.maneuver import Plan
 from sphere_control.planning import PlanOptions
+from sphere_control.reorientation import plan_reorientation
 
 Vec = NDArray[np.float64]
 
@@ -67,10 +71,12 @@ Vec = NDArray[np.float64]
 PREEMPT_REST_TIMEOUT = 13.0
 #: Odometry older than this [s] (or than odom_timeout, if longer) ends holding a reached goal.
 HOLD_ODOM_TIMEOUT = 0.5
-#: The stretch of the plan's end [s] whose chord gives the direction a corrective loop leaves in.
-LOOP_DIRECTION_SPAN = 0.05
-#: A chord shorter than this [m] does not give that direction (round-off of a spin in place).
-LOOP_DIRECTION_MIN = 1e-9
+#: Odometry samples and joint states kept to pair them by stamp (0.4 s at 50 Hz: more than
+#: any bus delays one stream against the other).
+PAIRING_SAMPLES = 20
+#: Shortest reorientation maneuver [s]: slower than the time-optimal law (about 1.4 s for a
+#: few degrees), so that lag of the rotors the planner does not know matters less.
+CORRECTION_MIN_DURATION = 4.0
 
 
 class GoalState(StrEnum):
@@ -95,7 +101,7 @@ class Phase(StrEnum):
     RAMP = 'ramp'               # waiting: for the stop ramp of the preempted goal
     REST = 'rest'               # waiting: for the ball the planner stopped or holds to settle
     GOAL = 'goal'               # planning the goal's path
-    CORRECTION = 'correction'   # planning a corrective loop (required orientation missed)
+    CORRECTION = 'correction'   # planning a correction (position or orientation missed)
     PLAN = 'plan'               # executing: following the plan
     CANCELING = 'canceling'     # executing: the stop ramp of a cancel
 
@@ -278,6 +284,9 @@ class GoalExecutor:
         self.latest: GoalRecord | None = None       # the latest goal, rejected or not
         self.odom: Measurement | None = None
         self.rotor_speeds: Vec | None = None
+        #: the latest odometry samples and stamped joint states, to pair them by stamp
+        self._odoms: deque[Measurement] = deque(maxlen=PAIRING_SAMPLES)
+        self._joints: deque[tuple[float, Vec]] = deque(maxlen=PAIRING_SAMPLES)
         #: why goals are refused now ('' when the planner clock and the odometry agree)
         self.clock_problem = ''
         self._on_transition = on_transition
@@ -319,7 +328,7 @@ class GoalExecutor:
     def progress(self, record: GoalRecord | None, now: float) -> float:
         """Fraction of the goal's plan time elapsed, in [0, 1].
 
-        Never decreasing for one goal: during a corrective loop (the goal's own path is done)
+        Never decreasing for one goal: during a correction (the goal's own path is done)
         it stays 1.
         """
         if record is None or record.run is None:
@@ -352,23 +361,62 @@ class GoalExecutor:
                 and self.execution.run is record.run and self.execution.plan is not None)
 
     def measurement(self) -> Measurement | None:
-        """Return the closed loop's measurement.
+        """Return the closed loop's measurement: odometry and rotor speeds paired by stamp.
 
-        The latest odometry with the rotor speeds of joint_states (the last command while none has
-        arrived).
+        The momentum M = Rq (A Omega + K) needs Omega (odometry) and K (joint_states) of the
+        same instant: paired by arrival, a rotor speed 20 ms older than the odometry's Omega
+        made M wrong by 20 ms of rotor acceleration whenever the rotors changed speed, and the
+        closed loop went unstable on a bus that delays joint_states more than odometry. So the
+        measurement is the latest odometry sample stamped at or before the latest joint
+        state, with the rotor speeds interpolated (linearly) to its stamp; while no joint
+        state is as recent as any odometry kept, the oldest odometry kept. Joint states without
+        a stamp (``None``) pair with the latest odometry; while none has arrived, the last
+        command stands in.
         """
         if self.odom is None:
             return None
-        speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
-        return replace(self.odom, rotor_speed=speeds)
+        if not self._joints:
+            speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
+            return replace(self.odom, rotor_speed=speeds)
+        t_js = self._joints[-1][0]
+        odom = self.odom
+        if t_js < odom.t:
+            older = [o for o in self._odoms if o.t <= t_js]
+            odom = older[-1] if older else self._odoms[0]
+            odom = replace(odom, received=self.odom.received)
+        return replace(odom, rotor_speed=self._speeds_at(odom.t))
+
+    def _speeds_at(self, t: float) -> Vec:
+        """Rotor speeds of the joint states kept, interpolated to stamp ``t`` (held outside)."""
+        joints = self._joints
+        if t >= joints[-1][0] or len(joints) == 1:
+            return joints[-1][1]
+        ts = np.array([j[0] for j in joints])
+        ws = np.array([j[1] for j in joints])
+        return np.array([np.interp(t, ts, ws[:, k]) for k in range(ws.shape[1])])
 
     # -- inputs ----------------------------------------------------------------------------
     def on_odometry(self, sample: Measurement) -> None:
         """Take one odometry sample (unit quaternion, stamped, ``rotor_speed`` None)."""
+        if self._odoms and sample.t < self._odoms[-1].t:
+            self._odoms.clear()         # the clock went back (a replayed bag, a reset sim)
+            self._joints.clear()
         self.odom = sample
+        self._odoms.append(sample)
 
-    def on_rotor_speeds(self, speeds: Vec) -> None:
+    def on_rotor_speeds(self, speeds: Vec, stamp: float | None = None) -> None:
+        """Take the rotor speeds of one joint state, stamped at ``stamp`` [s] (node clock).
+
+        Paired with the odometry of the same instant (:meth:`measurement`); ``None``: the
+        speeds are taken as of the latest odometry.
+        """
         self.rotor_speeds = speeds
+        if stamp is None:
+            self._joints.clear()
+            return
+        if self._joints and stamp < self._joints[-1][0]:
+            self._joints.clear()
+        self._joints.append((float(stamp), np.asarray(speeds, dtype=float)))
 
     def set_clock_problem(self, problem: str) -> None:
         """Record that the planner clock and the odometry disagree ('': they agree).
@@ -494,14 +542,24 @@ class GoalExecutor:
         return command
 
     def _plan_ended(self, record: GoalRecord, outcome: Outcome) -> None:
-        """End ``record`` as its plan did, or plan a corrective loop for its orientation.
+        """End ``record`` as its plan did, or plan a correction.
 
-        With a required orientation, a closed-loop goal within ``orientation_tolerance``
-        succeeds; else a corrective loop is planned from the measured state (planning/correction;
-        the ball is held meanwhile), at most MAX_CORRECTIONS times; then it is aborted, saying
-        how far off it is.
+        A closed-loop plan ends with the ball held still and its pose averaged at rest. Farther
+        than the goal tolerance, or (with a required orientation) more than
+        ``orientation_tolerance`` off, a correction is planned from that pose
+        (planning/correction; the ball is held still meanwhile), at most MAX_CORRECTIONS times;
+        then the goal is aborted, saying how far off it is. Within both it succeeds.
         """
         feedback = self.execution.feedback
+        if not outcome.reached and outcome.stopped and feedback is not None \
+                and record.corrections < MAX_CORRECTIONS:
+            # held still, but farther than the tolerance: a correction from the averaged pose
+            record.corrections += 1
+            self._submit_correction(record, self.settings(),
+                                    f'{outcome.message}: planning correction '
+                                    f'{record.corrections} (goal {record.goal_id})')
+            self._emit(Log('info', record.message))
+            return
         if not outcome.reached or record.quat is None or feedback is None:
             self._end(record, GoalState.SUCCEEDED if outcome.reached else GoalState.ABORTED,
                       outcome.message, level='info' if outcome.reached else 'error')
@@ -512,7 +570,7 @@ class GoalExecutor:
         told = (f'{outcome.message}; orientation {np.degrees(error):.2f} deg off the required '
                 'one' + (f' (+- {np.degrees(spread):.2f} deg, the mean of the odometry at rest)'
                          if spread > 0 else '')
-                + (f' after {record.corrections} corrective loops' if record.corrections
+                + (f' after {record.corrections} corrections' if record.corrections
                    else ''))
         if orientation_reached(error, spread, feedback.orientation_tolerance):
             self._end(record, GoalState.SUCCEEDED, told, level='info')
@@ -521,32 +579,12 @@ class GoalExecutor:
                                                               'orientation missed', 1))
         else:
             settings = self.settings()
-            try:
-                points = loop_path(record.run.point, self._leaving_direction(record.run),
-                                   settings.robot.radius)
-            except PlanningError as exc:
-                self._end(record, GoalState.ABORTED, f'{told}; no corrective loop: {exc}')
-                return
             record.corrections += 1
-            self._submit(record, points, settings, Phase.CORRECTION,
-                         f'orientation {np.degrees(error):.2f} deg off the required one: '
-                         f'planning corrective loop {record.corrections} (goal '
-                         f'{record.goal_id})')
+            self._submit_correction(record, settings,
+                                    f'orientation {np.degrees(error):.2f} deg off the '
+                                    f'required one: planning correction '
+                                    f'{record.corrections} (goal {record.goal_id})')
             self._emit(Log('info', record.message))
-
-    @staticmethod
-    def _leaving_direction(run: Run) -> Vec:
-        """Return the direction the plan last rolled in (a corrective loop leaves so).
-
-        The chord of the last stretch of LOOP_DIRECTION_SPAN that moves the ball (a plan may
-        end with a spin in place); zero for a plan that never rolls.
-        """
-        plan = run.plan
-        t = np.arange(plan.duration, 0.0, -LOOP_DIRECTION_SPAN)
-        xy = plan.sample(np.append(t, 0.0)).position
-        chords = xy[:-1] - xy[1:]
-        moving = np.flatnonzero(np.hypot(chords[:, 0], chords[:, 1]) > LOOP_DIRECTION_MIN)
-        return chords[moving[0]] if moving.size else np.zeros(2)
 
     def _rest_pose(self) -> tuple[Vec, Vec]:
         """Return the ball's pose: averaged at rest after a closed-loop plan, else the odometry's.
@@ -564,7 +602,7 @@ class GoalExecutor:
                 message: str) -> None:
         """Plan ``points`` for ``record`` from the ball's pose on the worker (planning/phase).
 
-        The pose is the one averaged at rest after a closed-loop plan (a corrective loop), else
+        The pose is the one averaged at rest after a closed-loop plan (a correction), else
         the latest odometry's.
         """
         xy, quat = self._rest_pose()
@@ -578,6 +616,34 @@ class GoalExecutor:
 
         record.token = self.worker.submit(job)
         self._go(record, GoalState.PLANNING, phase, message)
+
+    def _submit_correction(self, record: GoalRecord, settings: GoalSettings,
+                           message: str) -> None:
+        """Plan a correction from the pose averaged at rest to the goal, on the worker.
+
+        With a required orientation the final reorientation maneuver
+        (:mod:`sphere_control.reorientation`, which rolls to the goal's point first), else a
+        roll to the point.
+        """
+        xy, quat = self._rest_pose()
+        point = record.run.point.copy()
+        args = (xy.copy(), quat.copy(), point, None if record.quat is None
+                else record.quat.copy(), settings.robot, settings.options, settings.feedback)
+
+        def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
+            start = time.perf_counter()
+            xy, quat, point, q_f, robot, options, feedback = args
+            if q_f is None:
+                plan, point = prepare(np.array([xy, point]), xy, quat, None, robot, options,
+                                      feedback)
+            else:
+                plan = replace(plan_reorientation(
+                    xy, quat, point, q_f, planning_robot(robot, feedback), options,
+                    CORRECTION_MIN_DURATION), robot=robot)
+            return (plan, point), settings, time.perf_counter() - start
+
+        record.token = self.worker.submit(job)
+        self._go(record, GoalState.PLANNING, Phase.CORRECTION, message)
 
     def watchdog(self, now: float, steady: float, odom_timeout: float) -> None:
         """Abort an executing goal whose odometry stopped (steady clock).

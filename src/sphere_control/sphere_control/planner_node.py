@@ -218,7 +218,8 @@ class PlannerNode(Node):
             self.get_logger().error(f'joint_states dropped: {exc}', throttle_duration_sec=1.0)
             return
         if speeds is not None:
-            self.goals.on_rotor_speeds(speeds)
+            stamp = conv.stamp_from_cdr(data)
+            self.goals.on_rotor_speeds(speeds, stamp if stamp > 0 else self.now_s())
 
     def check_odometry(self) -> None:
         self.goals.watchdog(self.now_s(), time.monotonic(), self.param('odom_timeout'))

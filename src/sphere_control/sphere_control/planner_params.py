@@ -75,11 +75,16 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('feedback.orientation_gain', 2.0, 'closed loop, required final orientation: '
               'predicted final orientation error to spin rate k_o [1/s]', low=0.0, high=1000.0),
     ParamSpec('feedback.rotor_time_constant', 0.0, 'closed loop: time constant of the '
-              "rotors' first-order speed servo, pre-compensated in the commands (0: the rotors "
-              'follow a command at once) [s]', low=0.0, high=1.0),
+              "rotors' first-order speed servo as the user states it (0: the rotors follow a "
+              'command at once); the commands lead by it, and by the estimate once there is '
+              'one (see rotor_estimation) [s]', low=0.0, high=1.0),
+    ParamSpec('feedback.rotor_delay', 0.0, 'closed loop: delay before a command reaches the '
+              'rotors, as the user states it; the commands lead by it (and by the estimate) '
+              '[s]', low=0.0, high=1.0),
     ParamSpec('orientation_tolerance_deg', 0.5, 'closed loop, required final orientation: '
-              'largest final orientation error; beyond it up to three corrective loops round '
-              'the goal follow [deg]', low=0.0, high=180.0),
+              'largest final orientation error; beyond it up to five corrections (a '
+              'reorientation maneuver from the pose averaged at rest) follow [deg]',
+              low=0.0, high=180.0),
     ParamSpec('settle_time', 3.0, 'closed loop: longest hold after the plan for the goal '
               'tolerance [s]', low=0.0),
     ParamSpec('goal_tolerance', 0.005, 'closed loop: distance to the goal that counts as '
@@ -98,7 +103,8 @@ def feedback_from(values: Mapping[str, Any]):
                   heading=float(values['feedback.heading_gain']),
                   max_correction=float(values['feedback.max_correction']),
                   orientation=float(values.get('feedback.orientation_gain', 2.0)),
-                  rotor_time_constant=float(values.get('feedback.rotor_time_constant', 0.0)))
+                  rotor_time_constant=float(values.get('feedback.rotor_time_constant', 0.0)),
+                  rotor_delay=float(values.get('feedback.rotor_delay', 0.0)))
     return Feedback(gains, 1.0 / float(values['command_rate_hz']),
                     float(values['settle_time']), float(values['goal_tolerance']),
                     orientation_tolerance=float(np.radians(

@@ -120,12 +120,22 @@ def plan_pieces(pieces: list[PlanePath], robot: RobotParams, q0: ArrayLike,
     else:
         rqf = quat_to_matrix(parse_quaternion(qf, 'final orientation'))
         phases, notes = _required_phases(pieces, rq0, rqf, robot, profile, options)
-    if topp:
+    return time_phases(phases, robot, options, notes, qf is not None)
+
+
+def time_phases(phases: list[Phase], robot: RobotParams, options: PlanOptions,
+                notes: tuple[str, ...] = (), required_orientation: bool = False) -> Plan:
+    """Return the plan of untimed phases.
+
+    Each gets its law of motion (time-optimal, or the fixed profile) and its duration
+    (:func:`sphere_control.maneuver.schedule`).
+    """
+    if options.profile == 'topp':
         timed = [time_optimal(robot, p, options.motor_law) for p in phases]
         phases = [phase for phase, _ in timed]
         notes += tuple(dict.fromkeys(note for _, note in timed if note))
     return replace(schedule(robot, phases, options.motor_law, options.duration), notes=notes,
-                   required_orientation=qf is not None)
+                   required_orientation=required_orientation)
 
 
 def _by_duration(candidates: list[list[Phase]], robot: RobotParams, options: PlanOptions

@@ -255,6 +255,19 @@ def rotor_speeds_from_cdr(data: bytes, joints: Sequence[str]) -> Vec | None:
     return speeds if np.all(np.isfinite(speeds)) else None
 
 
+def stamp_from_cdr(data: bytes) -> float:
+    """Return the header stamp [s] of a serialized message that starts with a std_msgs/Header.
+
+    0 when it has none, or the bytes are too short.
+    """
+    buf = bytes(data)
+    if len(buf) < 12:
+        return 0.0
+    e = '<' if buf[1] & 1 else '>'
+    sec, nsec = struct.unpack_from(e + 'iI', buf, 4)
+    return sec + nsec * 1e-9
+
+
 def seconds_from_stamp(stamp) -> float:
     """Return a builtin_interfaces/Time as seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec

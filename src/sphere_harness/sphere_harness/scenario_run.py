@@ -1,0 +1,201 @@
+"""One generated scenario (:mod:`sphere_harness.scenarios`) through the planner's goal executor.
+
+The pure counterpart of a run over ROS: the simulator (:class:`sphere_sim.realtime.RealTimeSim`,
+RK4 at 1 kHz, the scenario's true robot, floor, servo, command delay and push) is the judge;
+its odometry and joint states are read at the publish rate (50 Hz), odometry with the
+scenario's noise, and reach the planner through the scenario's transport delays and jitter
+(:class:`sphere_sim.delays.DelayLine`), stamped with the time they were read, as the simulator
+node stamps them. The planner is the node's own object,
+:class:`sphere_control.goal_executor.GoalExecutor`, with the config robot and the config's
+closed-loop settings (:func:`sphere_control.planner_params.feedback_from`), ticked at the
+command rate; its plans run at once (no simulated planning time). Nothing of the planner's
+corrective loop is copied here.
+
+After the goal ends the run goes on for :data:`SETTLE_WATCH` seconds with the ball held, and
+how far the true ball moves then is recorded: a ``succeeded`` goal must be settled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from sphere_common.robot import RobotParams
+from sphere_common.rotations import angle_between
+from sphere_control.feedback import measured_motion, Measurement
+from sphere_control.goal_executor import GoalExecutor, GoalPath, GoalSettings, Log
+from sphere_control.planner_params import feedback_from, options_from, PLANNER_TABLE
+from sphere_harness.scenarios import Scenario
+from sphere_harness.workers import FakeWorker
+from sphere_sim.delays import DelayLine
+from sphere_sim.dynamics import Floor
+from sphere_sim.realtime import RealTimeSim, SimSettings
+from sphere_sim.sensors import read_odometry
+
+#: Odometry and joint-states rate [Hz] (the simulator's publish_rate_hz default).
+PUBLISH_RATE = 50.0
+#: How long the ball is watched after the goal ended [s] (the settle rule's window).
+SETTLE_WATCH = 2.0
+#: Longest simulated time for one goal [s]; a goal still active then ends the run as 'timeout'.
+RUN_LIMIT = 240.0
+#: The pass mark of a run: within these of the goal's point and orientation [m], [rad].
+POSITION_PASS = 0.001
+ORIENTATION_PASS = math.radians(0.5)
+
+
+@dataclass
+class ScenarioResult:
+    """What became of one scenario (SI units; angles in degrees for reading)."""
+
+    seed: int
+    index: int
+    state: str                      #: the goal's final state ('timeout': still active)
+    message: str
+    position_error: float           #: true contact point to the goal's last point [m]
+    orientation_error_deg: float    #: true orientation to the required one [deg]
+    time_to_end: float              #: from the goal sent to its final state [s]
+    corrections: int
+    settle_motion: float            #: largest displacement in SETTLE_WATCH after the end [m]
+    settle_rotation_deg: float      #: largest rotation in that window [deg]
+    saturated: int                  #: commands clipped to the rotor speed limit (last plan)
+    voltage_saturated: int
+    log: tuple[str, ...] = ()       #: the planner's log lines (sim time, text)
+
+    @property
+    def passed(self) -> bool:
+        """Succeeded, within the pass marks and settled."""
+        return (self.state == 'succeeded' and self.position_error <= POSITION_PASS
+                and self.orientation_error_deg <= math.degrees(ORIENTATION_PASS)
+                and self.settled)
+
+    @property
+    def settled(self) -> bool:
+        return self.settle_motion < 5e-5 and self.settle_rotation_deg < 0.01
+
+    def row(self) -> dict[str, Any]:
+        d = asdict(self)
+        d.pop('log')
+        d['passed'], d['settled'] = self.passed, self.settled
+        return d
+
+
+def planner_values(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Return the planner's parameter values: its table's defaults, with ``overrides``."""
+    values = {spec.name: spec.default for spec in PLANNER_TABLE}
+    values.update(overrides or {})
+    return values
+
+
+def run_scenario(scenario: Scenario, nominal: RobotParams,
+                 planner: Mapping[str, Any] | None = None,
+                 trace: list | None = None) -> ScenarioResult:
+    """Run ``scenario`` (goal sent at t = 0 to a ball at rest at the origin).
+
+    :param nominal: the planner's robot (the config's; the scenario's robot is the truth).
+    :param planner: planner parameter overrides (closed loop, required orientation).
+    :param trace: if given, gets one row per command period: (t, state/phase, true distance
+        to the goal's point [m], true orientation error [rad]).
+    """
+    values = planner_values(planner)
+    feedback = feedback_from(values)
+    dt = 1.0 / float(values['command_rate_hz'])
+    settings = GoalSettings(nominal, options_from(values), feedback, 'odom', 10 ** 6, True,
+                            1000.0)
+    truth = scenario.robot
+    servo = scenario.servo_time_constant
+    sim = RealTimeSim(truth, Floor(scenario.rolling_resistance, scenario.spin_resistance),
+                      SimSettings(stream_follow='servo' if servo > 0 else 'ideal',
+                                  servo_time_constant=servo if servo > 0 else 0.02,
+                                  physics_rate_hz=1000.0, command_timeout=0.5,
+                                  pushes=(scenario.push_after, *scenario.push_impulse),
+                                  command_delay=scenario.command_delay,
+                                  delay_jitter=scenario.delay_jitter,
+                                  delay_seed=scenario.index + 1))
+    rng = np.random.default_rng(scenario.index + 1)
+    odom_line = DelayLine(scenario.odom_delay, scenario.delay_jitter, rng)
+    joint_line = DelayLine(scenario.joint_states_delay, scenario.delay_jitter, rng)
+    std = (scenario.odom_noise_position, scenario.odom_noise_angle, 0.0)
+    worker = FakeWorker()
+    goals = GoalExecutor(worker, lambda: settings)
+    qf = np.array(scenario.orientation, dtype=float)
+    goal = np.array(scenario.path[-1], dtype=float)
+    publish_every = int(round(1.0 / PUBLISH_RATE / dt))
+    record = None
+    k, t, ended = 0, 0.0, None
+    watch: list[np.ndarray] = []
+    log: list[str] = []
+    while True:
+        if k % publish_every == 0:
+            reading = read_odometry(truth, sim.y, rng, std)
+            odom_line.push(t, (t, reading))
+            joint_line.push(t, (t, sim.y[12:15].copy()))
+        for stamp, r in odom_line.pop_due(t):
+            motion = measured_motion(float(np.linalg.norm(r.velocity)),
+                                     float(np.linalg.norm(r.omega)))
+            goals.on_odometry(Measurement(stamp, r.position[:2].copy(), r.quat, r.omega, None,
+                                          motion, std[0], std[1], t))
+        for stamp, w in joint_line.pop_due(t):
+            goals.on_rotor_speeds(w, stamp)
+        if record is None and goals.odom is not None:
+            record = goals.on_goal(GoalPath('odom', scenario.path_array, qf), t)
+        if worker.jobs:
+            goals.on_plan_ready(*worker.run(), t, t)
+        log += [f'{t:8.2f} {e.text}' for e in goals.events() if isinstance(e, Log)]
+        command = goals.tick(t, t, float(values['odom_timeout']))
+        if command is not None:
+            sim.command_speeds(command[0])
+        sim.advance(dt)
+        if trace is not None and record is not None:
+            trace.append((t, f'{record.state.value}/{record.phase.value}',
+                          float(np.hypot(*(sim.y[0:2] - goal))),
+                          angle_between(qf, sim.y[2:6] / np.linalg.norm(sim.y[2:6]))))
+        k += 1
+        t = k * dt
+        if record is not None and ended is None and not record.active:
+            ended = t
+        if ended is not None:
+            watch.append(sim.y[0:6].copy())
+            if t >= ended + SETTLE_WATCH - 1e-9:
+                break
+        if t > RUN_LIMIT:
+            break
+    y = sim.y
+    q_end = y[2:6] / np.linalg.norm(y[2:6])
+    states = np.array(watch) if watch else y[None, 0:6]
+    q0 = states[0, 2:6] / np.linalg.norm(states[0, 2:6])
+    moved = float(np.max(np.linalg.norm(states[:, 0:2] - states[0, 0:2], axis=1)))
+    turned = max(angle_between(q0, s[2:6] / np.linalg.norm(s[2:6])) for s in states)
+    sat, vsat = goals.saturation()
+    state = record.state.value if record is not None and ended is not None else 'timeout'
+    return ScenarioResult(scenario.seed, scenario.index, state,
+                          record.message if record is not None else 'no goal sent',
+                          float(np.hypot(*(y[0:2] - goal))),
+                          math.degrees(angle_between(qf, q_end)),
+                          ended if ended is not None else t,
+                          record.corrections if record is not None else 0,
+                          moved, math.degrees(turned), sat, vsat, tuple(log))
+
+
+def summarise(results: list[ScenarioResult]) -> dict[str, Any]:
+    """Success rate, medians and 95th percentiles of the errors, time and loops."""
+    def pct(values, q):
+        return float(np.percentile(values, q)) if len(values) else math.nan
+    pos = [r.position_error for r in results]
+    ang = [r.orientation_error_deg for r in results]
+    done = [r.time_to_end for r in results if r.passed]
+    loops = [r.corrections for r in results]
+    return {'scenarios': len(results), 'passed': sum(r.passed for r in results),
+            'succeeded': sum(r.state == 'succeeded' for r in results),
+            'succeeded_unsettled': sum(r.state == 'succeeded' and not r.settled
+                                       for r in results),
+            'position_error_median_mm': 1e3 * pct(pos, 50),
+            'position_error_p95_mm': 1e3 * pct(pos, 95),
+            'orientation_error_median_deg': pct(ang, 50),
+            'orientation_error_p95_deg': pct(ang, 95),
+            'time_to_success_median_s': pct(done, 50),
+            'time_to_success_p95_s': pct(done, 95),
+            'corrective_loops_median': pct(loops, 50),
+            'corrective_loops_max': max(loops) if loops else 0}

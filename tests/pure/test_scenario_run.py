@@ -1,0 +1,73 @@
+"""Generated scenarios through the planner's own goal executor (sphere_harness.scenario_run).
+
+The seeds here were not used while the planner was developed (that was 2024 and 31); the
+cases are what the generator draws (servo lag, bus delays, model error, floor, noise, a push,
+required orientations uniform on SO(3)).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from sphere_control.feedback import Measurement
+from sphere_control.goal_executor import GoalExecutor
+from sphere_harness.robots import load_robot
+from sphere_harness.scenario_run import ORIENTATION_PASS, POSITION_PASS, run_scenario
+from sphere_harness.scenario_run import summarise
+from sphere_harness.scenarios import generate
+from sphere_harness.workers import FakeWorker
+
+NOMINAL = load_robot('sphere')
+
+
+@pytest.mark.parametrize('index', [0, 1, 2])
+def test_a_generated_scenario_ends_in_the_required_pose_and_stopped(index):
+    """Succeeded within 1 mm and 0.5 degree (the simulator judges), and settled after it."""
+    scenario = generate(NOMINAL, 5, index)
+    result = run_scenario(scenario, NOMINAL)
+    assert result.state == 'succeeded', result.log
+    assert result.position_error <= POSITION_PASS, result
+    assert result.orientation_error_deg <= math.degrees(ORIENTATION_PASS), result
+    # the settle rule: over the next 2 s the ball moves less than 0.05 mm and 0.01 degree
+    assert result.settle_motion < 5e-5 and result.settle_rotation_deg < 0.01, result
+    assert result.passed
+    assert summarise([result])['passed'] == 1
+
+
+def _odom(t):
+    return Measurement(t, np.array([0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0]),
+                       np.array([0.0, 0.0, t]), None, 0.0, 0.0, 0.0, t)
+
+
+def test_odometry_and_rotor_speeds_are_paired_by_their_stamps():
+    """Pair odometry and joint states by stamp, not by arrival.
+
+    The measurement is the latest odometry at or before the latest joint state's stamp, with
+    the rotor speeds interpolated to its stamp.
+    """
+    ex = GoalExecutor(FakeWorker(), lambda: None)
+    for k in range(6):                       # odometry at 0, 0.02, ..., 0.10
+        ex.on_odometry(_odom(0.02 * k))
+    # joint states 25 ms late: the latest is stamped 0.07 (speeds = 100 x stamp)
+    for t in (0.03, 0.05, 0.07):
+        ex.on_rotor_speeds(np.full(3, 100.0 * t), t)
+    m = ex.measurement()
+    assert m.t == pytest.approx(0.06) and m.omega[2] == pytest.approx(0.06)
+    np.testing.assert_allclose(m.rotor_speed, 6.0)      # interpolated to the odometry stamp
+    assert m.received == pytest.approx(0.10)            # the watchdog sees the latest arrival
+    # a joint state newer than every odometry: the latest odometry, speeds interpolated to it
+    ex.on_rotor_speeds(np.full(3, 13.0), 0.13)
+    m = ex.measurement()
+    assert m.t == pytest.approx(0.10)
+    np.testing.assert_allclose(m.rotor_speed, 7.0 + (13.0 - 7.0) * (0.03 / 0.06))
+    # unstamped joint states: taken as of the latest odometry
+    ex.on_rotor_speeds(np.full(3, 2.0))
+    m = ex.measurement()
+    assert m.t == pytest.approx(0.10) and np.all(m.rotor_speed == 2.0)
+    # a clock that goes back (a replay restarted) forgets what was kept
+    ex.on_rotor_speeds(np.full(3, 1.0), 0.2)
+    ex.on_odometry(_odom(0.01))
+    ex.on_rotor_speeds(np.full(3, 4.0), 0.005)
+    m = ex.measurement()
+    assert m.t == pytest.approx(0.01) and np.all(m.rotor_speed == 4.0)
