@@ -18,6 +18,7 @@ how far the true ball moves then is recorded: a ``succeeded`` goal must be settl
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+import inspect
 import math
 from typing import Any, Mapping
 
@@ -120,6 +121,7 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     std = (scenario.odom_noise_position, scenario.odom_noise_angle, 0.0)
     worker = FakeWorker()
     goals = GoalExecutor(worker, lambda: settings)
+    stamped = 'stamp' in inspect.signature(goals.on_rotor_speeds).parameters
     qf = np.array(scenario.orientation, dtype=float)
     goal = np.array(scenario.path[-1], dtype=float)
     publish_every = int(round(1.0 / PUBLISH_RATE / dt))
@@ -138,7 +140,10 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
             goals.on_odometry(Measurement(stamp, r.position[:2].copy(), r.quat, r.omega, None,
                                           motion, std[0], std[1], t))
         for stamp, w in joint_line.pop_due(t):
-            goals.on_rotor_speeds(w, stamp)
+            if stamped:
+                goals.on_rotor_speeds(w, stamp)
+            else:           # a planner from before the stamps were paired (benchmarks)
+                goals.on_rotor_speeds(w)
         if record is None and goals.odom is not None:
             record = goals.on_goal(GoalPath('odom', scenario.path_array, qf), t)
         if worker.jobs:

@@ -90,6 +90,8 @@ class SimNode(Node):
         self.contact: list[np.ndarray] = []
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.odom_pub = self.create_publisher(Odometry, 'odom', reliable)
+        # the exact state (no noise, no delay), for tests and studies that judge the robot
+        self.truth_pub = self.create_publisher(Odometry, 'ground_truth', reliable)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.marker_pub = self.create_publisher(MarkerArray, 'markers', 1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -237,6 +239,10 @@ class SimNode(Node):
             reading = read_odometry(self.robot, self.sim.y, self.rng, std)
             self._send(self.odom_line, self.odom_pub, conv.odometry_to_msg(
                 reading, t, v['odom_frame'], v['base_frame']))
+            if self.truth_pub.get_subscription_count():
+                self.truth_pub.publish(conv.odometry_to_msg(
+                    read_odometry(self.robot, self.sim.y), t, v['odom_frame'],
+                    v['base_frame']))
             self._send(self.joint_line, self.joint_pub, conv.joint_state_to_msg(
                 self.joints, self.sim.y, self.sim.motor_torque(), t))
             self.trail.append((self.sim.y[0], self.sim.y[1], 0.0))
