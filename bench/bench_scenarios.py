@@ -102,6 +102,7 @@ def _pose(msg) -> tuple[float, np.ndarray, np.ndarray]:
 
 def run_ros_case(scenario, base: str | None, log_dir: Path) -> dict:
     """One scenario over ROS: separate sim and planner processes, the action, ground truth."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sphere_control.client import SphereCommander, TaskResult
@@ -127,12 +128,23 @@ def run_ros_case(scenario, base: str | None, log_dir: Path) -> dict:
     script.node.create_subscription(Odometry, 'ground_truth', lambda m: truth.append(_pose(m)),
                                     QoSProfile(depth=100,
                                                reliability=ReliabilityPolicy.RELIABLE))
+    ready_flags: dict[str, bool] = {}
+
+    def on_diagnostics(msg) -> None:
+        for st in msg.status:
+            if st.name.endswith('sphere_planner'):
+                values = {kv.key: kv.value for kv in st.values}
+                ready_flags['odometry'] = values.get('odometry_received') == 'True'
+    script.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
     commander = SphereCommander(node=script.node, executor=script.executor)
     start = time.monotonic()
     row = {'seed': scenario.seed, 'index': scenario.index}
     try:
+        # (as run_goal in the tests: the action server, sim time past GOAL_AT, and the
+        # planner has heard the odometry)
         ready = commander.wait_until_ready(120.0) and commander.spin_until(
-            lambda: bool(truth) and truth[-1][0] >= GOAL_AT, 120.0)
+            lambda: bool(truth) and truth[-1][0] >= GOAL_AT and ready_flags.get('odometry'),
+            120.0)
         if not ready:
             raise RuntimeError('the nodes did not start')
         q = np.array(scenario.orientation)
@@ -204,6 +216,37 @@ def summary(rows: list[dict]) -> dict:
             'corrections_max': max((r['corrections'] for r in rows), default=0)}
 
 
+LABELS = {'pure': 'pure harness', 'ros': 'over ROS, quiet', 'ros_busy': 'over ROS, busy loop '
+          'on every core'}
+
+
+def markdown(data: dict) -> str:
+    """Return the table of the runs present (docs/benchmarks.md)."""
+    lines = ['| run | planner | passed | succeeded, not settled | position median / p95 [mm] '
+             '| orientation median / p95 [deg] | time to success median / p95 [s] '
+             '| corrections median / max |', '|---|---|---|---|---|---|---|---|']
+    for key, label in LABELS.items():
+        part = data.get(key, {})
+        for name in ('base', 'new'):
+            if name not in part:
+                continue
+            s = part[name]['summary']
+            who = 'before (corrective loops)' if name == 'base' else 'this checkout'
+            lines.append(
+                f'| {label} | {who} | {s["passed"]} / {s["scenarios"]} | '
+                f'{s["succeeded_unsettled"]} | {s["position_error_median_mm"]:.2f} / '
+                f'{s["position_error_p95_mm"]:.2f} | {s["orientation_error_median_deg"]:.2f} / '
+                f'{s["orientation_error_p95_deg"]:.2f} | {s["time_to_success_median_s"]:.1f} / '
+                f'{s["time_to_success_p95_s"]:.1f} | {s["corrections_median"]:.0f} / '
+                f'{s["corrections_max"]} |')
+    seed = next((p['seed'] for p in data.values() if isinstance(p, dict) and 'seed' in p), SEED)
+    lines.append('')
+    lines.append(f'Seed {seed}, scenarios 0-{COUNT - 1} of sphere_harness.scenarios; passed: '
+                 'succeeded within 1 mm and 0.5 degree (ground truth) and then still (under '
+                 '0.05 mm and 0.01 degree over 2 s).')
+    return '\n'.join(lines)
+
+
 def busy_loops() -> list[subprocess.Popen]:
     return [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
             for _ in range(os.cpu_count() or 1)]
@@ -211,13 +254,19 @@ def busy_loops() -> list[subprocess.Popen]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--part', choices=('pure', 'ros'), required=True)
+    parser.add_argument('--part', choices=('pure', 'ros', 'all'), default='all',
+                        help='all (make bench): pure, then over ROS quiet and busy')
     parser.add_argument('--busy', action='store_true', help='a busy loop on every core')
     parser.add_argument('--base', help='checkout of the planner to compare with')
     parser.add_argument('--count', type=int, default=COUNT)
     parser.add_argument('--seed', type=int, default=SEED)
     parser.add_argument('--which', choices=('new', 'base', 'both'), default='both')
     args = parser.parse_args(argv)
+    if args.part == 'all':
+        rest = [a for a in (argv if argv is not None else sys.argv[1:])
+                if not a.startswith('--part')]
+        return max(main(['--part', 'pure', *rest]), main(['--part', 'ros', *rest]),
+                   main(['--part', 'ros', '--busy', *rest]))
     from sphere_harness.robots import load_robot
     from sphere_harness.scenarios import generate
     results = json.loads(OUT.read_text()) if OUT.exists() else {}

@@ -71,3 +71,23 @@ def test_odometry_and_rotor_speeds_are_paired_by_their_stamps():
     ex.on_rotor_speeds(np.full(3, 4.0), 0.005)
     m = ex.measurement()
     assert m.t == pytest.approx(0.01) and np.all(m.rotor_speed == 4.0)
+
+
+@pytest.mark.parametrize('tau, delay', [(0.03, 0.012), (0.01, 0.02)])
+def test_the_planner_estimates_the_rotor_lag_online_and_says_it_differs(tau, delay):
+    """Recover a servo and a bus delay the config does not state, while the goal runs.
+
+    The planner's own estimation jobs (every ESTIMATE_PERIOD from the commands it sent and
+    the joint states' stamps) recover both within 10 % (the simulator's first-order servo and
+    command queue, no jitter), and the log says they differ from the config (0 and 0) and
+    that the next plans use them.
+    """
+    from dataclasses import replace
+    scenario = replace(generate(NOMINAL, 11, 0), servo_time_constant=tau,
+                       command_delay=delay, delay_jitter=0.0)
+    result = run_scenario(scenario, NOMINAL)
+    assert result.estimated_time_constant == pytest.approx(tau, rel=0.1)
+    assert result.estimated_delay == pytest.approx(delay, rel=0.1)
+    told = [line for line in result.log if 'rotor response estimated' in line]
+    assert told and 'the config states 0.0 ms and 0.0 ms' in told[0], result.log
+    assert result.state == 'succeeded', result.log

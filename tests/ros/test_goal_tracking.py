@@ -9,12 +9,13 @@ import os
 import subprocess
 
 import numpy as np
+import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sphere_interfaces.msg import GoalStatus
 
 from sphere_control.client import SphereCommander, StatusFollower, TaskResult
 from sphere_control.goal_node import make_path
-from tests.ros.conftest import BIN, ROOT, run_goal, spin_until, stamp_s
+from tests.ros.conftest import BIN, planner_values, ROOT, run_goal, spin_until, stamp_s
 
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -23,7 +24,7 @@ LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 def _start(context, executor, processes, goal=((0.0, 0.0), (0.05, 0.0))):
     """Start a simulator and a planner (closed loop, sim time), a short goal, status reports."""
     # (the action's mechanics are tested here; the required orientation's accuracy is the
-    # robustness table's: over ROS the corrective loops end within about 2 degrees)
+    # scenario benchmark's, docs/benchmarks.md)
     node, pub, diags, odoms, procs = run_goal(context, executor, processes, np.array(goal),
                                               planner_args=('-p',
                                                             'orientation_tolerance_deg:=10.0'))
@@ -184,3 +185,33 @@ def test_follow_path_action(context, executor, processes):
         assert topic.returncode == 0 and '(topic)' in topic.stdout, topic.stdout + topic.stderr
     finally:
         node.destroy_node()
+
+
+def test_the_planner_estimates_a_servo_it_is_not_told_and_publishes_it(context, executor,
+                                                                       processes):
+    """Rotors behind a 30 ms servo and a 10 ms bus the config does not state, over ROS.
+
+    While the goal runs, the planner estimates both from joint states against its commands,
+    publishes the estimate on ~/rotor_estimate (with the config's values), puts it on
+    /diagnostics and says in its log that it differs from the config. The delay it sees is
+    the bus's plus the transport between the processes (milliseconds); the time constant is
+    the servo's within 25 % (the processes' scheduling jitters the samples).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+    node, pub, diags, odoms, procs = run_goal(
+        context, executor, processes, np.array([[0.0, 0.0], [0.3, 0.1], [0.5, -0.1]]),
+        sim_args=('-p', 'stream_follow:=servo', '-p', 'servo_time_constant:=0.03',
+                  '-p', 'command_delay:=0.01'))
+    estimates = []
+    node.create_subscription(DiagnosticArray, 'sphere_planner/rotor_estimate',
+                             estimates.append, LATCHED)
+    sim, planner = procs
+    assert spin_until(executor, lambda: bool(estimates), timeout=120), planner.interrupt()[1]
+    values = {kv.key: float(kv.value) for kv in estimates[-1].status[0].values}
+    assert values['time_constant'] == pytest.approx(0.03, rel=0.25), values
+    assert 0.008 <= values['delay'] <= 0.03, values
+    assert values['stated_time_constant'] == 0.0 and values['stated_delay'] == 0.0
+    assert spin_until(executor, lambda: 'rotor_time_constant_estimate' in planner_values(
+        diags)[0], timeout=30)
+    code, out = planner.interrupt()
+    assert 'rotor response estimated from joint states' in out, out

@@ -57,6 +57,7 @@ from sphere_common.rotations import parse_quaternion
 from sphere_control.correction import MAX_CORRECTIONS
 from sphere_control.correction import orientation_error, orientation_reached
 from sphere_control.curves.waypoints import clean_points
+from sphere_control.estimation import DELAY_MAX, estimate_rotor_response, RotorResponse
 from sphere_control.execution import Execution, Feedback, Outcome, planning_robot, prepare
 from sphere_control.execution import Run, Source
 from sphere_control.feedback import at_rest, Measurement
@@ -74,6 +75,18 @@ HOLD_ODOM_TIMEOUT = 0.5
 #: Odometry samples and joint states kept to pair them by stamp (0.4 s at 50 Hz: more than
 #: any bus delays one stream against the other).
 PAIRING_SAMPLES = 20
+#: Rotor-response estimates (:mod:`sphere_control.estimation`): one every ESTIMATE_PERIOD [s]
+#: while there is data, from the last ESTIMATE_WINDOW [s] of commands and joint states.
+ESTIMATE_PERIOD = 2.0
+ESTIMATE_WINDOW = 4.0
+#: An estimate is used once both standard deviations are within this share of the value
+#: (or ESTIMATE_SIGMA_FLOOR [s]); it is reported when it differs from the stated lag by more
+#: than ESTIMATE_TOLERANCE [s] (and three standard deviations).
+ESTIMATE_SIGMA_SHARE = 0.25
+ESTIMATE_SIGMA_FLOOR = 0.002
+ESTIMATE_TOLERANCE = 0.005
+#: Commands whose total movement in the window is less than this [rad/s] are not estimated from.
+ESTIMATE_MIN_MOVE = 5.0
 #: Shortest reorientation maneuver [s]: slower than the time-optimal law (about 1.4 s for a
 #: few degrees), so that lag of the rotors the planner does not know matters less.
 CORRECTION_MIN_DURATION = 4.0
@@ -287,6 +300,13 @@ class GoalExecutor:
         #: the latest odometry samples and stamped joint states, to pair them by stamp
         self._odoms: deque[Measurement] = deque(maxlen=PAIRING_SAMPLES)
         self._joints: deque[tuple[float, Vec]] = deque(maxlen=PAIRING_SAMPLES)
+        #: the commands sent and the stamped joint states of the last seconds, for estimates
+        self._sent: deque[tuple[float, Vec]] = deque(maxlen=1000)
+        self._seen: deque[tuple[float, Vec]] = deque(maxlen=500)
+        #: the latest usable estimate of the rotors' lag and delay, and when the next is due
+        self.rotor_estimate: RotorResponse | None = None
+        self._estimate_due = -math.inf
+        self._reported_estimate: RotorResponse | None = None
         #: why goals are refused now ('' when the planner clock and the odometry agree)
         self.clock_problem = ''
         self._on_transition = on_transition
@@ -416,7 +436,73 @@ class GoalExecutor:
             return
         if self._joints and stamp < self._joints[-1][0]:
             self._joints.clear()
+            self._seen.clear()
+            self._sent.clear()
         self._joints.append((float(stamp), np.asarray(speeds, dtype=float)))
+        self._seen.append(self._joints[-1])
+
+    # -- the rotors' response, estimated -------------------------------------------------------
+    def estimation_job(self, now: float) -> Callable[[], RotorResponse] | None:
+        """Return a job that estimates the rotors' lag and delay now, or None when not due.
+
+        From the last ESTIMATE_WINDOW seconds of the commands sent and the stamped joint
+        states (:func:`sphere_control.estimation.estimate_rotor_response`, a fraction of a
+        second: run it off the executor thread). It raises NotIdentifiable when the commands
+        hardly moved.
+        """
+        if now < self._estimate_due or len(self._seen) < 20 or len(self._sent) < 20:
+            return None
+        self._estimate_due = now + ESTIMATE_PERIOD
+        start = now - ESTIMATE_WINDOW
+        sent = [c for c in self._sent if c[0] >= start - DELAY_MAX]
+        seen = [j for j in self._seen if j[0] >= start]
+        if len(seen) < 20 or len(sent) < 20:
+            return None
+        cmd_t, cmd_u = np.array([c[0] for c in sent]), np.array([c[1] for c in sent])
+        if float(np.abs(np.diff(cmd_u, axis=0)).sum(axis=0).max()) < ESTIMATE_MIN_MOVE:
+            return None     # a held ball: nothing to learn from (and no CPU spent on it)
+        js_t, js_w = np.array([j[0] for j in seen]), np.array([j[1] for j in seen])
+        return lambda: estimate_rotor_response(cmd_t, cmd_u, js_t, js_w)
+
+    def on_rotor_estimate(self, result: Any) -> None:
+        """Take an estimation job's result: use it once it is precise, say when it disagrees.
+
+        A usable estimate replaces the stated lag (``feedback.rotor_time_constant``,
+        ``feedback.rotor_delay``) in the plans that start from now on (the next goal, the
+        corrections); the log says so when they differ by more than ESTIMATE_TOLERANCE.
+        """
+        if not isinstance(result, RotorResponse):
+            return          # not identifiable (the commands hardly moved), or failed
+        tau, delay = result.time_constant, result.delay
+        if result.time_constant_sigma > max(ESTIMATE_SIGMA_SHARE * tau, ESTIMATE_SIGMA_FLOOR) \
+                or result.delay_sigma > max(ESTIMATE_SIGMA_SHARE * delay, ESTIMATE_SIGMA_FLOOR):
+            return
+        self.rotor_estimate = result
+        settings = self.settings()
+        feedback = settings.feedback if settings is not None else None
+        if feedback is None:
+            return
+        gains = feedback.gains
+        last = self._reported_estimate
+        if result.differs_from(gains.rotor_time_constant, gains.rotor_delay,
+                               ESTIMATE_TOLERANCE) and (
+                last is None or last.differs_from(tau, delay, ESTIMATE_TOLERANCE)):
+            self._reported_estimate = result
+            self._emit(Log('warning', f'rotor response estimated from joint states: time '
+                           f'constant {tau * 1e3:.1f} +- {result.time_constant_sigma * 1e3:.1f}'
+                           f' ms, delay {delay * 1e3:.1f} +- {result.delay_sigma * 1e3:.1f} ms; '
+                           f'the config states {gains.rotor_time_constant * 1e3:.1f} ms and '
+                           f'{gains.rotor_delay * 1e3:.1f} ms (feedback.rotor_time_constant, '
+                           'feedback.rotor_delay): the next plans use the estimate'))
+
+    def _with_estimate(self, feedback: Feedback | None) -> Feedback | None:
+        """Closed-loop settings with the estimated rotor lag and delay, when there is one."""
+        est = self.rotor_estimate
+        if feedback is None or est is None:
+            return feedback
+        return replace(feedback, gains=replace(feedback.gains,
+                                               rotor_time_constant=est.time_constant,
+                                               rotor_delay=est.delay))
 
     def set_clock_problem(self, problem: str) -> None:
         """Record that the planner clock and the odometry disagree ('': they agree).
@@ -509,7 +595,7 @@ class GoalExecutor:
             return
         (plan, point), settings, planning_time = result
         run = Run(plan, point, now)
-        self.execution.begin(run, settings.feedback)
+        self.execution.begin(run, self._with_estimate(settings.feedback))
         self._plan_started_steady = steady
         record.run, record.notes = run, plan.notes
         message = '; '.join((self.execution.message,) + plan.notes)
@@ -531,6 +617,8 @@ class GoalExecutor:
             ex.release()
             self._emit(Log('warning', 'odometry lost: no longer holding the ball at the goal'))
         command, outcome = ex.command(now, self.measurement())
+        if command is not None and self._joints:
+            self._sent.append((now, np.array(command[0], dtype=float)))
         record = self.current
         if record is not None and record.phase == Phase.CANCELING and ex.source != Source.RAMP:
             self._end(record, GoalState.CANCELED, f'{record.cancel_reason}: ball brought to '

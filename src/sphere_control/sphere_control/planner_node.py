@@ -113,6 +113,12 @@ class PlannerNode(Node):
         # One thread publishes the plans' messages, in the order the plans started (a newer
         # plan's messages supersede an older one's still waiting), off the executor thread.
         self.plan_publisher = PlanWorker(self._published, name='plan_publisher')
+        # the rotors' lag and delay estimated from joint states, off the executor thread
+        self.estimator = PlanWorker(self._estimated, name='rotor_estimator')
+        self._estimate_lock = threading.Lock()
+        self._estimate: Any = None
+        self.estimate_pub = self.create_publisher(DiagnosticArray, '~/rotor_estimate', latched,
+                                                  event_callbacks=quiet)
         self.goals = GoalExecutor(self.worker, self.goal_settings)
         # raw: a 100,000-pose Path read from its bytes costs milliseconds, not seconds. The
         # subscriptions report an incompatible QoS (which would silently drop their data), and
@@ -278,6 +284,40 @@ class PlannerNode(Node):
         if executor is not None:        # (a node driven by hand calls on_plan_ready itself)
             executor.create_task(self.on_plan_ready)
 
+    def _estimated(self, token: int, result: Any) -> None:
+        """Estimator thread: keep the result and hand it to the executor's thread."""
+        with self._estimate_lock:
+            self._estimate = result
+        executor = self.executor
+        if executor is not None:
+            executor.create_task(self.on_estimate_ready)
+
+    def on_estimate_ready(self) -> None:
+        """Take the rotor-response estimate (executor thread); publish it when it is used."""
+        with self._estimate_lock:
+            result, self._estimate = self._estimate, None
+        before = self.goals.rotor_estimate
+        self.goals.on_rotor_estimate(result)
+        if self.goals.rotor_estimate is not before:
+            self.publish_estimate()
+        self.handle_events()
+
+    def publish_estimate(self) -> None:
+        """~/rotor_estimate: the estimate in use, with its standard deviations and the config's."""
+        est = self.goals.rotor_estimate
+        if est is None:
+            return
+        values = {'time_constant': est.time_constant, 'time_constant_sigma':
+                  est.time_constant_sigma, 'delay': est.delay, 'delay_sigma': est.delay_sigma,
+                  'residual': est.residual, 'samples': est.samples,
+                  'stated_time_constant': self.param('feedback.rotor_time_constant'),
+                  'stated_delay': self.param('feedback.rotor_delay')}
+        status = ros_diagnostics.status(f'{self.get_fully_qualified_name()}/rotor_response',
+                                        'ok', 'rotor lag and delay estimated from joint '
+                                        'states [s]', values)
+        self.estimate_pub.publish(ros_diagnostics.array(self.get_clock().now().to_msg(),
+                                                        [status]))
+
     def on_plan_ready(self) -> None:
         """Start the plan that is ready and send its first command at once (executor thread).
 
@@ -396,7 +436,10 @@ class PlannerNode(Node):
             self.publish_feedback()
 
     def on_status_timer(self) -> None:
-        """1 Hz: /diagnostics, and ~/goal_status while a goal is active."""
+        """1 Hz: /diagnostics, ~/goal_status while a goal is active, a rotor estimate if due."""
+        job = self.goals.estimation_job(self.now_s())
+        if job is not None:
+            self.estimator.submit(job)
         record = self.goals.reported
         if record is not None and record.active:
             self.publish_status(record)
@@ -417,6 +460,10 @@ class PlannerNode(Node):
                   'voltage_saturated': voltage_saturated, 'holding_goal': goals.holding,
                   'use_sim_time': bool(self.param('use_sim_time')),
                   'odometry_received': goals.odom is not None}
+        est = goals.rotor_estimate
+        if est is not None:
+            values['rotor_time_constant_estimate'] = est.time_constant
+            values['rotor_delay_estimate'] = est.delay
         if self.clock_note:
             values['time_base'] = self.clock_note
         if record is not None and record.notes:
@@ -437,6 +484,7 @@ class PlannerNode(Node):
     def destroy_node(self) -> None:
         # no thread of ours may still use the node's publishers once they are destroyed
         self.worker.close()
+        self.estimator.close()
         self.plan_publisher.close(timeout=10.0)
         self.action_server.destroy()
         super().destroy_node()

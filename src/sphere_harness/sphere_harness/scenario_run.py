@@ -64,6 +64,9 @@ class ScenarioResult:
     saturated: int                  #: commands clipped to the rotor speed limit (last plan)
     voltage_saturated: int
     log: tuple[str, ...] = ()       #: the planner's log lines (sim time, text)
+    #: the planner's estimate of the rotors' time constant and delay at the end [s] (NaN: none)
+    estimated_time_constant: float = math.nan
+    estimated_delay: float = math.nan
 
     @property
     def passed(self) -> bool:
@@ -122,6 +125,7 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     worker = FakeWorker()
     goals = GoalExecutor(worker, lambda: settings)
     stamped = 'stamp' in inspect.signature(goals.on_rotor_speeds).parameters
+    estimating = hasattr(goals, 'estimation_job') and bool(values.get('rotor_estimation', True))
     qf = np.array(scenario.orientation, dtype=float)
     goal = np.array(scenario.path[-1], dtype=float)
     publish_every = int(round(1.0 / PUBLISH_RATE / dt))
@@ -148,6 +152,12 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
             record = goals.on_goal(GoalPath('odom', scenario.path_array, qf), t)
         if worker.jobs:
             goals.on_plan_ready(*worker.run(), t, t)
+        job = goals.estimation_job(t) if estimating else None
+        if job is not None:       # (run at once: no simulated time passes, as for plans)
+            try:
+                goals.on_rotor_estimate(job())
+            except ValueError as exc:       # not identifiable
+                goals.on_rotor_estimate(exc)
         log += [f'{t:8.2f} {e.text}' for e in goals.events() if isinstance(e, Log)]
         command = goals.tick(t, t, float(values['odom_timeout']))
         if command is not None:
@@ -174,6 +184,7 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     moved = float(np.max(np.linalg.norm(states[:, 0:2] - states[0, 0:2], axis=1)))
     turned = max(angle_between(q0, s[2:6] / np.linalg.norm(s[2:6])) for s in states)
     sat, vsat = goals.saturation()
+    est = getattr(goals, 'rotor_estimate', None)
     state = record.state.value if record is not None and ended is not None else 'timeout'
     return ScenarioResult(scenario.seed, scenario.index, state,
                           record.message if record is not None else 'no goal sent',
@@ -181,7 +192,9 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                           math.degrees(angle_between(qf, q_end)),
                           ended if ended is not None else t,
                           record.corrections if record is not None else 0,
-                          moved, math.degrees(turned), sat, vsat, tuple(log))
+                          moved, math.degrees(turned), sat, vsat, tuple(log),
+                          *((est.time_constant, est.delay) if est is not None
+                            else (math.nan, math.nan)))
 
 
 def summarise(results: list[ScenarioResult]) -> dict[str, Any]:
