@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from sphere_common.param_table import validate_values
 from sphere_common.robot import robot_from_flat
@@ -85,3 +86,22 @@ def test_sim_parameters_are_the_simulators_and_build_the_true_robot():
     assert values['pushes'][0] == 12.5 + c.push_after
     assert values['stream_follow'] == ('servo' if c.servo_time_constant > 0 else 'ideal')
     assert c.summary()['length'] == c.length
+
+
+def test_a_servo_faster_than_the_physics_step_is_refused_or_drawn_as_ideal():
+    """The RK4 at 1 kHz diverges behind a 0.15 ms servo (seen as a crash of a generated case).
+
+    The simulator refuses such a servo with the rate it would need; the generator draws a
+    servo under 1 ms as ideal rotors.
+    """
+    from sphere_common.errors import ParameterError
+    from sphere_sim.sim_params import check_sim, SIM_TABLE
+    values = {spec.name: spec.default for spec in SIM_TABLE}
+    values.update(stream_follow='servo', servo_time_constant=1.5e-4)
+    with pytest.raises(ParameterError, match='raise physics_rate_hz to at least 3333'):
+        check_sim(values)
+    values.update(physics_rate_hz=4000.0)
+    check_sim(values)
+    nominal = load_robot('sphere')
+    servos = [generate(nominal, 7, k).servo_time_constant for k in range(60)]
+    assert 0.0 in servos and all(s == 0.0 or s >= 0.001 for s in servos)

@@ -6,7 +6,8 @@ drawn (uniform unless said), around a nominal robot (the planner's, config/spher
 
 - the true robot: each principal moment of inertia +-10 %, the mass +-10 %, each rotor axis
   turned up to 5 degrees about a random direction perpendicular to it;
-- the rotors: a first-order servo of 0-50 ms behind a command delay of 0-20 ms;
+- the rotors: a first-order servo of 0-50 ms behind a command delay of 0-20 ms (a servo under
+  1 ms, the simulator's step, is ideal rotors);
 - the sensors: odometry and joint states delayed 0-30 ms each, odometry noise up to 1 mm and
   0.3 degree (rotor encoders noiseless), the delays' jitter up to 5 ms;
 - the floor: rolling resistance 0-0.01 N m s, spin resistance 0-0.001 N m s;
@@ -33,6 +34,9 @@ from sphere_common.robot import RobotParams
 from sphere_common.rotations import quat_to_matrix, rotvec_to_quat
 
 Vec = NDArray[np.float64]
+
+#: A drawn servo faster than this [s] (the simulator's 1 ms step) is simulated as ideal rotors.
+SERVO_IDEAL = 0.001
 
 
 @dataclass(frozen=True)
@@ -182,6 +186,8 @@ def generate(nominal: RobotParams, seed: int, index: int,
         for n in nominal.rotor_axes)
     robot = replace(nominal, inertia=inertia, mass=mass, rotor_axes=axes)
     servo = float(rng.uniform(0.0, g.servo))
+    if servo < SERVO_IDEAL:
+        servo = 0.0     # faster than the simulator's step: ideal rotors (it would diverge)
     delays = [float(rng.uniform(0.0, x)) for x in (g.command_delay, g.odom_delay,
                                                    g.joint_states_delay, g.jitter)]
     floor = (float(rng.uniform(0.0, g.rolling_resistance)),

@@ -98,6 +98,11 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
 )
 
 
+#: Shortest servo time constant, in physics steps, that the RK4 follows (it is stable for a
+#: step up to 2.79 time constants; half a step leaves a margin and a first-order accuracy).
+SERVO_STEPS_MIN = 0.5
+
+
 def check_sim(values: Mapping[str, Any]) -> None:
     """Cross-parameter check of the simulator's values."""
     robot_from_flat(values)
@@ -106,6 +111,14 @@ def check_sim(values: Mapping[str, Any]) -> None:
                          'initial_orientation')
     except SphereError as exc:
         raise ParameterError(str(exc)) from exc
+    servo = float(values.get('servo_time_constant', SERVO_TIME_CONSTANT))
+    rate = float(values.get('physics_rate_hz', 1000.0))
+    if values.get('stream_follow', 'ideal') == 'servo' and servo * rate < SERVO_STEPS_MIN:
+        raise ParameterError(
+            f'servo_time_constant {servo:g} s is shorter than {SERVO_STEPS_MIN:g} physics steps '
+            f'({SERVO_STEPS_MIN / rate:g} s at physics_rate_hz {rate:g}): the RK4 step cannot '
+            f'follow it (it diverges); raise physics_rate_hz to at least '
+            f'{SERVO_STEPS_MIN / servo:.0f}, or use stream_follow ideal')
     pushes = values.get('pushes', ())
     if len(pushes) % 3:
         raise ParameterError('pushes must hold triples t, J_x, J_y')
