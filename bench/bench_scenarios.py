@@ -7,8 +7,9 @@ states 0-30 ms late with jitter, rolling and spin resistance, odometry noise, on
 of 0.5-2 m with and without corners, required orientations uniform on SO(3).
 
 Parts (``--part``), each run for the planner of this checkout (``new``) and, side by side in
-the same invocation, for the planner of another checkout (``--base DIR``, its ``src`` put first
-on the planner's PYTHONPATH; the simulator and the judge are this checkout's):
+the same invocation, for the planner of another checkout (``--base DIR``, its sphere_control and
+sphere_common put first on the planner's PYTHONPATH; the simulator, the harness and the judge
+are this checkout's):
 
 - ``pure``: :func:`sphere_harness.scenario_run.run_scenario` (the planner's goal executor on a
   fake clock, no ROS);
@@ -53,8 +54,8 @@ RTF = 2.0
 def _pythonpath(base: str | None) -> dict[str, str]:
     env = dict(os.environ)
     if base:
-        srcs = [str(p) for p in sorted((Path(base) / 'src').glob('sphere_*'))
-                if p.name != 'sphere_interfaces']
+        # the planner's packages only: the simulator, the harness and the judge are ours
+        srcs = [str(Path(base) / 'src' / name) for name in ('sphere_control', 'sphere_common')]
         env['PYTHONPATH'] = os.pathsep.join(srcs + [env.get('PYTHONPATH', '')])
     return env
 
