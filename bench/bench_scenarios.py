@@ -48,7 +48,7 @@ SEED, COUNT = 7, 40
 GOAL_AT = 2.0
 #: Longest sim time a goal may take, and the wall-clock guard of one ROS case [s].
 GOAL_LIMIT, WALL_LIMIT = 240.0, 900.0
-RTF = 2.0
+RTF = 1.0
 
 
 def _pythonpath(base: str | None) -> dict[str, str]:
@@ -110,6 +110,10 @@ def run_ros_case(scenario, base: str | None, log_dir: Path) -> dict:
     from sphere_harness.processes import ScriptNode
     params = scenario.sim_parameters(GOAL_AT)
     params['real_time_factor'] = RTF
+    # the push is set once the goal is sent (start-up on a busy machine may take longer than
+    # GOAL_AT of sim time), relative to the goal as the scenario says; set after the goal, so
+    # that a slow parameter service cannot push the ball before the goal arrives
+    push = params.pop('pushes')[1:]
     with tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False) as f:
         yaml.safe_dump({'/**': {'ros__parameters': params}}, f)
         sim_yaml = f.name
@@ -152,6 +156,18 @@ def run_ros_case(scenario, base: str | None, log_dir: Path) -> dict:
         t_sent = truth[-1][0]
         commander.follow_path([list(p) for p in scenario.path], orientation=tuple(q),
                               orientation_required=True)
+        # (and only once the planner has accepted it: a loaded machine delays its arrival)
+        commander.spin_until(lambda: commander.handle is not None, 60.0)
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+        params_client = AsyncParameterClient(script.node, 'sphere_sim')
+        if not commander.spin_until(params_client.services_are_ready, 60.0):
+            raise RuntimeError("the simulator's parameter service is not there")
+        pushed = params_client.set_parameters([Parameter(
+            'pushes', value=[float(t_sent + scenario.push_after), *map(float, push)])])
+        if not commander.spin_until(pushed.done, 60.0) \
+                or not pushed.result().results[0].successful:
+            raise RuntimeError('the push could not be set')
         done = commander.spin_until(
             lambda: commander.is_task_complete()
             or truth[-1][0] - t_sent > GOAL_LIMIT, WALL_LIMIT)
@@ -242,9 +258,10 @@ def markdown(data: dict) -> str:
                 f'{s["corrections_max"]} |')
     seed = next((p['seed'] for p in data.values() if isinstance(p, dict) and 'seed' in p), SEED)
     lines.append('')
-    lines.append(f'Seed {seed}, scenarios 0-{COUNT - 1} of sphere_harness.scenarios; passed: '
-                 'succeeded within 1 mm and 0.5 degree (ground truth) and then still (under '
-                 '0.05 mm and 0.01 degree over 2 s).')
+    lines.append(f'Seed {seed}, the first N scenarios of sphere_harness.scenarios (N after '
+                 f'the slash); over ROS at real_time_factor {RTF:g}; passed: succeeded within '
+                 '1 mm and 0.5 degree (ground truth) and then still (under 0.05 mm and 0.01 '
+                 'degree over 2 s).')
     return '\n'.join(lines)
 
 
