@@ -67,15 +67,22 @@ def wait_for_line(proc, text, timeout=120.0):
     raise AssertionError(f'no {text!r} in the output: {"".join(lines)}')
 
 
-def test_sigint_inside_a_callback_lets_it_finish_then_shuts_down(tmp_path):
-    proc = start(tmp_path, 1.0)
+def interrupt(proc, *waits):
+    """Send SIGINT after each line of ``waits`` appears; return the output after the last."""
     try:
-        wait_for_line(proc, 'callback started')
-        proc.send_signal(signal.SIGINT)
+        for text in waits:
+            wait_for_line(proc, text)
+            proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
+    return out
+
+
+def test_sigint_inside_a_callback_lets_it_finish_then_shuts_down(tmp_path):
+    proc = start(tmp_path, 1.0)
+    out = interrupt(proc, 'callback started')
     assert proc.returncode == 0, out
     assert 'callback finished' in out, out        # not cut in half by KeyboardInterrupt
     assert 'Traceback' not in out, out
@@ -84,15 +91,8 @@ def test_sigint_inside_a_callback_lets_it_finish_then_shuts_down(tmp_path):
 
 def test_a_second_sigint_breaks_out_of_a_callback_that_hangs(tmp_path):
     proc = start(tmp_path, 3600.0)
-    try:
-        wait_for_line(proc, 'callback started')
-        proc.send_signal(signal.SIGINT)
-        wait_for_line(proc, 'stop requested')     # two signals sent at once may merge into one
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    # (the second waits for 'stop requested': two signals sent at once may merge into one)
+    out = interrupt(proc, 'callback started', 'stop requested')
     assert proc.returncode == 0, out
     assert 'callback finished' not in out, out
     assert 'on_shutdown ran' in out, out

@@ -24,6 +24,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from sphere_common.param_table import defaults
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import angle_between
 from sphere_control.feedback import measured_motion, Measurement
@@ -88,7 +89,7 @@ class ScenarioResult:
 
 def planner_values(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Return the planner's parameter values: its table's defaults, with ``overrides``."""
-    values = {spec.name: spec.default for spec in PLANNER_TABLE}
+    values = defaults(PLANNER_TABLE)
     values.update(overrides or {})
     return values
 
