@@ -207,7 +207,8 @@ def run_ros_case(scenario, base: str | None, log_dir: Path) -> dict:
         sim_log.close()
         plan_log.close()
         os.unlink(sim_yaml)
-    row['settled'] = row['settle_motion'] < 5e-5 and row['settle_rotation_deg'] < 0.01
+    from sphere_harness.scenario_run import settled
+    row['settled'] = settled(row['settle_motion'], row['settle_rotation_deg'])
     row['passed'] = (row['state'] == 'succeeded' and row['position_error'] <= 1e-3
                      and row['orientation_error_deg'] <= 0.5 and row['settled'])
     row['wall_s'] = time.monotonic() - start

@@ -46,6 +46,14 @@ RUN_LIMIT = 240.0
 #: The pass mark of a run: within these of the goal's point and orientation [m], [rad].
 POSITION_PASS = 0.001
 ORIENTATION_PASS = math.radians(0.5)
+#: Settled: in SETTLE_WATCH after the end, moved less than this [m] and turned less than this
+#: [deg] (the settle rule).
+SETTLE_MOTION, SETTLE_ROTATION_DEG = 5e-5, 0.01
+
+
+def settled(motion: float, rotation_deg: float) -> bool:
+    """Say whether a ball that moved ``motion`` [m] and turned ``rotation_deg`` is settled."""
+    return motion < SETTLE_MOTION and rotation_deg < SETTLE_ROTATION_DEG
 
 
 @dataclass
@@ -78,7 +86,7 @@ class ScenarioResult:
 
     @property
     def settled(self) -> bool:
-        return self.settle_motion < 5e-5 and self.settle_rotation_deg < 0.01
+        return settled(self.settle_motion, self.settle_rotation_deg)
 
     def row(self) -> dict[str, Any]:
         d = asdict(self)
