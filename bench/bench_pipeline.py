@@ -17,8 +17,10 @@ Writes bench/results/pipeline.json. Run alone: the machine's load changes the fi
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
+import subprocess
 import sys
 import time
 
@@ -33,6 +35,16 @@ ROOT = Path(__file__).resolve().parent.parent
 start = start_node
 
 
+def _commit(checkout: str) -> str:
+    """Return the short commit of a checkout (a dirty tree is marked +)."""
+    git = ['git', '-C', checkout]
+    head = subprocess.run(git + ['rev-parse', '--short', 'HEAD'], capture_output=True,
+                          text=True).stdout.strip()
+    dirty = subprocess.run(git + ['status', '--porcelain', '--untracked-files=no'],
+                           capture_output=True, text=True).stdout.strip()
+    return head + ('+' if dirty else '')
+
+
 def cpu_share(pid: int, spin, seconds: float) -> float:
     """Cores a process uses over ``seconds`` of wall time (the caller keeps spinning)."""
     c0, t0 = cpu_seconds(pid), time.monotonic()
@@ -40,14 +52,15 @@ def cpu_share(pid: int, spin, seconds: float) -> float:
     return (cpu_seconds(pid) - c0) / (time.monotonic() - t0)
 
 
-def hold_while_planning(start, spin, state, goal_pub, make_path, planner_state) -> dict:
+def hold_while_planning(start, spin, state, goal_pub, make_path, planner_state,
+                        base: str | None = None) -> dict:
     """Measure the simulator (real time) with the closed-loop planner.
 
     CPU idle, a short goal, CPU while holding it, then a 100,000-pose goal: the ball's largest
-    displacement until that plan starts.
+    displacement until that plan starts. ``base``: the planner of that checkout.
     """
     procs = [start('sphere_sim', '-p', 'speed_source:=stream'),
-             start('sphere_planner', '-p', 'use_sim_time:=true')]
+             start('sphere_planner', '-p', 'use_sim_time:=true', base=base)]
     try:
         spin(60, lambda: goal_pub.get_subscription_count() > 0 and state['odom'] is not None
              and state['diag'].get('/sphere_planner', ('', {}))[1].get(
@@ -79,6 +92,14 @@ def hold_while_planning(start, spin, state, goal_pub, make_path, planner_state) 
 
 
 def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--part', choices=('all', 'holding'), default='all',
+                        help='holding: only the CPU idle and holding, merged into pipeline.json')
+    parser.add_argument('--base', help='a checkout whose planner the holding part runs too, '
+                        'alternating with this one (side by side)')
+    parser.add_argument('--repeats', type=int, default=2,
+                        help='holding runs per planner with --part holding')
+    args = parser.parse_args()
     with isolated_domain():
         from builtin_interfaces.msg import Time
         from diagnostic_msgs.msg import DiagnosticArray
@@ -136,6 +157,26 @@ def main() -> int:
 
         def planner_state() -> str:
             return state['diag'].get('/sphere_planner', ('', {}))[1].get('state', '')
+
+        if args.part == 'holding':
+            side = []
+            for _ in range(args.repeats):
+                for name, base in [('new', None)] + ([('base', args.base)] if args.base else []):
+                    state['odom'] = None
+                    state['diag'].clear()
+                    row = hold_while_planning(start, spin, state, goal_pub, make_path,
+                                              planner_state, base)
+                    side.append({'planner': name, 'commit': _commit(base or str(ROOT)), **row})
+                    print(side[-1], flush=True)
+            script.close()
+            path = ROOT / 'bench/results/pipeline.json'
+            out = json.loads(path.read_text())
+            mine = [r for r in side if r['planner'] == 'new']
+            out['holding'] = {k: float(np.median([r[k] for r in mine])) for k in mine[0]
+                              if k not in ('planner', 'commit')}
+            out['holding_side_by_side'] = side
+            path.write_text(json.dumps(out, indent=2) + '\n')
+            return 0
 
         # 1. latency against path size: the first rotor command after the goal (an idle
         # planner sends none), open loop (which also builds the 1 kHz JointTrajectory, after
@@ -236,6 +277,13 @@ def markdown(data: dict) -> str:
               f"{h['planner_cpu_holding']:.3f} while holding a reached goal at 100 Hz. "
               f"While a 100,000-pose goal was planned ({h['planning_100k_s']:.1f} s) the held "
               f"ball moved {1e3 * h['ball_moved_while_planning_m']:.4f} mm."]
+    side = data.get('holding_side_by_side', [])
+    if side:
+        runs = {}
+        for r in side:
+            runs.setdefault(r['commit'], []).append(f"{r['planner_cpu_holding']:.3f}")
+        lines += ['', 'Holding, side by side (runs alternating, the same simulator): ' + '; '.join(
+            f"{c}: {', '.join(v)}" for c, v in runs.items()) + ' of a core.']
     lines += ['', '| real_time_factor asked | achieved | commands | final error [m] | '
               'relative | command gap median / p99 / max [ms sim time] |',
               '|---:|---:|---|---:|---:|---|']

@@ -40,6 +40,8 @@ import time
 import numpy as np
 import yaml
 
+from sphere_harness.processes import planner_env
+
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 OUT = ROOT / 'bench' / 'results' / 'scenarios.json'
@@ -49,15 +51,6 @@ GOAL_AT = 2.0
 #: Longest sim time a goal may take, and the wall-clock guard of one ROS case [s].
 GOAL_LIMIT, WALL_LIMIT = 240.0, 900.0
 RTF = 1.0
-
-
-def _pythonpath(base: str | None) -> dict[str, str]:
-    env = dict(os.environ)
-    if base:
-        # the planner's packages only: the simulator, the harness and the judge are ours
-        srcs = [str(Path(base) / 'src' / name) for name in ('sphere_control', 'sphere_common')]
-        env['PYTHONPATH'] = os.pathsep.join(srcs + [env.get('PYTHONPATH', '')])
-    return env
 
 
 def _pure_one(args: tuple[int, int]) -> dict:
@@ -79,7 +72,7 @@ def run_pure(seed: int, count: int, base: str | None) -> list[dict]:
     rows: list[dict] = []
     halves = [(0, count // 2), (count // 2, count)]
     procs = [subprocess.Popen([sys.executable, '-c', code % (str(ROOT / 'bench'), seed, a, b)],
-                              cwd=ROOT, env=_pythonpath(base), stdout=subprocess.PIPE,
+                              cwd=ROOT, env=planner_env(base), stdout=subprocess.PIPE,
                               text=True) for a, b in halves]
     for p in procs:
         out, _ = p.communicate()
@@ -126,7 +119,7 @@ def run_ros_case(scenario, base: str | None, log_dir: Path) -> dict:
                               stderr=subprocess.STDOUT),
              subprocess.Popen([str(BIN / 'sphere_planner'), '--ros-args', '--params-file',
                                config, '-p', 'use_sim_time:=true'], cwd=ROOT,
-                              env=_pythonpath(base), stdout=plan_log,
+                              env=planner_env(base), stdout=plan_log,
                               stderr=subprocess.STDOUT)]
     script = ScriptNode('scenario_driver')
     truth: list = []

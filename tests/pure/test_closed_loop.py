@@ -310,3 +310,15 @@ def test_a_held_ball_comes_to_rest_with_odometry_slower_than_the_commands(sphere
     # held still once within HOLD_PRECISION of the goal, at rest: it stays there
     assert np.linalg.norm(sim.y[0:2] - square[-1]) < HOLD_PRECISION
     assert np.linalg.norm(sim.y[6:9]) < 1e-9
+
+
+def test_pairing_a_measurement_keeps_every_other_field():
+    """Measurement.paired is dataclasses.replace of the rotor speeds (and the arrival time)."""
+    from dataclasses import fields
+    m = Measurement(1.5, np.array([0.1, 0.2]), np.array([1.0, 0.0, 0.0, 0.0]),
+                    np.array([0.3, 0.4, 0.5]), None, 0.25, 1e-4, 2e-3, 7.0)
+    w = np.array([10.0, -20.0, 30.0])
+    for got, want in ((m.paired(w), replace(m, rotor_speed=w)),
+                      (m.paired(w, 9.0), replace(m, rotor_speed=w, received=9.0))):
+        for f in fields(Measurement):
+            assert np.array_equal(getattr(got, f.name), getattr(want, f.name)), f.name

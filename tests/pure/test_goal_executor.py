@@ -5,6 +5,8 @@ clock check, lost odometry and superseded planning jobs are driven here step by 
 ROS and without threads (a worker that runs its job when the test says so).
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -13,8 +15,8 @@ from sphere_control.correction import MAX_CORRECTIONS
 from sphere_control.execution import Feedback
 from sphere_control.execution import Source
 from sphere_control.feedback import Gains, Measurement
-from sphere_control.goal_executor import GoalEnded, GoalExecutor, GoalPath, GoalSettings
-from sphere_control.goal_executor import GoalState, NEW, Phase, PlanStarted
+from sphere_control.goal_executor import ESTIMATE_PERIOD, GoalEnded, GoalExecutor, GoalPath
+from sphere_control.goal_executor import GoalSettings, GoalState, NEW, Phase, PlanStarted
 from sphere_control.goal_executor import PREEMPT_REST_TIMEOUT, TRANSITIONS
 from sphere_control.planning import PlanOptions
 from sphere_harness.workers import FakeWorker
@@ -288,6 +290,28 @@ def test_closed_loop_success_then_holding_until_odometry_stops(sphere_robot):
     assert any(e.text.startswith('odometry lost') for e in h.events if hasattr(e, 'text'))
 
 
+def test_a_held_ball_repeats_its_command_until_the_next_odometry(sphere_robot):
+    """Holding, a command period without new odometry sends the same speeds again.
+
+    The voltages then lose their acceleration term (u = c_v omega / c_u); the next odometry
+    steps the still loop again with the time since its last step.
+    """
+    from sphere_control.motor import held_voltages
+    h, _ = _reached(sphere_robot)
+    ex = h.ex.execution
+    assert ex.holding and ex.tracker.still
+    h.odom(quat=Q0)
+    m = h.ex.measurement()
+    w1, _ = ex.command(h.now + 0.01, replace(m, omega=np.array([0.0, 0.0, 1e-3])))[0]
+    moved = replace(m, omega=np.array([0.0, 0.0, 1e-3]))
+    w2, u2 = ex.command(h.now + 0.02, moved)[0]
+    np.testing.assert_array_equal(w2, w1)
+    np.testing.assert_allclose(u2, held_voltages(sphere_robot, w1, np.zeros(3)), rtol=1e-12)
+    later = replace(moved, t=moved.t + 0.02)
+    w3, _ = ex.command(h.now + 0.03, later)[0]
+    assert np.abs(w3 - w1).max() > 0      # a new sample: the integral loop stepped
+
+
 @pytest.mark.parametrize('required', [True, False])
 def test_the_orientation_is_required_per_goal_or_by_parameter(sphere_robot, required):
     q = np.array([np.cos(0.3), 0.0, 0.0, np.sin(0.3)])
@@ -506,6 +530,36 @@ def test_a_goal_that_starts_away_from_the_ball_says_it_rolls_there_first(sphere_
     goal = near.goal(LINE)
     near.plan()
     assert not any('rolls to the first point' in n for n in goal.notes)
+
+
+def test_the_rotors_are_estimated_from_a_plan_not_from_a_held_ball(sphere_robot):
+    """Estimation jobs come while the plan's commands move, none once the ball is held.
+
+    Holding, the commands follow the odometry's noise (0.01 rad/s on Omega here): summed over
+    a window that noise looks like movement (the planner estimated from it every 2 s), its
+    range does not; a window whose newest part does not move repeats what was estimated.
+    """
+    h = Harness(sphere_robot, feedback=Feedback(Gains(), 0.01, settle_time=1.0,
+                                                tolerance=0.005))
+    h.odom()
+    goal = h.goal(LINE)
+    h.plan()
+    plan = h.ex.execution.plan
+    rng = np.random.default_rng(5)
+    jobs = []
+    while h.now < 14.0:
+        tab = plan.sample(np.array([min(h.now - goal.run.t0, plan.duration)]))
+        noise = rng.normal(0.0, 0.01, 3) if goal.state == GoalState.SUCCEEDED else 0.0
+        h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0] + noise))
+        command = h.tick()
+        if command is not None:
+            h.ex.on_rotor_speeds(command[0], h.now)     # ideal rotors
+        if h.ex.estimation_job(h.now) is not None:
+            jobs.append(h.now)
+    assert goal.state == GoalState.SUCCEEDED and h.ex.execution.holding
+    # while the plan moves the commands, and once more for its end: not from the held ball
+    assert jobs and jobs[0] < plan.duration
+    assert max(jobs) < plan.duration + ESTIMATE_PERIOD + 0.05, jobs
 
 
 def test_every_transition_of_the_table_is_taken(sphere_robot):

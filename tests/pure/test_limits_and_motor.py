@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sphere_common.errors import PlanningError
-from sphere_control.motor import voltages
+from sphere_control.motor import held_voltages, voltages
 from sphere_control.planning import plan_waypoints, PlanOptions
 from sphere_sim.dynamics import rest_state
 from sphere_sim.integrators import integrate_adaptive, Model
@@ -113,6 +113,17 @@ def test_rotor_speed_round_trip(sphere_robot):
     np.testing.assert_allclose(robot.rotor_inertia * w @ robot.N, k, atol=1e-14)
     u = voltages(robot, k, 0 * k, 0 * k, 'paper')
     np.testing.assert_allclose(u, robot.c_v * w / robot.c_u, atol=1e-12)
+
+
+@pytest.mark.parametrize('law', ['exact', 'paper'])
+def test_held_voltages_are_either_law_without_an_angular_acceleration(sphere_robot, law):
+    """The voltages c_u^-1 (i omega' + c_v omega) are the motor law when Omega' = 0."""
+    axes = ((1.0, 0.0, 0.0), (0.6, 0.8, 0.0), (0.3, 0.3, np.sqrt(0.82)))
+    robot = sphere_robot.replace(rotor_axes=axes)
+    w, dw = np.random.default_rng(1).normal(scale=50.0, size=(2, 3))
+    u = voltages(robot, robot.momentum(w)[None], robot.momentum(dw)[None], np.zeros((1, 3)),
+                 law)[0]
+    np.testing.assert_allclose(held_voltages(robot, w, dw), u, rtol=1e-12, atol=1e-12)
 
 
 class ChebyshevVoltages:

@@ -110,8 +110,9 @@ def test_markers_and_services(context, executor):
 def test_voltage_input_drives_rotors_through_the_motor_law(context, executor):
     """input:=voltage: held voltages spin the rotors by the exact motor law and roll the ball.
 
-    Speed commands are not integrated; over-limit voltages are rejected and reported; stale
-    voltages drop to zero and the rotors spin down.
+    Speed commands are not read (the simulator subscribes to the voltages only, so a planner
+    sends no speed stream); over-limit voltages are rejected and reported; stale voltages
+    drop to zero and the rotors spin down.
     """
     from sensor_msgs.msg import JointState
     sim = make_sim(context, input='voltage')
@@ -133,6 +134,7 @@ def test_voltage_input_drives_rotors_through_the_motor_law(context, executor):
 
     try:
         assert spin_until(executor, lambda: volt.get_subscription_count() > 0 and joints)
+        assert speed.get_subscription_count() == 0
         assert spin_until(executor, drive, timeout=30)
         w = sim.sim.y[12:15]
         # rotors spun up in the voltages' directions (rotor 2 only by the coupling

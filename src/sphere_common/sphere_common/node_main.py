@@ -32,6 +32,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
 from sphere_common.errors import SphereError
@@ -81,14 +82,23 @@ def help_parser(prog: str, description: str,
 #: KeyboardInterrupt raised at start-up is swallowed by library code it lands in (seen under
 #: load during the first numba compile).
 _stop_requested = threading.Event()
+#: Longest time [s] the spin loop leaves to the executor before it looks at the stop flag,
+#: the node's ``finished`` and the context.
+SPIN_SLICE = 0.1
 #: What a signal does now: 'raise' (start-up), 'flag' (spinning), 'ignore' (shutting down).
 _signal_mode = 'raise'
+
+
+#: Completed by a signal while spinning: the executor returns after the callback it runs.
+_stop_future: Future | None = None
 
 
 def _on_signal(signum: int, frame: object) -> None:
     """SIGINT/SIGTERM handler (main thread, between two bytecodes of whatever runs there)."""
     again = _stop_requested.is_set()
     _stop_requested.set()
+    if _stop_future is not None and not _stop_future.done():
+        _stop_future.set_result(signum)
     if _signal_mode == 'raise' or (_signal_mode == 'flag' and again):
         raise KeyboardInterrupt
 
@@ -114,7 +124,7 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     except SphereError as exc:
         print(f'{prog}: error: {exc}', file=sys.stderr)
         return 2
-    global _signal_mode
+    global _signal_mode, _stop_future
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     _stop_requested.clear()
     _signal_mode = 'raise'
@@ -131,12 +141,16 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
         _signal_mode = 'flag'
         if _stop_requested.is_set():    # a signal swallowed during start-up
             raise KeyboardInterrupt
-        # Wake up regularly: on sim time with no /clock nothing else would, and a signal is
-        # only handled between waits.
+        # The executor runs callbacks until a signal completes the stop future (it returns
+        # after the callback that was running) or for SPIN_SLICE: then the loop looks at the
+        # node's ``finished`` and the context (one look per event was a tenth of the holding
+        # planner's CPU). Waking up regularly also handles a signal that arrives while the
+        # executor waits (Python runs its handler only when the wait returns).
+        _stop_future = Future()
         while rclpy.ok() and not getattr(node, 'finished', False) \
                 and not _stop_requested.is_set():
             try:
-                executor.spin_once(timeout_sec=0.1)
+                executor.spin_until_future_complete(_stop_future, timeout_sec=SPIN_SLICE)
             except RuntimeError as exc:
                 # rclpy's take of a (large, raw) message can fail to hand the bytes over
                 # ("Unable to convert call argument"; seen once in many runs with 7 MB goal
@@ -152,6 +166,7 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
         code = 2
     finally:
         _signal_mode = 'ignore'
+        _stop_future = None
         if node is not None:
             on_shutdown = getattr(node, 'on_shutdown', None)
             if on_shutdown is not None and rclpy.ok():

@@ -342,9 +342,15 @@ class Execution:
             return (self.last.copy(), np.zeros(3)), None
         fb = self.feedback
         tracker = self.tracker
+        if self.source == Source.HOLD and tracker.repeats(m):
+            # held still, no new odometry since the last command: the same command again
+            # (nothing below would change; half the ticks of a held goal at 50 Hz odometry)
+            w, u, _ = tracker.command(now, m)
+            self.last = w.copy()
+            return (w, u), None
         tracker.noisy = samples_needed(m, fb.tolerance, fb.orientation_tolerance) > 1
         w, u, _ = tracker.command(now, m)
-        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
+        if not (np.isfinite(w).all() and np.isfinite(u).all()):
             return self._abort(now, 'aborted: the feedback produced a non-finite command '
                                '(bad odometry?)')
         self.last = w.copy()

@@ -35,6 +35,7 @@ planner after the plan: a corrective maneuver is planned from the measured state
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,7 +44,7 @@ from sphere_common.rotations import angle_between, matrix_to_quat, quat_multiply
 from sphere_common.rotations import quat_to_matrix, quat_to_rotvec, rotvec_to_quat
 from sphere_control.control_law import contact_matrix
 from sphere_control.maneuver import Plan
-from sphere_control.motor import voltages
+from sphere_control.motor import held_voltages, voltages
 
 Vec = NDArray[np.float64]
 
@@ -76,7 +77,7 @@ def measured_motion(speed: float, rate: float, speed_sigma: float = 0.0,
     odometry counts as at rest.
     """
     motion = float(speed) + float(rate)
-    return max(0.0, motion - REST_NOISE_SIGMAS * np.sqrt(3.0) * (speed_sigma + rate_sigma))
+    return max(0.0, motion - REST_NOISE_SIGMAS * math.sqrt(3.0) * (speed_sigma + rate_sigma))
 
 
 def at_rest(motion: float) -> bool:
@@ -152,6 +153,15 @@ class Measurement:
     angle_sigma: float = 0.0
     received: float = 0.0
 
+    def paired(self, rotor_speed: Vec | None, received: float | None = None) -> Measurement:
+        """Return this odometry with ``rotor_speed`` (and another arrival time).
+
+        What ``dataclasses.replace`` does, at a tenth of its cost (twice per command).
+        """
+        return Measurement(self.t, self.xy, self.quat, self.omega, rotor_speed, self.motion,
+                           self.position_sigma, self.angle_sigma,
+                           self.received if received is None else received)
+
 
 #: The pose averaged at rest is trusted once its error is 1/7 of the tolerance or less (rms of
 #: three angles), i.e. over the last 150 (sigma / tolerance)^2 samples, and once the two halves
@@ -170,7 +180,7 @@ def samples_needed(m: Measurement, position_tolerance: float, angle_tolerance: f
     """
     ratio = max(m.angle_sigma / angle_tolerance if angle_tolerance > 0 else 0.0,
                 m.position_sigma / position_tolerance if position_tolerance > 0 else 0.0)
-    return int(min(REST_SAMPLES_MAX, max(1, np.ceil(REST_SAMPLES * ratio ** 2))))
+    return int(min(REST_SAMPLES_MAX, max(1, math.ceil(REST_SAMPLES * ratio ** 2))))
 
 
 class RestAverage:
@@ -298,6 +308,9 @@ class Tracker:
         #: goal): no feedback on the noisy pose, Omega_d = 0 from the filtered momentum
         self.still = False
         self._m_still: Vec | None = None
+        #: the odometry stamp and the time of the still loop's last step, and its command
+        self._still_t, self._still_now = -np.inf, -np.inf
+        self._still_last: tuple[Vec, Vec, bool] = (np.zeros(3), np.zeros(3), False)
 
     def plan_time(self, now: float) -> float:
         """Return the plan's clock tau at node time ``now`` (in [0, duration])."""
@@ -371,7 +384,7 @@ class Tracker:
             # when the clock reached the end, between the last command and this one
             self.ended_at = min(now, start + max(0.0, end - self.tau) / rate) \
                 if self._last_now is not None else self.t0 + end
-        self.tau = float(np.clip(tau, 0.0, end))
+        self.tau = min(max(float(tau), 0.0), end)
         self._last_now = now
         return elapsed
 
@@ -379,6 +392,13 @@ class Tracker:
         """Hold the ball still (True) or go back to the feedback on its pose (False)."""
         if on != self.still:
             self.still, self._m_still = on, None
+
+    def repeats(self, m: Measurement) -> bool:
+        """Say whether the ball is held still and ``m`` is the odometry its command came from.
+
+        Then :meth:`command` repeats that command (see :meth:`_still_command`).
+        """
+        return self.still and self._m_still is not None and m.t == self._still_t
 
     def _still_command(self, now: float, m: Measurement) -> tuple[Vec, Vec, bool]:
         """Rotor speeds that keep a ball at rest at rest: Omega = 0.
@@ -392,14 +412,24 @@ class Tracker:
         the orientation's noise (a fraction of a degree, times a rotor momentum that may be
         large at rest) never enters. Nothing is fed back from the position or the
         orientation: the noise of those would move the ball by gain x noise x dt per command.
+        The loop steps once per odometry sample (dt: the time since the last step); a
+        command period without a new one repeats the speeds (the voltages without the
+        acceleration term), which is what a held ball costs between two samples.
         """
         robot = self.robot
-        a = contact_matrix(robot.I, robot.D, quat_to_matrix(m.quat)[2])
-        drive = a @ m.omega
+        if self.repeats(m):
+            w, u, saturated = self._still_last
+            self.saturated += saturated
+            self.last_w = w
+            self.ticks += 1
+            return w, u, saturated
+        drive = contact_matrix(robot.I, robot.D, quat_to_matrix(m.quat)[2]) @ m.omega
         if self._m_still is None:
             self._m_still = robot.momentum(m.rotor_speed) + drive
         else:
-            self._m_still = self._m_still + drive * min(1.0, self.dt / STILL_FILTER)
+            step = max(self.dt, now - self._still_now)
+            self._m_still = self._m_still + drive * min(1.0, step / STILL_FILTER)
+        self._still_t, self._still_now = m.t, now
         w = robot.rotor_speeds(self._m_still)
         limit = robot.rotor_speed_limit
         saturated = bool(np.abs(w).max() > limit)
@@ -407,9 +437,9 @@ class Tracker:
             w = np.clip(w, -limit, limit)
             self.saturated += 1
         dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
-        u = voltages(robot, robot.momentum(w)[None], robot.momentum(dw)[None],
-                     np.zeros((1, 3)), self.plan.motor_law)[0]
-        u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
+        u = np.clip(held_voltages(robot, w, dw), -robot.voltage_limit, robot.voltage_limit)
+        self._still_last = (w, np.clip(held_voltages(robot, w, np.zeros(3)),
+                                       -robot.voltage_limit, robot.voltage_limit), saturated)
         self.last_w = w
         self.ticks += 1
         return w, u, saturated

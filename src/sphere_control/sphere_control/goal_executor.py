@@ -85,7 +85,11 @@ ESTIMATE_WINDOW = 4.0
 ESTIMATE_SIGMA_SHARE = 0.25
 ESTIMATE_SIGMA_FLOOR = 0.002
 ESTIMATE_TOLERANCE = 0.005
-#: Commands whose total movement in the window is less than this [rad/s] are not estimated from.
+#: A window is estimated from only when the commands of its newest ESTIMATE_PERIOD (what the
+#: last estimate did not see) range over this much [rad/s] on some rotor (largest less
+#: smallest): a held ball's commands follow the odometry's noise, which summed over a window
+#: looked like movement, and windows that only repeat a plan already used cost a third of
+#: the holding planner's CPU.
 ESTIMATE_MIN_MOVE = 5.0
 #: Shortest reorientation maneuver [s]: slower than the time-optimal law (about 1.4 s for a
 #: few degrees), so that lag of the rotors the planner does not know matters less.
@@ -397,14 +401,14 @@ class GoalExecutor:
             return None
         if not self._joints:
             speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
-            return replace(self.odom, rotor_speed=speeds)
+            return self.odom.paired(speeds)
         t_js = self._joints[-1][0]
         odom = self.odom
         if t_js < odom.t:
             older = [o for o in self._odoms if o.t <= t_js]
             odom = older[-1] if older else self._odoms[0]
-            odom = replace(odom, received=self.odom.received)
-        return replace(odom, rotor_speed=self._speeds_at(odom.t))
+            return odom.paired(self._speeds_at(odom.t), self.odom.received)
+        return odom.paired(self._speeds_at(odom.t))
 
     def _speeds_at(self, t: float) -> Vec:
         """Rotor speeds of the joint states kept, interpolated to stamp ``t`` (held outside)."""
@@ -447,8 +451,8 @@ class GoalExecutor:
 
         From the last ESTIMATE_WINDOW seconds of the commands sent and the stamped joint
         states (:func:`sphere_control.estimation.estimate_rotor_response`, a fraction of a
-        second: run it off the executor thread). It raises NotIdentifiable when the commands
-        hardly moved.
+        second: run it off the executor thread), when the commands moved since the last one
+        (ESTIMATE_MIN_MOVE). It raises NotIdentifiable when they hardly moved.
         """
         if now < self._estimate_due or len(self._seen) < 20 or len(self._sent) < 20:
             return None
@@ -459,8 +463,9 @@ class GoalExecutor:
         if len(seen) < 20 or len(sent) < 20:
             return None
         cmd_t, cmd_u = np.array([c[0] for c in sent]), np.array([c[1] for c in sent])
-        if float(np.abs(np.diff(cmd_u, axis=0)).sum(axis=0).max()) < ESTIMATE_MIN_MOVE:
-            return None     # a held ball: nothing to learn from (and no CPU spent on it)
+        new = cmd_u[cmd_t >= now - ESTIMATE_PERIOD]
+        if new.shape[0] < 2 or float(np.ptp(new, axis=0).max()) < ESTIMATE_MIN_MOVE:
+            return None     # a held ball: nothing new to learn from (and no CPU spent on it)
         js_t, js_w = np.array([j[0] for j in seen]), np.array([j[1] for j in seen])
         return lambda: estimate_rotor_response(cmd_t, cmd_u, js_t, js_w)
 

@@ -44,3 +44,12 @@ def voltages(robot: RobotParams, momentum: Vec, dmomentum: Vec, domega: Vec,
     """Motor voltages u (n, 3) [V] by the chosen law."""
     a, b = voltage_terms(robot, momentum, dmomentum, domega, law)
     return a + b
+
+
+def held_voltages(robot: RobotParams, w: Vec, dw: Vec) -> Vec:
+    """Motor voltages (3,) [V] for rotor speeds ``w`` changing at ``dw`` while Omega' = 0.
+
+    Both laws in rotor coordinates (K = i N^T omega): u = c_u^-1 (i omega' + c_v omega); the
+    exact law's i N Omega' vanishes. The command of a ball held still (no plan to sample).
+    """
+    return (robot.rotor_inertia * dw + robot.c_v * w) / robot.c_u

@@ -39,11 +39,28 @@ def stop_processes(procs: Sequence[subprocess.Popen], timeout: float = 20.0) -> 
             p.wait()
 
 
-def start_node(exe: str, *ros_args: str, config: str = 'config/sphere.yaml') -> subprocess.Popen:
-    """Start a node executable of the venv with the repository's config, output discarded."""
+def planner_env(base: str | None) -> dict[str, str]:
+    """Return the environment of a node running the planner of checkout ``base`` (None: ours).
+
+    Only the planner's packages (sphere_control, sphere_common) come from ``base``, put first
+    on PYTHONPATH; the simulator, the harness and every judge stay this checkout's.
+    """
+    env = dict(os.environ)
+    if base:
+        srcs = [str(Path(base) / 'src' / name) for name in ('sphere_control', 'sphere_common')]
+        env['PYTHONPATH'] = os.pathsep.join(srcs + [env.get('PYTHONPATH', '')])
+    return env
+
+
+def start_node(exe: str, *ros_args: str, config: str = 'config/sphere.yaml',
+               base: str | None = None) -> subprocess.Popen:
+    """Start a node executable of the venv with the repository's config, output discarded.
+
+    ``base``: run the planner packages of that checkout instead (see planner_env).
+    """
     return subprocess.Popen([str(BIN / exe), '--ros-args', '--params-file', str(ROOT / config),
-                             *ros_args], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                             *ros_args], cwd=ROOT, env=planner_env(base),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def cpu_seconds(pid: int) -> float:

@@ -97,12 +97,20 @@ class SimNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if v['publish_clock'] \
             else None
-        self.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
-                                 self.on_speeds, 10)
-        self.create_subscription(Float64MultiArray, 'rotor_voltage_controller/commands',
-                                 self.on_voltages, 10)
-        self.create_subscription(JointTrajectory, 'rotor_trajectory_controller/joint_trajectory',
-                                 self.on_trajectory, 10)
+        # The planner publishes speeds, voltages and the timed plan, each only while someone
+        # reads it; the simulator subscribes to the one its (read-only) input parameters name,
+        # so the planner sends nothing else (the voltages' stream was a tenth of a held goal's
+        # CPU in the planner and a message per tick to convert here).
+        if v['input'] == 'voltage':
+            self.create_subscription(Float64MultiArray, 'rotor_voltage_controller/commands',
+                                     self.on_voltages, 10)
+        elif v['speed_source'] == 'stream':
+            self.create_subscription(Float64MultiArray, 'rotor_speed_controller/commands',
+                                     self.on_speeds, 10)
+        else:
+            self.create_subscription(JointTrajectory,
+                                     'rotor_trajectory_controller/joint_trajectory',
+                                     self.on_trajectory, 10)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.create_service(Trigger, '~/pause', self.on_pause)
         self.create_service(Trigger, '~/resume', self.on_resume)
@@ -139,15 +147,10 @@ class SimNode(Node):
         self.get_logger().warn(f'command rejected: {exc}', throttle_duration_sec=1.0)
 
     def on_speeds(self, msg: Float64MultiArray) -> None:
-        # The planner publishes speeds, voltages and the timed plan; the simulator follows the
-        # one its parameters name and ignores the others without complaint.
-        if self.values['input'] == 'speed' and self.values['speed_source'] == 'stream':
-            self._command(msg, self.robot.rotor_speed_limit, 'rotor speed',
-                          self.sim.command_speeds)
+        self._command(msg, self.robot.rotor_speed_limit, 'rotor speed', self.sim.command_speeds)
 
     def on_voltages(self, msg: Float64MultiArray) -> None:
-        if self.values['input'] == 'voltage':
-            self._command(msg, self.robot.voltage_limit, 'voltage', self.sim.command_voltages)
+        self._command(msg, self.robot.voltage_limit, 'voltage', self.sim.command_voltages)
 
     def _command(self, msg: Float64MultiArray, limit: float, what: str, apply) -> None:
         """Apply a streamed command within ``limit``, or reject it with the reason."""
@@ -157,8 +160,6 @@ class SimNode(Node):
             self._reject(exc)
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
-        if self.values['input'] != 'speed' or self.values['speed_source'] != 'trajectory':
-            return
         try:
             t, w, dw = conv.trajectory_from_msg(msg.joint_names, self.joints, msg.points,
                                                 self.robot.rotor_speed_limit)
