@@ -21,6 +21,7 @@ bench/results/recorder.json.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 import platform
 import shutil
@@ -332,8 +333,39 @@ def bench_replay_jitter(g: Graph, data: list[bytes], tmp: Path) -> dict:
             'p99_us': float(np.percentile(jitter, 99)), 'max_us': float(jitter.max())}
 
 
+def run_base(base: str) -> dict:
+    """Run this benchmark on the recorder of checkout ``base`` (its sphere_log, sphere_common).
+
+    In a process of its own, the same machine, just before this checkout's run; the compiled
+    receive path (not part of a checkout) is copied in when the checkout lacks it.
+    """
+    pkg = Path(base) / 'src' / 'sphere_log' / 'sphere_log'
+    for so in (ROOT / 'src' / 'sphere_log' / 'sphere_log').glob('_rawio*.so'):
+        if not (pkg / so.name).exists():
+            shutil.copy2(so, pkg / so.name)
+    env = dict(os.environ)
+    srcs = [str(Path(base) / 'src' / name) for name in ('sphere_log', 'sphere_common')]
+    env['PYTHONPATH'] = os.pathsep.join(srcs + [env.get('PYTHONPATH', '')])
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / 'base.json'
+        subprocess.run([sys.executable, __file__, '--out', str(out)], cwd=ROOT, env=env,
+                       check=True)
+        result = json.loads(out.read_text())
+    commit = subprocess.run(['git', '-C', base, 'rev-parse', '--short', 'HEAD'],
+                            capture_output=True, text=True).stdout.strip()
+    return {'commit': commit, **{k: result[k] for k in (
+        'writers', 'recorder', 'sustained', 'mixed', 'replay_jitter')}}
+
+
 def main() -> int:
+    import argparse
     from sphere_harness.processes import isolated_domain
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--out', type=Path, default=ROOT / 'bench/results/recorder.json')
+    parser.add_argument('--base', help='a checkout whose recorder runs this benchmark first '
+                        '(side by side; its figures go into the result as "base")')
+    args = parser.parse_args()
+    base = run_base(args.base) if args.base else None
     with isolated_domain():
         data = odometry_messages(N_WRITE)
         with tempfile.TemporaryDirectory() as tmp_name:
@@ -356,8 +388,9 @@ def main() -> int:
     raw = result['writers']['raw_mcap']['msgs_per_s']
     result['sustained_over_raw'] = best['publish_rate_hz'] / raw if best else 0.0
     result['transport_over_raw'] = result['transport']['rate'] / raw
-    out = ROOT / 'bench/results/recorder.json'
-    out.write_text(json.dumps(result, indent=2) + '\n')
+    if base is not None:
+        result['base'] = base
+    args.out.write_text(json.dumps(result, indent=2) + '\n')
     print(markdown(result))
     return 0
 
@@ -392,6 +425,16 @@ def markdown(d: dict) -> str:
               f"{m['lost']} lost. Replay at rate 1 of 3,000 odometry messages at 1 kHz: "
               f"{j['messages']:,} received, timing jitter median {j['median_us']:.0f} us, "
               f"p99 {j['p99_us']:.0f} us, max {j['max_us']:.0f} us."]
+    b = d.get('base')
+    if b:
+        def figures(r: dict) -> str:
+            s, m, j = r['sustained'], r['mixed'], r['replay_jitter']
+            rate = f"{s['publish_rate_hz']:,.0f} messages/s" if s else 'none'
+            return (f"BagWriter {r['writers']['bag_writer']['msgs_per_s']:,.0f} messages/s, "
+                    f"sustained {rate}, mixed load {m['lost']} lost, replay jitter median "
+                    f"{r['replay_jitter']['median_us']:.0f} us (p99 {j['p99_us']:.0f})")
+        lines += ['', f"Side by side (the recorder of {b['commit']} run just before, the same "
+                  f"machine): {b['commit']}: {figures(b)}; this checkout: {figures(d)}."]
     return '\n'.join(lines)
 
 

@@ -65,3 +65,92 @@ def test_a_window_without_excitation_gives_no_estimate(sphere_robot):
     cmd_t, cmd_u, t, w = _run(sphere_robot, 0.03, 0.01, seconds=0.2)
     with pytest.raises(NotIdentifiable, match='samples'):
         estimate_rotor_response(cmd_t, cmd_u, t, w)
+
+
+def _rolling(truth, config, floor=Floor(), omega_noise=0.0, seed=3, seconds=None):
+    """Odometry samples (50 Hz) and rotor speeds of ``truth`` driven by a plan of ``config``.
+
+    The ball rolls a 1.1 m path with a corner, open loop (the plan made for the config, so the
+    true ball goes somewhere else: only the excitation matters here).
+    """
+    from sphere_control.planning import plan_waypoints, PlanOptions
+    plan = plan_waypoints(np.array([[0.0, 0.0], [0.5, 0.1], [0.7, 0.6]]), config,
+                          options=PlanOptions())
+    sim = RealTimeSim(truth, floor, SimSettings(input_mode='speed', stream_follow='ideal',
+                                                physics_rate_hz=1000.0, command_timeout=0.0))
+    rng = np.random.default_rng(seed)
+    rows = []
+    t, end = 0.0, seconds if seconds is not None else plan.duration
+    while t < end:
+        sim.command_speeds(plan.sample(np.array([min(t, plan.duration)])).rotor_speed[0])
+        sim.advance(0.02)
+        t += 0.02
+        y = sim.y
+        rows.append((t, y[2:6] / np.linalg.norm(y[2:6]),
+                     y[6:9] + rng.normal(0.0, omega_noise, 3), y[12:15].copy()))
+    return [np.array([r[k] for r in rows]) for k in range(4)]
+
+
+def _off(robot, seed):
+    """Return a robot with inertia (+-8 %) and mass (+-6 %) off the config's, drawn from seed."""
+    rng = np.random.default_rng(seed)
+    return robot.replace(inertia=tuple(np.array(robot.inertia) * rng.uniform(0.92, 1.08, 3)),
+                         mass=robot.mass * rng.uniform(0.94, 1.06))
+
+
+@pytest.mark.parametrize('seed', [21, 22])
+def test_the_balls_inertia_follows_from_its_conserved_momentum(sphere_robot, seed):
+    """Without dissipation M = Rq (A Omega + K) is constant: I, m R^2 and M come out exact."""
+    from sphere_control.estimation import estimate_ball_inertia
+    truth = _off(sphere_robot, seed)
+    est = estimate_ball_inertia(*_rolling(truth, sphere_robot), sphere_robot)
+    np.testing.assert_allclose(est.inertia, truth.inertia, rtol=1e-8)
+    assert est.d == pytest.approx(truth.D, rel=1e-8)
+    np.testing.assert_allclose(est.momentum, 0.0, atol=1e-10)     # from rest: M = 0
+    assert est.precise(1e-6)
+
+
+def test_the_floor_is_estimated_with_the_inertia(sphere_robot):
+    """Rolling and spin resistance make M drift; their coefficients come out with the inertia.
+
+    The issue's floor (0.01 and 0.001 N m s), and Omega read with 0.01 rad/s of noise: the
+    inertia within 2 % and inside three standard deviations, the floor within 2 %.
+    """
+    from sphere_control.estimation import estimate_ball_inertia
+    truth = _off(sphere_robot, 23)
+    data = _rolling(truth, sphere_robot, Floor(rolling_resistance=0.01, spin_resistance=0.001),
+                    omega_noise=0.01)
+    est = estimate_ball_inertia(*data, sphere_robot)
+    err = np.abs(est.inertia - truth.inertia)
+    assert np.all(err < 0.02 * np.array(truth.inertia))
+    assert np.all(err < 3.0 * est.inertia_sigma + 1e-12)
+    assert est.d == pytest.approx(truth.D, rel=0.02)
+    assert est.floor[0] == pytest.approx(0.01, rel=0.02)
+    assert est.floor[1] == pytest.approx(0.001, rel=0.02)
+
+
+def test_rotor_axes_off_the_config_make_the_inertia_estimate_imprecise(sphere_robot):
+    """Say it cannot tell (not precise) when the rotor axes are three degrees off the config's.
+
+    K = i N^T omega with the config's axes is off by about 5 % of |K|, as large as A Omega:
+    the standard deviations grow past the share the planner trusts (BALL_SIGMA_SHARE).
+    """
+    from sphere_common.rotations import quat_to_matrix, rotvec_to_quat
+    from sphere_control.estimation import estimate_ball_inertia
+    from sphere_control.goal_executor import BALL_SIGMA_SHARE
+    tilt = quat_to_matrix(rotvec_to_quat(np.radians(3.0) * np.array([0.6, -0.8, 0.0])))
+    truth = _off(sphere_robot, 24).replace(rotor_axes=tuple(
+        tuple(float(v) for v in tilt @ np.array(a)) for a in sphere_robot.rotor_axes))
+    est = estimate_ball_inertia(*_rolling(truth, sphere_robot), sphere_robot)
+    assert not est.precise(BALL_SIGMA_SHARE)
+
+
+def test_a_ball_that_hardly_turns_gives_no_inertia_estimate(sphere_robot):
+    from sphere_control.estimation import estimate_ball_inertia
+    t, q, w, speeds = _rolling(sphere_robot, sphere_robot, seconds=0.05)
+    with pytest.raises(NotIdentifiable, match='odometry samples'):
+        estimate_ball_inertia(t, q, w, speeds, sphere_robot)
+    n = 100
+    with pytest.raises(NotIdentifiable, match='angular velocity ranged'):
+        estimate_ball_inertia(np.arange(n) * 0.02, np.tile([1.0, 0, 0, 0], (n, 1)),
+                              np.full((n, 3), 0.01), np.zeros((n, 3)), sphere_robot)

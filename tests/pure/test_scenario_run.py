@@ -91,3 +91,24 @@ def test_the_planner_estimates_the_rotor_lag_online_and_says_it_differs(tau, del
     told = [line for line in result.log if 'rotor response estimated' in line]
     assert told and 'the config states 0.0 ms and 0.0 ms' in told[0], result.log
     assert result.state == 'succeeded', result.log
+
+
+def test_the_planner_estimates_the_balls_inertia_online_and_says_it_differs():
+    """Recover a ball 5-7 % off the config from the goal's own odometry and joint states.
+
+    The generated world (servo, bus delays, floor) with the config's rotor axes, no noise and
+    no push: the estimate the planner keeps is within 0.1 % of the truth (its floor and the
+    stamp pairing included), the log says it is off the config and that plans keep the
+    config's, and the goal succeeds as before.
+    """
+    from dataclasses import replace
+    truth = NOMINAL.replace(inertia=tuple(np.array(NOMINAL.inertia) * [1.07, 0.93, 1.05]),
+                            mass=NOMINAL.mass * 0.95)
+    scenario = replace(generate(NOMINAL, 12, 3), robot=truth, odom_noise_position=0.0,
+                       odom_noise_angle=0.0, push_impulse=(0.0, 0.0))
+    result = run_scenario(scenario, NOMINAL)
+    np.testing.assert_allclose(result.estimated_inertia, truth.inertia, rtol=1e-3)
+    assert result.estimated_m_r2 == pytest.approx(truth.D, rel=1e-3)
+    told = [line for line in result.log if 'ball inertia estimated' in line]
+    assert told and "The plans keep the config's" in told[0], result.log
+    assert result.state == 'succeeded', result.log

@@ -9,6 +9,7 @@ import os
 import subprocess
 
 import numpy as np
+import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sphere_interfaces.msg import GoalStatus
 
@@ -194,16 +195,29 @@ def test_the_planner_estimates_a_servo_it_is_not_told_and_publishes_it(context, 
     publishes the estimate on ~/rotor_estimate (with the config's values), puts it on
     /diagnostics and says in its log that it differs from the config. The delay it sees is
     the bus's plus the transport between the processes (milliseconds); the time constant is
-    the servo's within a factor of two (the processes' scheduling jitters the samples).
+    the servo's within a factor of two (the processes' scheduling jitters the samples). The
+    simulated ball's inertia and mass are 5-7 % off the config too: ~/ball_estimate has them
+    within 2 % (odometry and joint states paired by their stamps), and the log says so.
     """
     from diagnostic_msgs.msg import DiagnosticArray
+    from sphere_harness.robots import load_robot
+    config = load_robot('sphere')
+    inertia = np.array(config.inertia) * [1.07, 0.93, 1.05]
+    mass = config.mass * 0.95
+    # (a path long enough for several estimation windows: on a loaded machine one window's
+    # estimate may be too imprecise to use)
     node, pub, diags, odoms, procs = run_goal(
-        context, executor, processes, np.array([[0.0, 0.0], [0.3, 0.1], [0.5, -0.1]]),
+        context, executor, processes,
+        np.array([[0.0, 0.0], [0.3, 0.1], [0.5, -0.1], [0.8, 0.0], [0.9, 0.3]]),
         sim_args=('-p', 'stream_follow:=servo', '-p', 'servo_time_constant:=0.03',
-                  '-p', 'command_delay:=0.01'))
-    estimates = []
+                  '-p', 'command_delay:=0.01', '-p',
+                  f'robot.inertia:=[{", ".join(f"{v:.9g}" for v in inertia)}]',
+                  '-p', f'robot.mass:={mass:.9g}'))
+    estimates, balls = [], []
     node.create_subscription(DiagnosticArray, 'sphere_planner/rotor_estimate',
                              estimates.append, LATCHED)
+    node.create_subscription(DiagnosticArray, 'sphere_planner/ball_estimate', balls.append,
+                             LATCHED)
     sim, planner = procs
     assert spin_until(executor, lambda: bool(estimates), timeout=120), planner.interrupt()[1]
     values = {kv.key: float(kv.value) for kv in estimates[-1].status[0].values}
@@ -214,5 +228,12 @@ def test_the_planner_estimates_a_servo_it_is_not_told_and_publishes_it(context, 
     assert values['stated_time_constant'] == 0.0 and values['stated_delay'] == 0.0
     assert spin_until(executor, lambda: 'rotor_time_constant_estimate' in planner_values(
         diags)[0], timeout=30)
+    assert spin_until(executor, lambda: bool(balls), timeout=60), planner.interrupt()[1]
+    ball = {kv.key: kv.value for kv in balls[-1].status[0].values}
+    got = np.array([float(ball[f'inertia_{k}']) for k in (1, 2, 3)])
+    np.testing.assert_allclose(got, inertia, rtol=0.02)
+    assert float(ball['m_r2']) == pytest.approx(mass * config.radius ** 2, rel=0.02)
+    assert all(float(ball[f'inertia_{k}_sigma']) > 0 for k in (1, 2, 3))
     code, out = planner.interrupt()
     assert 'rotor response estimated from joint states' in out, out
+    assert 'ball inertia estimated from odometry and joint states' in out, out

@@ -23,6 +23,28 @@ deviation is the half-width of the grid's values that fit as well, not the curva
 
 Identifiable only when the setpoints move: a window whose setpoints change by less than
 :data:`MIN_EXCITATION` times the measurement noise gives no estimate (the reason says so).
+
+Ball inertia, momentum and floor. With the centre of mass at the centre, the momentum about
+the contact point M = Rq (A(gamma) Omega + K) (2.6) is constant in fixed axes while nothing
+but the floor's reaction acts. Rolling and spin resistance (the torques -c_roll (Omega -
+Omega_gamma gamma) - c_spin Omega_gamma gamma of docs/model.md) make it change by
+dM/dt = -c_roll (w_x, w_y, 0) - c_spin (0, 0, w_z), w = Rq Omega in fixed axes, so that
+M(t) = M_0 - c_roll Phi_h(t) - c_spin Phi_v(t) with Phi the integral of those components of w
+from the window's middle (trapezoids over the samples). Each odometry sample (orientation Rq,
+Omega in body axes), paired by stamp with the rotor speeds (K = i N^T omega), is then one
+linear equation in the principal inertia I, D = m R^2, M_0, c_roll and c_spin:
+
+    diag(Omega) I + D (Omega - gamma (gamma . Omega)) - Rq^T (M_0 - c_roll Phi_h - c_spin Phi_v)
+        = -K,
+
+three rows per sample. Linear least squares (the columns scaled) solves them; the standard
+deviations are sigma^2 (J^T J)^-1, sigma^2 the residual variance. K carries the config's
+rotor axes and rotor inertia: where those are off, so is the estimate (it is of the ball as
+the config's rotors see it). A push inside the window
+breaks the constant M: its residual then inflates the standard deviations, and the user of
+the estimate refuses it. Identifiable only when Omega ranges over :data:`BALL_MIN_EXCITATION`
+on some axis and the ball turns enough for gamma to move: otherwise the standard deviations
+say how little the window tells.
 """
 
 from __future__ import annotations
@@ -34,6 +56,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from sphere_common.robot import RobotParams
+from sphere_common.rotations import quat_to_matrix
+
 Vec = NDArray[np.float64]
 
 #: The searched time constants [s], TAU_FLOOR (an ideal rotor at any command rate) to TAU_MAX,
@@ -42,6 +67,10 @@ Vec = NDArray[np.float64]
 TAU_FLOOR, TAU_MAX = 1e-4, 0.3
 DELAY_MAX, DELAY_STEP = 0.1, 0.002
 MIN_EXCITATION = 20.0
+#: The ball's angular velocity must range over this much [rad/s] (largest less smallest, on
+#: some body axis) in a window for its inertia to be estimated; and at least this many samples.
+BALL_MIN_EXCITATION = 1.0
+BALL_MIN_SAMPLES = 50
 
 
 @dataclass(frozen=True)
@@ -156,3 +185,95 @@ def estimate_rotor_response(cmd_t: Vec, cmd_u: Vec, meas_t: Vec, meas_w: Vec) ->
                max(TAU_FLOOR, (t_in.max() - t_in.min()) / 2))
     sig = [min(float(a), b) if math.isfinite(a) else b for a, b in zip(sig, profile[::-1])]
     return RotorResponse(tau, delay, sig[0], sig[1], noise, int(len(t)))
+
+
+@dataclass(frozen=True)
+class BallInertia:
+    """An estimate of the ball's inertia and momentum about the contact point, with sigmas.
+
+    :param inertia: principal central inertia I_1..I_3 [kg m^2]; :param d: D = m R^2 [kg m^2];
+    :param momentum: M in fixed axes at the window's middle [kg m^2/s]; :param floor: the
+    rolling and spin resistance (c_roll, c_spin) [N m s]; each with its standard deviation
+    (``*_sigma``); :param residual: rms equation error [kg m^2/s]; :param samples: odometry
+    samples used.
+    """
+
+    inertia: Vec
+    d: float
+    momentum: Vec
+    floor: Vec
+    inertia_sigma: Vec
+    d_sigma: float
+    momentum_sigma: Vec
+    floor_sigma: Vec
+    residual: float
+    samples: int
+
+    def precise(self, share: float) -> bool:
+        """Say whether every inertia and D are known to within ``share`` of their values."""
+        return bool(np.all(self.inertia_sigma <= share * np.abs(self.inertia))
+                    and self.d_sigma <= share * abs(self.d))
+
+    def differs_from(self, robot: RobotParams, tolerance: float) -> bool:
+        """Say whether ``robot``'s inertia or D lie outside this estimate by more than the share.
+
+        ``tolerance`` is a share of the stated value; beyond three standard deviations too.
+        """
+        pairs = list(zip(self.inertia, robot.inertia, self.inertia_sigma)) + [
+            (self.d, robot.D, self.d_sigma)]
+        return any(abs(est - stated) > max(tolerance * abs(stated), 3.0 * sigma)
+                   for est, stated, sigma in pairs)
+
+
+def estimate_ball_inertia(t: Vec, quat: Vec, omega: Vec, rotor_speeds: Vec,
+                          robot: RobotParams) -> BallInertia:
+    """Estimate I, D and M from odometry samples paired with rotor speeds (module docstring).
+
+    :param t: stamps (n,) [s]; :param quat: orientations (n, 4) (w, x, y, z); :param omega:
+        body angular velocities (n, 3) [rad/s]; :param rotor_speeds: (n, 3) [rad/s] at the
+        same stamps; :param robot: the config (rotor axes, rotor inertia).
+    :raises NotIdentifiable: too few samples, or Omega hardly varies.
+    """
+    t = np.asarray(t, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    n = len(t)
+    if n < BALL_MIN_SAMPLES:
+        raise NotIdentifiable(f'{n} odometry samples, at least {BALL_MIN_SAMPLES} needed')
+    ranged = float(np.ptp(om, axis=0).max())
+    if ranged < BALL_MIN_EXCITATION:
+        raise NotIdentifiable(f'the angular velocity ranged over {ranged:.3g} rad/s, at '
+                              f'least {BALL_MIN_EXCITATION:g} needed')
+    rq = quat_to_matrix(np.asarray(quat, dtype=float))
+    gamma = rq[:, 2, :]
+    perp = om - gamma * np.einsum('ij,ij->i', gamma, om)[:, None]
+    w = np.einsum('nij,nj->ni', rq, om)                    # Omega in fixed axes
+    phi = np.concatenate([np.zeros((1, 3)), np.cumsum(
+        0.5 * (w[1:] + w[:-1]) * np.diff(t)[:, None], axis=0)])
+    phi -= phi[n // 2]                                      # from the window's middle
+    rt = np.transpose(rq, (0, 2, 1))
+    horizontal = phi * np.array([1.0, 1.0, 0.0])
+    vertical = phi * np.array([0.0, 0.0, 1.0])
+    rows = np.zeros((n, 3, 9))
+    axis = np.arange(3)
+    rows[:, axis, axis] = om
+    rows[:, :, 3] = perp
+    rows[:, :, 4:7] = -rt
+    rows[:, :, 7] = np.einsum('nij,nj->ni', rt, horizontal)
+    rows[:, :, 8] = np.einsum('nij,nj->ni', rt, vertical)
+    a = rows.reshape(3 * n, 9)
+    b = -robot.momentum(np.asarray(rotor_speeds, dtype=float)).reshape(3 * n)
+    scale = np.linalg.norm(a, axis=0)
+    scale[scale == 0] = 1.0
+    a_s = a / scale
+    sol, *_ = np.linalg.lstsq(a_s, b, rcond=None)
+    theta = sol / scale
+    res = b - a @ theta
+    var = float(res @ res) / max(1, 3 * n - 9)
+    try:
+        cov = var * np.linalg.inv(a_s.T @ a_s) / np.outer(scale, scale)
+        sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        sig = np.full(9, np.inf)
+    return BallInertia(theta[0:3].copy(), float(theta[3]), theta[4:7].copy(),
+                       theta[7:9].copy(), sig[0:3].copy(), float(sig[3]), sig[4:7].copy(),
+                       sig[7:9].copy(), math.sqrt(var), n)

@@ -77,6 +77,8 @@ class Feedback:
     #: largest final orientation error of a goal with a required orientation [rad]; beyond it
     #: corrective loops follow (:mod:`sphere_control.correction`)
     orientation_tolerance: float = ORIENTATION_TOLERANCE
+    #: share of the config's inertia and m R^2 an estimate may differ by before it is reported
+    inertia_tolerance: float = 0.03
 
 
 @dataclass(frozen=True)

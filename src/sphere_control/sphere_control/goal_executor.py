@@ -57,7 +57,9 @@ from sphere_common.rotations import parse_quaternion
 from sphere_control.correction import MAX_CORRECTIONS
 from sphere_control.correction import orientation_error, orientation_reached
 from sphere_control.curves.waypoints import clean_points
-from sphere_control.estimation import DELAY_MAX, estimate_rotor_response, RotorResponse
+from sphere_control.estimation import BALL_MIN_EXCITATION, BALL_MIN_SAMPLES, BallInertia
+from sphere_control.estimation import DELAY_MAX, estimate_ball_inertia
+from sphere_control.estimation import estimate_rotor_response, NotIdentifiable, RotorResponse
 from sphere_control.execution import Execution, Feedback, Outcome, planning_robot, prepare
 from sphere_control.execution import Run, Source
 from sphere_control.feedback import at_rest, Measurement
@@ -85,6 +87,15 @@ ESTIMATE_WINDOW = 4.0
 ESTIMATE_SIGMA_SHARE = 0.25
 ESTIMATE_SIGMA_FLOOR = 0.002
 ESTIMATE_TOLERANCE = 0.005
+#: The ball's inertia and m R^2 estimated from odometry and joint states
+#: (:func:`sphere_control.estimation.estimate_ball_inertia`) count as precise (and are
+#: reported when off the config) once each standard deviation is within this share of its
+#: value; odometry samples kept for it.
+BALL_SIGMA_SHARE = 0.01
+BALL_SAMPLES = 1000
+#: The ball's estimate uses the odometry of the last BALL_WINDOW seconds (a short goal's
+#: whole motion), when the ball turned in the newest ESTIMATE_PERIOD of it.
+BALL_WINDOW = 8.0
 #: A window is estimated from only when the commands of its newest ESTIMATE_PERIOD (what the
 #: last estimate did not see) range over this much [rad/s] on some rotor (largest less
 #: smallest): a held ball's commands follow the odometry's noise, which summed over a window
@@ -94,6 +105,28 @@ ESTIMATE_MIN_MOVE = 5.0
 #: Shortest reorientation maneuver [s]: slower than the time-optimal law (about 1.4 s for a
 #: few degrees), so that lag of the rotors the planner does not know matters less.
 CORRECTION_MIN_DURATION = 4.0
+
+
+@dataclass(frozen=True)
+class Estimates:
+    """One estimation job's result: each part an estimate, the reason there is none, or None.
+
+    :param rotor: the rotors' lag and delay (:class:`RotorResponse`); :param ball: the ball's
+        inertia, m R^2 and floor (:class:`BallInertia`).
+    """
+
+    rotor: RotorResponse | str | None
+    ball: BallInertia | str | None
+
+
+def _attempt(estimate: Callable[..., Any], args: tuple | None) -> Any:
+    """Return ``estimate(*args)``, the reason it is not identifiable, or None without args."""
+    if args is None:
+        return None
+    try:
+        return estimate(*args)
+    except NotIdentifiable as exc:
+        return str(exc)
 
 
 class GoalState(StrEnum):
@@ -311,6 +344,11 @@ class GoalExecutor:
         self.rotor_estimate: RotorResponse | None = None
         self._estimate_due = -math.inf
         self._reported_estimate: RotorResponse | None = None
+        #: odometry samples paired with the rotor speeds (t, quat, Omega, speeds), and the
+        #: latest precise estimate of the ball's inertia, m R^2 and floor
+        self._paired: deque[tuple[float, Vec, Vec, Vec]] = deque(maxlen=BALL_SAMPLES)
+        self.ball_estimate: BallInertia | None = None
+        self._reported_ball: BallInertia | None = None
         #: why goals are refused now ('' when the planner clock and the odometry agree)
         self.clock_problem = ''
         self._on_transition = on_transition
@@ -446,28 +484,92 @@ class GoalExecutor:
         self._seen.append(self._joints[-1])
 
     # -- the rotors' response, estimated -------------------------------------------------------
-    def estimation_job(self, now: float) -> Callable[[], RotorResponse] | None:
-        """Return a job that estimates the rotors' lag and delay now, or None when not due.
+    def estimation_job(self, now: float) -> Callable[[], Estimates] | None:
+        """Return a job that estimates what the config gets wrong now, or None when not due.
 
-        From the last ESTIMATE_WINDOW seconds of the commands sent and the stamped joint
-        states (:func:`sphere_control.estimation.estimate_rotor_response`, a fraction of a
-        second: run it off the executor thread), when the commands moved since the last one
-        (ESTIMATE_MIN_MOVE). It raises NotIdentifiable when they hardly moved.
+        Every ESTIMATE_PERIOD: the rotors' lag and delay from the commands sent and the stamped
+        joint states of the last ESTIMATE_WINDOW seconds, when the commands moved since the
+        last estimate (ESTIMATE_MIN_MOVE); the ball's inertia, m R^2 and floor from the
+        odometry of the last BALL_WINDOW seconds paired with the rotor speeds, when the ball
+        turned since the last estimate (BALL_MIN_EXCITATION).
+        A fraction of a second of work: run it off the executor thread. Each part is an
+        estimate or the reason there is none.
         """
-        if now < self._estimate_due or len(self._seen) < 20 or len(self._sent) < 20:
+        if now < self._estimate_due:
             return None
-        self._estimate_due = now + ESTIMATE_PERIOD
         start = now - ESTIMATE_WINDOW
+        rotor = ball = None
         sent = [c for c in self._sent if c[0] >= start - DELAY_MAX]
         seen = [j for j in self._seen if j[0] >= start]
-        if len(seen) < 20 or len(sent) < 20:
+        if len(seen) >= 20 and len(sent) >= 20:
+            cmd_t, cmd_u = np.array([c[0] for c in sent]), np.array([c[1] for c in sent])
+            new = cmd_u[cmd_t >= now - ESTIMATE_PERIOD]
+            # (a held ball: nothing new to learn from, and no CPU spent on it)
+            if new.shape[0] >= 2 and float(np.ptp(new, axis=0).max()) >= ESTIMATE_MIN_MOVE:
+                js_t, js_w = np.array([j[0] for j in seen]), np.array([j[1] for j in seen])
+                rotor = (cmd_t, cmd_u, js_t, js_w)
+        paired = [s for s in self._paired if s[0] >= now - BALL_WINDOW]
+        if len(paired) >= BALL_MIN_SAMPLES:
+            t = np.array([s[0] for s in paired])
+            omega = np.array([s[2] for s in paired])
+            recent = omega[t >= now - ESTIMATE_PERIOD]
+            if len(recent) >= 2 and float(np.ptp(recent, axis=0).max()) >= BALL_MIN_EXCITATION:
+                ball = (t, np.array([s[1] for s in paired]), omega,
+                        np.array([s[3] for s in paired]))
+        if rotor is None and ball is None:
             return None
-        cmd_t, cmd_u = np.array([c[0] for c in sent]), np.array([c[1] for c in sent])
-        new = cmd_u[cmd_t >= now - ESTIMATE_PERIOD]
-        if new.shape[0] < 2 or float(np.ptp(new, axis=0).max()) < ESTIMATE_MIN_MOVE:
-            return None     # a held ball: nothing new to learn from (and no CPU spent on it)
-        js_t, js_w = np.array([j[0] for j in seen]), np.array([j[1] for j in seen])
-        return lambda: estimate_rotor_response(cmd_t, cmd_u, js_t, js_w)
+        self._estimate_due = now + ESTIMATE_PERIOD
+        settings = self.settings()
+        robot = settings.robot if settings is not None else None
+
+        def job() -> Estimates:
+            return Estimates(_attempt(estimate_rotor_response, rotor),
+                             _attempt(estimate_ball_inertia, ball + (robot,))
+                             if ball is not None and robot is not None else None)
+        return job
+
+    def on_estimates(self, result: Any) -> None:
+        """Take an estimation job's result (:meth:`on_rotor_estimate`, :meth:`on_ball_estimate`).
+
+        Anything else (a job that raised) is ignored.
+        """
+        if isinstance(result, Estimates):
+            self.on_rotor_estimate(result.rotor)
+            self.on_ball_estimate(result.ball)
+
+    def on_ball_estimate(self, result: Any) -> None:
+        """Take a ball-inertia estimate: keep it (it is published), say when it disagrees.
+
+        The log says so when a precise estimate (every standard deviation within
+        BALL_SIGMA_SHARE) differs from the config by more than ``feedback.inertia_tolerance``.
+        The plans keep the config's inertia: the estimate leans on the config's rotor axes,
+        and a few degrees of error there move it by more than the config is off
+        (docs/estimation.md); the momentum M it also estimates is what the closed loop
+        measures every command period anyway.
+        """
+        if not isinstance(result, BallInertia):
+            return
+        self.ball_estimate = result
+        settings = self.settings()
+        if settings is None or settings.feedback is None or not result.precise(
+                BALL_SIGMA_SHARE):
+            return
+        robot, share = settings.robot, settings.feedback.inertia_tolerance
+        last = self._reported_ball
+        if result.differs_from(robot, share) and (last is None or any(
+                abs(a - b) > share * abs(b) for a, b in zip(
+                    (*result.inertia, result.d), (*last.inertia, last.d)))):
+            self._reported_ball = result
+            inertia = ', '.join(f'{v:.4g} +- {s:.2g}' for v, s in zip(
+                result.inertia, result.inertia_sigma))
+            self._emit(Log('warning', f'ball inertia estimated from odometry and joint states: '
+                           f'I = ({inertia}) kg m^2, m R^2 = {result.d:.4g} +- '
+                           f'{result.d_sigma:.2g} kg m^2; the config states I = '
+                           f'({", ".join(f"{v:.4g}" for v in robot.inertia)}), m R^2 = '
+                           f'{robot.D:.4g} (robot.inertia, robot.mass; more than '
+                           f'{100 * share:g} % off, feedback.inertia_tolerance). The plans keep '
+                           "the config's: check the rotor axes first (robot.rotor_axes), a few "
+                           'degrees there move this estimate by more'))
 
     def on_rotor_estimate(self, result: Any) -> None:
         """Take an estimation job's result: use it once it is precise, say when it disagrees.
@@ -477,7 +579,7 @@ class GoalExecutor:
         corrections); the log says so when they differ by more than ESTIMATE_TOLERANCE.
         """
         if not isinstance(result, RotorResponse):
-            return          # not identifiable (the commands hardly moved), or failed
+            return          # none this time, not identifiable, or failed
         tau, delay = result.time_constant, result.delay
         if result.time_constant_sigma > max(ESTIMATE_SIGMA_SHARE * tau, ESTIMATE_SIGMA_FLOOR) \
                 or result.delay_sigma > max(ESTIMATE_SIGMA_SHARE * delay, ESTIMATE_SIGMA_FLOOR):
@@ -621,9 +723,12 @@ class GoalExecutor:
                 and steady - self.odom.received > max(odom_timeout, HOLD_ODOM_TIMEOUT):
             ex.release()
             self._emit(Log('warning', 'odometry lost: no longer holding the ball at the goal'))
-        command, outcome = ex.command(now, self.measurement())
+        m = self.measurement()
+        command, outcome = ex.command(now, m)
         if command is not None and self._joints:
             self._sent.append((now, np.array(command[0], dtype=float)))
+        if m is not None and self._joints and (not self._paired or self._paired[-1][0] < m.t):
+            self._paired.append((m.t, m.quat, m.omega, m.rotor_speed))
         record = self.current
         if record is not None and record.phase == Phase.CANCELING and ex.source != Source.RAMP:
             self._end(record, GoalState.CANCELED, f'{record.cancel_reason}: ball brought to '

@@ -113,12 +113,15 @@ class PlannerNode(Node):
         # One thread publishes the plans' messages, in the order the plans started (a newer
         # plan's messages supersede an older one's still waiting), off the executor thread.
         self.plan_publisher = PlanWorker(self._published, name='plan_publisher')
-        # the rotors' lag and delay estimated from joint states, off the executor thread
-        self.estimator = PlanWorker(self._estimated, name='rotor_estimator')
+        # what the config gets wrong (rotor lag and delay, the ball's inertia), estimated off
+        # the executor thread
+        self.estimator = PlanWorker(self._estimated, name='estimator')
         self._estimate_lock = threading.Lock()
         self._estimate: Any = None
         self.estimate_pub = self.create_publisher(DiagnosticArray, '~/rotor_estimate', latched,
                                                   event_callbacks=quiet)
+        self.ball_estimate_pub = self.create_publisher(DiagnosticArray, '~/ball_estimate',
+                                                       latched, event_callbacks=quiet)
         self.goals = GoalExecutor(self.worker, self.goal_settings)
         # raw: a 100,000-pose Path read from its bytes costs milliseconds, not seconds. The
         # subscriptions report an incompatible QoS (which would silently drop their data), and
@@ -293,13 +296,15 @@ class PlannerNode(Node):
             executor.create_task(self.on_estimate_ready)
 
     def on_estimate_ready(self) -> None:
-        """Take the rotor-response estimate (executor thread); publish it when it is used."""
+        """Take the estimates (executor thread); publish each when it is used."""
         with self._estimate_lock:
             result, self._estimate = self._estimate, None
-        before = self.goals.rotor_estimate
-        self.goals.on_rotor_estimate(result)
-        if self.goals.rotor_estimate is not before:
+        before = self.goals.rotor_estimate, self.goals.ball_estimate
+        self.goals.on_estimates(result)
+        if self.goals.rotor_estimate is not before[0]:
             self.publish_estimate()
+        if self.goals.ball_estimate is not before[1]:
+            self.publish_ball_estimate()
         self.handle_events()
 
     def publish_estimate(self) -> None:
@@ -317,6 +322,36 @@ class PlannerNode(Node):
                                         'states [s]', values)
         self.estimate_pub.publish(ros_diagnostics.array(self.get_clock().now().to_msg(),
                                                         [status]))
+
+    def publish_ball_estimate(self) -> None:
+        """~/ball_estimate: the ball's inertia, m R^2, floor and momentum in use, with sigmas."""
+        est = self.goals.ball_estimate
+        if est is None:
+            return
+        robot = robot_from_flat(dict(self.values))
+        values: dict[str, Any] = {}
+        for k in range(3):
+            values[f'inertia_{k + 1}'] = float(est.inertia[k])
+            values[f'inertia_{k + 1}_sigma'] = float(est.inertia_sigma[k])
+        values.update({'m_r2': est.d, 'm_r2_sigma': est.d_sigma,
+                       'mass': est.d / robot.radius ** 2,
+                       'rolling_resistance': float(est.floor[0]),
+                       'rolling_resistance_sigma': float(est.floor_sigma[0]),
+                       'spin_resistance': float(est.floor[1]),
+                       'spin_resistance_sigma': float(est.floor_sigma[1])})
+        for k, axis in enumerate('xyz'):
+            values[f'momentum_{axis}'] = float(est.momentum[k])
+            values[f'momentum_{axis}_sigma'] = float(est.momentum_sigma[k])
+        values.update({'residual': est.residual, 'samples': est.samples,
+                       'stated_inertia': ', '.join(f'{v:g}' for v in robot.inertia),
+                       'stated_mass': robot.mass})
+        status = ros_diagnostics.status(f'{self.get_fully_qualified_name()}/ball_inertia',
+                                        'ok', "the ball's inertia [kg m^2], m R^2 [kg m^2], "
+                                        'floor [N m s] and momentum about the contact point '
+                                        '[kg m^2/s] estimated from odometry and joint states',
+                                        values)
+        self.ball_estimate_pub.publish(ros_diagnostics.array(
+            self.get_clock().now().to_msg(), [status]))
 
     def on_plan_ready(self) -> None:
         """Start the plan that is ready and send its first command at once (executor thread).
@@ -464,6 +499,10 @@ class PlannerNode(Node):
         if est is not None:
             values['rotor_time_constant_estimate'] = est.time_constant
             values['rotor_delay_estimate'] = est.delay
+        ball = goals.ball_estimate
+        if ball is not None:
+            values['inertia_estimate'] = ', '.join(f'{v:.5g}' for v in ball.inertia)
+            values['m_r2_estimate'] = ball.d
         if self.clock_note:
             values['time_base'] = self.clock_note
         if record is not None and record.notes:

@@ -81,6 +81,10 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('feedback.rotor_delay', 0.0, 'closed loop: delay before a command reaches the '
               'rotors, as the user states it; the commands lead by it (and by the estimate) '
               '[s]', low=0.0, high=1.0),
+    ParamSpec('feedback.inertia_tolerance', 0.03, 'closed loop: how far (a share of the '
+              "config's values) the ball's inertia and m R^2 estimated from odometry and joint "
+              'states (~/ball_estimate) may differ from robot.inertia and robot.mass before '
+              "the log says so; the plans keep the config's [-]", low=0.0, high=1.0),
     ParamSpec('orientation_tolerance_deg', 0.5, 'closed loop, required final orientation: '
               'largest final orientation error; beyond it up to five corrections (a '
               'reorientation maneuver from the pose averaged at rest) follow [deg]',
@@ -108,7 +112,8 @@ def feedback_from(values: Mapping[str, Any]):
     return Feedback(gains, 1.0 / float(values['command_rate_hz']),
                     float(values['settle_time']), float(values['goal_tolerance']),
                     orientation_tolerance=float(np.radians(
-                        values.get('orientation_tolerance_deg', 0.5))))
+                        values.get('orientation_tolerance_deg', 0.5))),
+                    inertia_tolerance=float(values.get('feedback.inertia_tolerance', 0.03)))
 
 
 def options_from(values: Mapping[str, Any]) -> PlanOptions:

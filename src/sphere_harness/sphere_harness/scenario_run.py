@@ -76,6 +76,9 @@ class ScenarioResult:
     #: the planner's estimate of the rotors' time constant and delay at the end [s] (NaN: none)
     estimated_time_constant: float = math.nan
     estimated_delay: float = math.nan
+    #: the planner's estimate of the ball's inertia [kg m^2] and m R^2 at the end (none: ())
+    estimated_inertia: tuple[float, ...] = ()
+    estimated_m_r2: float = math.nan
 
     @property
     def passed(self) -> bool:
@@ -163,10 +166,12 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
             goals.on_plan_ready(*worker.run(), t, t)
         job = goals.estimation_job(t) if estimating else None
         if job is not None:       # (run at once: no simulated time passes, as for plans)
+            # (a planner from before the ball's estimate: rotors only, raising when it cannot)
+            take = getattr(goals, 'on_estimates', None) or goals.on_rotor_estimate
             try:
-                goals.on_rotor_estimate(job())
+                take(job())
             except ValueError as exc:       # not identifiable
-                goals.on_rotor_estimate(exc)
+                take(exc)
         log += [f'{t:8.2f} {e.text}' for e in goals.events() if isinstance(e, Log)]
         command = goals.tick(t, t, float(values['odom_timeout']))
         if command is not None:
@@ -194,6 +199,7 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     turned = max(angle_between(q0, s[2:6] / np.linalg.norm(s[2:6])) for s in states)
     sat, vsat = goals.saturation()
     est = getattr(goals, 'rotor_estimate', None)
+    ball = getattr(goals, 'ball_estimate', None)
     state = record.state.value if record is not None and ended is not None else 'timeout'
     return ScenarioResult(scenario.seed, scenario.index, state,
                           record.message if record is not None else 'no goal sent',
@@ -203,7 +209,9 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                           record.corrections if record is not None else 0,
                           moved, math.degrees(turned), sat, vsat, tuple(log),
                           *((est.time_constant, est.delay) if est is not None
-                            else (math.nan, math.nan)))
+                            else (math.nan, math.nan)),
+                          *((tuple(float(v) for v in ball.inertia), ball.d) if ball is not None
+                            else ((), math.nan)))
 
 
 def summarise(results: list[ScenarioResult]) -> dict[str, Any]:
