@@ -139,6 +139,21 @@ def _trajectory_rate(node):
     return step.sec + 1e-9 * step.nanosec
 
 
+def _inertia_off_is_quiet(node):
+    """Say whether a precise estimate 10 % off the config's inertia goes without a warning."""
+    from sphere_control.estimation import BallInertia
+    from sphere_control.goal_executor import GoalExecutor, Log
+    from sphere_harness.workers import FakeWorker
+    goals = GoalExecutor(FakeWorker(), node.goal_settings)
+    robot = node.goal_settings().robot
+    inertia = 1.1 * np.array(robot.inertia)
+    goals.on_ball_estimate(BallInertia(inertia, 1.1 * robot.D, np.zeros(3), np.zeros(2),
+                                       1e-4 * inertia, 1e-4 * robot.D, np.zeros(3),
+                                       np.zeros(2), 0.0, 100))
+    return not any(isinstance(e, Log) and 'ball inertia estimated' in e.text
+                   for e in goals.events())
+
+
 PLANNER_CHECKS = {
     'final_orientation': ('path', lambda n: _topic_goal_requires_orientation(n)),
     'duration': (30.0, lambda n: abs(_plan(n)[0] - 30.0) < 1e-9),
@@ -158,6 +173,7 @@ PLANNER_CHECKS = {
     'feedback.orientation_gain': (0.5, lambda n: _changes_commands(n, Q_REQUIRED)),
     'feedback.rotor_time_constant': (0.02, _changes_commands),
     'feedback.rotor_delay': (0.02, _changes_commands),
+    'feedback.inertia_tolerance': (0.2, _inertia_off_is_quiet),
     'orientation_tolerance_deg': (5.0, lambda n: _end(n, angle_error=2.0)[0] == 'succeeded'),
     'settle_time': (7.0, lambda n: _end(n, xy_error=0.01, after=5.0)[0] == 'executing'),
     # (held still 3 mm off: within 5 mm it succeeds, within 2 mm a correction is planned)
