@@ -344,8 +344,8 @@ class GoalExecutor:
         self.rotor_estimate: RotorResponse | None = None
         self._estimate_due = -math.inf
         self._reported_estimate: RotorResponse | None = None
-        #: odometry samples paired with the rotor speeds (t, quat, Omega, speeds), and the
-        #: latest precise estimate of the ball's inertia, m R^2 and floor
+        #: odometry samples paired with the rotor speeds (t, quat, Omega, speeds), the latest
+        #: estimate of the ball's inertia, m R^2, floor and M (published), the last reported
         self._paired: deque[tuple[float, Vec, Vec, Vec]] = deque(maxlen=BALL_SAMPLES)
         self.ball_estimate: BallInertia | None = None
         self._reported_ball: BallInertia | None = None
@@ -483,7 +483,7 @@ class GoalExecutor:
         self._joints.append((float(stamp), np.asarray(speeds, dtype=float)))
         self._seen.append(self._joints[-1])
 
-    # -- the rotors' response, estimated -------------------------------------------------------
+    # -- what the config gets wrong, estimated ----------------------------------------------
     def estimation_job(self, now: float) -> Callable[[], Estimates] | None:
         """Return a job that estimates what the config gets wrong now, or None when not due.
 
