@@ -90,15 +90,17 @@ def test_required_orientation_over_ros(context, executor, processes):
 
 
 def test_streamed_open_loop_polyline(context, executor, processes):
-    """Open loop, streamed at 100 Hz on sim time (rtf 0.5), on the 0.34 m polyline with a corner.
+    """Open loop, streamed at 100 Hz on sim time (rtf 0.25), on the 0.34 m polyline with a corner.
 
     The ball ends within 2 mm of the goal (the plan starts when it is ready, so planning time does
     not offset the stream; a streamed setpoint held for a period costs well under a millimetre
-    here).
+    here). Open loop cannot correct a command that arrives late in sim time: at rtf 0.5 with
+    three CPU hogs on two cores the planner was starved long enough for 2.18 mm; at 0.25 it
+    has four wall periods per command period.
     """
     goal = np.array([[0.0, 0.0], [0.2, 0.0], [0.3, 0.1]])
     node, pub, diags, odoms, (sim, planner) = run_goal(
-        context, executor, processes, goal, rtf=0.5, sim_args=('-p', 'speed_source:=stream'),
+        context, executor, processes, goal, rtf=0.25, sim_args=('-p', 'speed_source:=stream'),
         planner_args=('-p', 'mode:=open_loop'))
     try:
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'succeeded',
