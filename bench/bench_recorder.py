@@ -21,7 +21,6 @@ bench/results/recorder.json.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 import platform
 import shutil
@@ -33,7 +32,7 @@ import time
 
 import numpy as np
 
-from sphere_harness.processes import stop_processes
+from sphere_harness.processes import planner_env, stop_processes
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -343,9 +342,7 @@ def run_base(base: str) -> dict:
     for so in (ROOT / 'src' / 'sphere_log' / 'sphere_log').glob('_rawio*.so'):
         if not (pkg / so.name).exists():
             shutil.copy2(so, pkg / so.name)
-    env = dict(os.environ)
-    srcs = [str(Path(base) / 'src' / name) for name in ('sphere_log', 'sphere_common')]
-    env['PYTHONPATH'] = os.pathsep.join(srcs + [env.get('PYTHONPATH', '')])
+    env = planner_env(base, ('sphere_log', 'sphere_common'))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'base.json'
         subprocess.run([sys.executable, __file__, '--out', str(out)], cwd=ROOT, env=env,

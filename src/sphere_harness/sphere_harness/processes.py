@@ -39,15 +39,16 @@ def stop_processes(procs: Sequence[subprocess.Popen], timeout: float = 20.0) -> 
             p.wait()
 
 
-def planner_env(base: str | None) -> dict[str, str]:
+def planner_env(base: str | None,
+                packages: Sequence[str] = ('sphere_control', 'sphere_common')) -> dict[str, str]:
     """Return the environment of a node running the planner of checkout ``base`` (None: ours).
 
-    Only the planner's packages (sphere_control, sphere_common) come from ``base``, put first
-    on PYTHONPATH; the simulator, the harness and every judge stay this checkout's.
+    Only ``packages`` (the planner's by default) come from ``base``, put first on PYTHONPATH;
+    the simulator, the harness and every judge stay this checkout's.
     """
     env = dict(os.environ)
     if base:
-        srcs = [str(Path(base) / 'src' / name) for name in ('sphere_control', 'sphere_common')]
+        srcs = [str(Path(base) / 'src' / name) for name in packages]
         env['PYTHONPATH'] = os.pathsep.join(srcs + [env.get('PYTHONPATH', '')])
     return env
 
