@@ -52,3 +52,77 @@ def test_a_delayed_command_stream_is_the_same_run_shifted(sphere_robot, follow):
     late.advance(0.013)
     np.testing.assert_allclose(late.y, now.y, rtol=0, atol=1e-12)
     assert abs(late.t - now.t - 0.013) < 1e-12
+
+
+def _starved_commander(period: float, seconds: float, rng, stop_at: float = np.inf):
+    """Drive the lockstep rule as the simulator node does, on a fake wall clock.
+
+    Sim time advances 2 ms of sim per 2 ms wall tick (real_time_factor 1), held back by the
+    lockstep; /clock goes out every 10 ms of sim time when free, where sim time stops in
+    lockstep. The commander, a timer on sim time with a 10 ms period (deadlines 3 ms off the
+    simulator's grid), fires at the first clock past its deadline and answers 0-60 ms of wall
+    time later (a starved process). Returns [(sim time the command was for, sim time it
+    arrived)] and the wall time used.
+    """
+    from sphere_sim.lockstep import Lockstep
+    lock = Lockstep(period, timeout=1.0)
+    t, wall, tick, next_clock, deadline = 0.0, 0.0, 0.002, 0.0, 0.013
+    sent, pending, arrivals = None, [], []
+    while t < seconds:
+        wall += tick
+        for due, intended in list(pending):
+            if due <= wall:
+                pending.remove((due, intended))
+                lock.command(t)
+                arrivals.append((intended, t))
+        t += lock.limit(t, tick, wall)
+        if lock.active:
+            publish = lock.waiting and sent != t
+        else:
+            publish = t + 1e-9 >= next_clock
+            next_clock = t + 0.01 if publish else next_clock
+        if publish:
+            sent = t
+            lock.published(t)
+            if t + 1e-9 >= deadline and t < stop_at:         # the commander's timer fires
+                deadline += 0.01 * np.floor((t - deadline) / 0.01 + 1.0 + 1e-9)
+                pending.append((wall + rng.uniform(0.0, 0.06), t))
+    return arrivals, wall
+
+
+def test_lockstep_commands_arrive_at_their_sim_time_whatever_the_lateness():
+    """In lockstep each command takes effect at the sim time it was computed for.
+
+    However late in wall time it comes; running free, the same commander's commands land up to
+    60 ms late in sim time (what made an open-loop run depend on the machine's load).
+    """
+    arrivals, wall = _starved_commander(0.01, 1.0, np.random.default_rng(5))
+    # (until the first command arrives the simulator runs free: the commands sent by then
+    # come late, and those fired at the clocks they let pass; after a few, every one is on
+    # time, one per 10 ms of sim time)
+    late = np.array([a - i for i, a in arrivals])
+    assert np.abs(late[:10]).max() > 0.01 and np.abs(late[10:]).max() < 1e-9, late
+    steps = np.diff([i for i, _ in arrivals[10:]])
+    assert len(arrivals) >= 90 and np.abs(steps - 0.01).max() < 1e-9, steps
+    assert wall > 2.0                              # (sim time waited: slower than real time)
+    free, _ = _starved_commander(0.0, 1.0, np.random.default_rng(5))
+    assert max(a - i for i, a in free) > 0.03
+
+
+def test_lockstep_runs_free_after_the_timeout_and_reengages():
+    from sphere_sim.lockstep import Lockstep
+    lock = Lockstep(0.01, timeout=0.5)
+    assert lock.limit(0.0, 0.002, 0.0) == 0.002 and not lock.active   # no command yet: free
+    lock.published(0.0)
+    lock.command(0.001)                        # answers the clock at 0: up to 0.01
+    assert lock.limit(0.001, 0.002, 0.0) == 0.002 and not lock.waiting
+    assert lock.limit(0.009, 0.002, 0.0) == pytest.approx(0.001) and lock.waiting
+    assert lock.limit(0.01, 0.002, 0.1) == 0.0 and lock.waiting
+    assert lock.limit(0.01, 0.002, 0.45) == 0.0                       # 0.45 s waited
+    assert lock.limit(0.01, 0.002, 0.51) == 0.002 and lock.free       # 0.51 s: free
+    assert lock.limit(5.0, 0.002, 0.7) == 0.002 and not lock.active
+    lock.published(5.0)
+    lock.command(5.002)                                               # in step again
+    assert lock.active and lock.limit(5.002, 0.02, 0.8) == pytest.approx(0.008)
+    lock.reset()
+    assert not lock.active and Lockstep(0.0, 1.0).limit(0.0, 0.002, 0.0) == 0.002

@@ -318,6 +318,15 @@ def _reset_to(node, index, value):
     return abs(node.sim.y[index] - value) < 1e-12
 
 
+def _waits_for_commands(node, wall):
+    """Say whether sim time stopped by the lockstep still waits after ``wall`` seconds."""
+    from sphere_sim.lockstep import Lockstep
+    # (the config runs free and lockstep_period is read-only: the node's lockstep is set up)
+    node.lockstep = Lockstep(0.01, 1.0, until=node.sim.t + node.sim.carry)
+    node.tick_sim = 0.002
+    return node._lockstep_limit(100.0) == 0.0 and node._lockstep_limit(100.0 + wall) == 0.0
+
+
 SIM_CHECKS = {
     'publish_rate_hz': (25.0, lambda n: abs(_next_publish(n) - 1 / 25.0) < 1e-12),
     'marker_rate_hz': (2.0, lambda n: _markers_after(n, 2.0)),
@@ -339,6 +348,8 @@ SIM_CHECKS = {
     'odom_noise_twist': (0.2, lambda n: abs(_odometry(n).twist.covariance[0] - 0.04) < 1e-15),
     'noise_seed': (123, lambda n: n.rng.normal() == np.random.default_rng(123).normal()),
     'pushes': ([0.0, 2.0, 0.0], lambda n: _pushed(n)),
+    'lockstep_timeout': (2.5, lambda n: _waits_for_commands(n, 2.4)
+                         and not _waits_for_commands(n, 2.6)),
 }
 
 

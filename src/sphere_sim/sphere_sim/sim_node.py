@@ -35,6 +35,7 @@ from sphere_common.ros_params import declare_table
 from sphere_sim import ros_conversions as conv
 from sphere_sim.delays import DelayLine
 from sphere_sim.dynamics import Floor, rotation
+from sphere_sim.lockstep import Lockstep
 from sphere_sim.realtime import RealTimeSim, SimSettings
 from sphere_sim.sensors import read_odometry
 from sphere_sim.sim_params import check_sim, NODE_NAME, SIM_TABLE
@@ -84,6 +85,8 @@ class SimNode(Node):
         jitter = np.random.default_rng(v['delay_seed'] + 1)
         self.odom_line = DelayLine(v['odom_delay'], v['delay_jitter'], jitter)
         self.joint_line = DelayLine(v['joint_states_delay'], v['delay_jitter'], jitter)
+        self.lockstep = Lockstep(v['lockstep_period'], v['lockstep_timeout'])
+        self.clock_sent = -1.0
         self.paused = False
         self.problem = ''
         self.trail: list[tuple[float, float, float]] = []
@@ -158,6 +161,10 @@ class SimNode(Node):
             apply(conv.command_from_msg(msg.data, 3, limit, what))
         except SphereError as exc:
             self._reject(exc)
+            return
+        if self.lockstep.free:
+            self.get_logger().info('lockstep: commands again; sim time waits for them')
+        self.lockstep.command(self.sim.t)
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
         try:
@@ -169,6 +176,8 @@ class SimNode(Node):
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         self.sim.reset()
+        self.lockstep.reset()
+        self.clock_sent = -1.0
         self.odom_line.clear()
         self.joint_line.clear()
         self.trail.clear()
@@ -207,6 +216,7 @@ class SimNode(Node):
                 self.tick_sim = min(max(elapsed, 0.0), 0.05)
             else:
                 self.tick_sim = WALL_TICK * self.get_parameter('real_time_factor').value
+                self.tick_sim = self._lockstep_limit(now)
             try:
                 self.sim.advance(self.tick_sim)
             except SphereError as exc:
@@ -220,6 +230,17 @@ class SimNode(Node):
         self.log_pushes()
         self.publish()
 
+    def _lockstep_limit(self, wall: float) -> float:
+        """Return the tick's sim time, held back by the lockstep (see sphere_sim.lockstep)."""
+        self.lockstep.timeout = self.get_parameter('lockstep_timeout').value
+        was_free = self.lockstep.free
+        step = self.lockstep.limit(self.sim.t + self.sim.carry, self.tick_sim, wall)
+        if self.lockstep.free and not was_free:
+            self.get_logger().info(
+                f'lockstep: no command for {self.lockstep.timeout:g} s of wall time; sim time '
+                'runs free until the next')
+        return step
+
     def log_pushes(self) -> None:
         for t, jx, jy in self.sim.applied_pushes:
             self.get_logger().info(f'push applied at t = {t:.4f} s: impulse ({jx:.4g}, '
@@ -228,8 +249,18 @@ class SimNode(Node):
 
     def publish(self) -> None:
         t = self.sim.t + self.stamp_offset
-        if self.clock_pub is not None and self.sim.t + SCHEDULE_SLACK >= self.next_clock:
-            self.next_clock = self.sim.t + 1.0 / self.get_parameter('clock_rate_hz').value
+        if self.lockstep.active:
+            # in lockstep /clock is published where sim time stops, and only there (see
+            # sphere_sim.lockstep): the commander fires at the time it waits at
+            due = False
+            held = self.lockstep.waiting and self.clock_sent != self.sim.t
+        else:
+            due, held = self.sim.t + SCHEDULE_SLACK >= self.next_clock, False
+        if self.clock_pub is not None and (due or held):
+            if due:
+                self.next_clock = self.sim.t + 1.0 / self.get_parameter('clock_rate_hz').value
+            self.clock_sent = self.sim.t
+            self.lockstep.published(self.sim.t)
             self.clock_pub.publish(Clock(clock=conv.stamp_from_seconds(t)))
         v = self.values
         if self.sim.t + SCHEDULE_SLACK >= self.next_publish:
@@ -267,6 +298,12 @@ class SimNode(Node):
             self.next_diag = self.sim.t + 1.0
             self.publish_diagnostics(t)
 
+    def lockstep_state(self) -> str:
+        """off, running free (no command yet, or the timeout ran out), or in step."""
+        if self.lockstep.period <= 0.0:
+            return 'off'
+        return 'in step' if self.lockstep.active else 'free'
+
     def _send(self, line: DelayLine, pub: Any, msg: Any) -> None:
         """Publish a reading now, or hold it for its transport delay (sim time)."""
         if line.active:
@@ -285,7 +322,7 @@ class SimNode(Node):
         if self.paused:
             message = 'paused'
         values = dict(health, sim_time=t, input=self.values['input'], stale=self.sim.stale,
-                      achieved_real_time_factor=self.achieved)
+                      achieved_real_time_factor=self.achieved, lockstep=self.lockstep_state())
         status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message, values)
         self.diag_pub.publish(ros_diagnostics.array(conv.stamp_from_seconds(t), [status]))
 

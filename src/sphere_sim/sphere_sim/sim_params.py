@@ -47,6 +47,14 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               'clock (wall time, or /clock from elsewhere with use_sim_time) and stamp with '
               'it, like a robot [-]', kind='bool',
               read_only=True),
+    ParamSpec('lockstep_period', 0.0, 'lockstep with the commander: sim time advances at '
+              'most this far past the newest streamed command, then publishes /clock and '
+              'waits for the next (the planner: 1 / command_rate_hz), so that a starved '
+              'commander slows sim time instead of sending late; 0 runs free (needs '
+              'publish_clock and streamed commands) [s]', low=0.0, high=10.0, read_only=True),
+    ParamSpec('lockstep_timeout', 1.0, 'wall time the lockstep waits for a command before sim '
+              'time runs free until the next (a commander that stopped streaming) [s]',
+              low=1e-3, high=3600.0),
     ParamSpec('command_timeout', 0.5, 'streamed commands older than this are stale; the '
               'rotors are then ramped to zero [s]', low=0.0),
     ParamSpec('stop_ramp_time', 1.0, 'time to ramp the rotors to zero on stale commands [s]',
@@ -119,6 +127,14 @@ def check_sim(values: Mapping[str, Any]) -> None:
             f'({SERVO_STEPS_MIN / rate:g} s at physics_rate_hz {rate:g}): the RK4 step cannot '
             f'follow it (it diverges); raise physics_rate_hz to at least '
             f'{SERVO_STEPS_MIN / servo:.0f}, or use stream_follow ideal')
+    if float(values.get('lockstep_period', 0.0)) > 0.0:
+        if not values.get('publish_clock', True):
+            raise ParameterError('lockstep_period needs publish_clock true: the simulator can '
+                                 'only hold back a sim time it owns')
+        if values.get('input', 'speed') == 'speed' and \
+                values.get('speed_source', 'stream') != 'stream':
+            raise ParameterError('lockstep_period needs streamed commands (speed_source '
+                                 'stream, or input voltage): a timed plan is not streamed')
     pushes = values.get('pushes', ())
     if len(pushes) % 3:
         raise ParameterError('pushes must hold triples t, J_x, J_y')
