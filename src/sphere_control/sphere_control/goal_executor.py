@@ -66,6 +66,7 @@ from sphere_control.feedback import at_rest, Measurement
 from sphere_control.maneuver import Plan
 from sphere_control.planning import PlanOptions
 from sphere_control.reorientation import plan_reorientation
+from sphere_control.reserve import feedback_reserve, model_share, rotor_capacity
 
 Vec = NDArray[np.float64]
 
@@ -616,6 +617,37 @@ class GoalExecutor:
                                                rotor_time_constant=est.time_constant,
                                                rotor_delay=est.delay))
 
+    def _with_reserve(self, record: GoalRecord, feedback: Feedback | None, robot: RobotParams,
+                      path_length: float) -> Feedback | None:
+        """Closed-loop settings with the reserve the evidence asks for (sphere_control.reserve).
+
+        A precise ball estimate (floor, inertia) can only raise the configured reserve; the log
+        says so.
+        """
+        if feedback is None:
+            return None
+        est = self.ball_estimate
+        if est is not None and not est.precise(BALL_SIGMA_SHARE):
+            est = None
+        reserve = feedback_reserve(feedback.reserve, robot, est, path_length,
+                                   record.quat is not None)
+        if reserve <= feedback.reserve:
+            return feedback
+        assert est is not None
+        drained, capacity = est.floor[0] * path_length / robot.radius, rotor_capacity(robot)
+        if drained > capacity:
+            self._emit(Log('warning', f'goal {record.goal_id}: the estimated rolling '
+                           f'resistance {est.floor[0]:.3g} N m s takes up to {drained:.3g} '
+                           f'kg m^2/s of momentum over {path_length:.2f} m, and the rotors '
+                           f'hold at most {capacity:.3g} (robot.rotor_speed_limit): the goal '
+                           'may be missed (shorter goals, or a floor that rolls easier)'))
+        self._emit(Log('info', f'goal {record.goal_id}: planned with {100 * reserve:.0f} % of the '
+                               f'rotor limits free for the feedback (configured '
+                               f'{100 * feedback.reserve:.0f} %): the estimated rolling '
+                               f'resistance {est.floor[0]:.3g} N m s over {path_length:.2f} m, '
+                               f'the inertia {100 * model_share(robot, est):.1f} % off'))
+        return replace(feedback, reserve=reserve)
+
     def set_clock_problem(self, problem: str) -> None:
         """Record that the planner clock and the odometry disagree ('': they agree).
 
@@ -816,8 +848,11 @@ class GoalExecutor:
         the latest odometry's.
         """
         xy, quat = self._rest_pose()
+        route = np.vstack([xy, np.asarray(points, dtype=float).reshape(-1, 2)])
+        feedback = self._with_reserve(record, settings.feedback, settings.robot,
+                                      float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum()))
         args = (points, xy.copy(), quat.copy(), record.quat, settings.robot,
-                settings.options, settings.feedback)
+                settings.options, feedback)
 
         def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
             start = time.perf_counter()
@@ -837,8 +872,10 @@ class GoalExecutor:
         """
         xy, quat = self._rest_pose()
         point = record.run.point.copy()
+        feedback = self._with_reserve(record, settings.feedback, settings.robot,
+                                      float(np.linalg.norm(point - xy)))
         args = (xy.copy(), quat.copy(), point, None if record.quat is None
-                else record.quat.copy(), settings.robot, settings.options, settings.feedback)
+                else record.quat.copy(), settings.robot, settings.options, feedback)
 
         def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
             start = time.perf_counter()

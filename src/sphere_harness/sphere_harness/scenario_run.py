@@ -79,6 +79,8 @@ class ScenarioResult:
     #: the planner's estimate of the ball's inertia [kg m^2] and m R^2 at the end (none: ())
     estimated_inertia: tuple[float, ...] = ()
     estimated_m_r2: float = math.nan
+    #: |K| the rotors hold at the end (true state) [kg m^2/s]: the momentum the floor took
+    rotor_momentum: float = math.nan
 
     @property
     def passed(self) -> bool:
@@ -107,13 +109,15 @@ def planner_values(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]
 
 def run_scenario(scenario: Scenario, nominal: RobotParams,
                  planner: Mapping[str, Any] | None = None,
-                 trace: list | None = None) -> ScenarioResult:
+                 trace: list | None = None, known_ball: Any = None) -> ScenarioResult:
     """Run ``scenario`` (goal sent at t = 0 to a ball at rest at the origin).
 
     :param nominal: the planner's robot (the config's; the scenario's robot is the truth).
     :param planner: planner parameter overrides (closed loop, required orientation).
     :param trace: if given, gets one row per command period: (t, state/phase, true distance
         to the goal's point [m], true orientation error [rad]).
+    :param known_ball: a ball estimate the planner has before the goal (as from earlier
+        goals: a :class:`sphere_control.estimation.BallInertia`), or None.
     """
     values = planner_values(planner)
     feedback = feedback_from(values)
@@ -136,6 +140,8 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     std = (scenario.odom_noise_position, scenario.odom_noise_angle, 0.0)
     worker = FakeWorker()
     goals = GoalExecutor(worker, lambda: settings)
+    if known_ball is not None:
+        goals.ball_estimate = known_ball
     stamped = 'stamp' in inspect.signature(goals.on_rotor_speeds).parameters
     estimating = hasattr(goals, 'estimation_job') and bool(values.get('rotor_estimation', True))
     qf = np.array(scenario.orientation, dtype=float)
@@ -211,7 +217,8 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                           *((est.time_constant, est.delay) if est is not None
                             else (math.nan, math.nan)),
                           *((tuple(float(v) for v in ball.inertia), ball.d) if ball is not None
-                            else ((), math.nan)))
+                            else ((), math.nan)),
+                          float(np.linalg.norm(truth.momentum(y[12:15]))))
 
 
 def summarise(results: list[ScenarioResult]) -> dict[str, Any]:
