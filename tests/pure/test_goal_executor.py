@@ -266,6 +266,25 @@ def test_lost_odometry_aborts_an_executing_goal(sphere_robot):
     assert h.ex.execution.ramp is not None               # the rotors ramp down
 
 
+def test_a_stalled_planner_does_not_blame_the_odometry(sphere_robot):
+    """A stalled planner does not abort for odometry it has not read yet.
+
+    The watchdog called 0.7 s after its previous call: the planner itself was stalled (the
+    odometry of that time is still queued): no abort until odometry stays away for the timeout
+    after the stall.
+    """
+    h = Harness(sphere_robot)
+    goal = h.executing([[0.0, 0.0], [1.0, 0.0]], 30)
+    h.ex.watchdog(h.now, h.now + 0.1, 0.5)
+    h.ex.watchdog(h.now, h.now + 0.8, 0.5)               # 0.7 s since the last call: a stall
+    assert goal.state == GoalState.EXECUTING
+    h.ex.watchdog(h.now, h.now + 1.0, 0.5)
+    assert goal.state == GoalState.EXECUTING
+    for k in range(1, 5):                               # no odometry after the stall either
+        h.ex.watchdog(h.now, h.now + 1.0 + 0.1 * k, 0.5)
+    assert goal.state == GoalState.ABORTED and 'odom_timeout 0.5 s' in goal.message
+
+
 def _reached(robot):
     """Return a closed-loop harness whose fake ball reached LINE on its plan, and the goal."""
     h = Harness(robot, feedback=Feedback(Gains(), 0.01, settle_time=1.0, tolerance=0.005))

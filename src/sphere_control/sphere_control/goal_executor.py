@@ -360,6 +360,10 @@ class GoalExecutor:
         self._next_id = 1
         self._events: list[Event] = []
         self._plan_started_steady = 0.0     # steady-clock time the current plan started
+        #: steady-clock times of the last watchdog call and of the end of the caller's last
+        #: stall (odometry that arrived meanwhile may not be read yet)
+        self._watchdog_last: float | None = None
+        self._stalled_at = 0.0
 
     # -- queries ---------------------------------------------------------------------------
     def events(self) -> list[Event]:
@@ -896,13 +900,19 @@ class GoalExecutor:
         """Abort an executing goal whose odometry stopped (steady clock).
 
         An executing goal without odometry for ``odom_timeout`` (counted from the later of the last
-        odometry and the plan's start) is aborted and the rotors ramp to zero.
+        odometry and the plan's start) is aborted and the rotors ramp to zero. A call more than
+        half ``odom_timeout`` after the previous one means the caller itself was stalled (its
+        executor busy, its process starved): the odometry that arrived meanwhile is still
+        queued, so the age is counted from the end of the stall, not blamed on the odometry.
         """
+        if self._watchdog_last is not None and steady - self._watchdog_last > 0.5 * odom_timeout:
+            self._stalled_at = steady
+        self._watchdog_last = steady
         record = self.current
         if odom_timeout <= 0 or self.odom is None or record is None \
                 or record.phase != Phase.PLAN or not self.execution.moving:
             return
-        age = steady - max(self.odom.received, self._plan_started_steady)
+        age = steady - max(self.odom.received, self._plan_started_steady, self._stalled_at)
         if age > odom_timeout:
             self.execution.stop(now)
             self._end(record, GoalState.ABORTED, f'aborted: no odometry for {age:.2f} s '

@@ -84,8 +84,6 @@ class PlannerNode(Node):
         #: goal id -> (action goal handle, future of the goal's end)
         self.action_goals: dict[int, tuple[Any, Future]] = {}
         self._ticks = 0
-        #: the node clock at the last tick [s]
-        self._last_tick = float('-inf')
         self._feedback_every = max(1, round(self.values['command_rate_hz'] / FEEDBACK_RATE))
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -388,9 +386,7 @@ class PlannerNode(Node):
         if status_changed:
             self.publish_diagnostics()
         if self.goals.needs_tick and self.tick_timer.is_canceled():
-            # work again (a goal arrived): its first command at once, not a period later
             self.tick_timer.reset()
-            self.on_tick(at_once=True)
 
     def log(self, event: Log) -> None:
         # (one call site per severity: rclpy refuses a severity change at one call site)
@@ -407,7 +403,7 @@ class PlannerNode(Node):
         What the messages need of the parameters is read here, on the executor thread.
         """
         self.tick_timer.reset()
-        self.on_tick(at_once=True)
+        self.on_tick()
         start_ns = int(round(event.run.t0 * 1e9))   # the plan's t = 0
         plan, rate = event.run.plan, event.trajectory_rate
         period, frame = 1.0 / self.values['command_rate_hz'], self.values['frame_id']
@@ -437,24 +433,8 @@ class PlannerNode(Node):
                                                       conv.stamp_from_ns(start_ns)))
 
     # -- commands -----------------------------------------------------------------------------
-    def on_tick(self, at_once: bool = False) -> None:
-        """Send the command of now.
-
-        ``at_once``: a tick of the node's own (a plan or a goal just started), not the timer's.
-        """
-        now = self.now_s()
-        if now == self._last_tick and not at_once:
-            # No time has passed since the last tick (a clock that went back, a simulator's
-            # reset, is a new time): on sim time rcl fires a timer again at
-            # a clock that has not moved (ros2/rcl#1089), each time moving its next call a
-            # period on, past a simulator that waits for this node in lockstep. A second
-            # command for the same instant would take effect late: none is sent, and the
-            # timer's next call is put back one period after now. (A plan or a goal that has
-            # just started sends its first command at once, whatever the clock.)
-            self.tick_timer.reset()
-            return
-        self._last_tick = now
-        command = self.goals.tick(now, time.monotonic(), self.param('odom_timeout'))
+    def on_tick(self) -> None:
+        command = self.goals.tick(self.now_s(), time.monotonic(), self.param('odom_timeout'))
         if command is not None:
             speeds, volts = command
             # (as serialized bytes: the message's conversion was a third of a tick; a command
