@@ -642,27 +642,3 @@ def test_what_the_executor_keeps_does_not_grow_with_the_goals(sphere_robot):
     # 10 more goals add is not a leak (5 kB per goal would be 50 kB)
     assert sizes[0] < 150_000, f'{sizes[0]} bytes held after 10 goals'
     assert sizes[1] - sizes[0] < 40_000, f'{sizes[1] - sizes[0]} bytes more after 10 more'
-
-
-def test_a_goal_on_its_way_streams_the_rest_command_and_nothing_else(sphere_robot):
-    """Waiting for odometry and planning, the rotors' rest command keeps streaming.
-
-    (A lockstep simulator stays in step, a controller's timeout does not fire.) An idle planner
-    sends nothing, and a standing command that is not rest is never replaced by zeros.
-    """
-    h = Harness(sphere_robot)
-    assert h.tick() is None and not h.ex.needs_tick           # idle: nothing is sent
-    goal = h.goal(LINE)
-    assert goal.state == GoalState.WAITING and h.ex.needs_tick
-    command = h.tick()
-    assert command is not None and not np.any(command[0]) and not np.any(command[1])
-    h.odom()
-    h.tick()
-    assert goal.state == GoalState.PLANNING and h.ex.needs_tick
-    command = h.tick()
-    assert command is not None and not np.any(command[0]) and not np.any(command[1])
-    h.ex.execution.last = np.array([0.0, 5.0, -5.0])          # (rotors left turning)
-    assert h.tick() is None
-    h.ex.execution.last = np.zeros(3)
-    h.plan()
-    assert goal.state == GoalState.EXECUTING

@@ -144,10 +144,6 @@ class GoalState(StrEnum):
     PREEMPTED = 'preempted'
 
 
-#: the states of a goal on its way to execution (the rotors' rest command keeps streaming)
-ON_ITS_WAY = (GoalState.WAITING, GoalState.PLANNING)
-
-
 class Phase(StrEnum):
     """The sub-state of an active goal ('' in a final state)."""
 
@@ -382,11 +378,10 @@ class GoalExecutor:
     def needs_tick(self) -> bool:
         """True while ticks have work.
 
-        Commands (a plan, a ramp, a held goal) or a goal that waits (for odometry or rest) or
-        is being planned.
+        Commands (a plan, a ramp, a held goal) or a goal that waits for odometry or rest.
         """
         return (self.execution.source != Source.NONE
-                or (self.current is not None and self.current.state in ON_ITS_WAY))
+                or (self.current is not None and self.current.state == GoalState.WAITING))
 
     @property
     def holding(self) -> bool:
@@ -767,13 +762,6 @@ class GoalExecutor:
         m = self.measurement()
         command, outcome = ex.command(now, m)
         record = self.current
-        if command is None and record is not None and record.state in ON_ITS_WAY \
-                and not np.any(ex.last):
-            # A goal on its way with the rotors commanded to rest: the rest command keeps
-            # streaming, so that a simulator in lockstep with this stream stays in step (the
-            # plan's first commands take effect on time) and a forward-command controller's
-            # timeout does not fire while the plan is made.
-            command = (np.zeros(3), np.zeros(3))
         if command is not None and self._joints:
             self._sent.append((now, np.array(command[0], dtype=float)))
         if m is not None and self._joints and (not self._paired or self._paired[-1][0] < m.t):
