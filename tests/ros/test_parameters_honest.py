@@ -322,7 +322,7 @@ def _waits_for_commands(node, wall):
     """Say whether sim time stopped by the lockstep still waits after ``wall`` seconds."""
     from sphere_sim.lockstep import Lockstep
     # (the config runs free and lockstep_period is read-only: the node's lockstep is set up)
-    node.lockstep = Lockstep(0.01, 1.0, until=node.sim.t + node.sim.carry)
+    node.lockstep = Lockstep(0.01, node.lockstep.timeout, until=node.sim.t + node.sim.carry)
     node.tick_sim = 0.002
     return node._lockstep_limit(100.0) == 0.0 and node._lockstep_limit(100.0 + wall) == 0.0
 

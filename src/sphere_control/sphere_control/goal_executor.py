@@ -66,7 +66,8 @@ from sphere_control.feedback import at_rest, Measurement
 from sphere_control.maneuver import Plan
 from sphere_control.planning import PlanOptions
 from sphere_control.reorientation import plan_reorientation
-from sphere_control.reserve import feedback_reserve, model_share, rotor_capacity
+from sphere_control.reserve import feedback_reserve, model_share, rolling_drain
+from sphere_control.reserve import rotor_capacity
 
 Vec = NDArray[np.float64]
 
@@ -633,7 +634,8 @@ class GoalExecutor:
         if reserve <= feedback.reserve:
             return feedback
         assert est is not None
-        drained, capacity = est.floor[0] * path_length / robot.radius, rotor_capacity(robot)
+        drained = rolling_drain(est, path_length, robot.radius)
+        capacity = rotor_capacity(robot)
         if drained > capacity:
             self._emit(Log('warning', f'goal {record.goal_id}: the estimated rolling '
                            f'resistance {est.floor[0]:.3g} N m s takes up to {drained:.3g} '
@@ -761,11 +763,11 @@ class GoalExecutor:
             self._emit(Log('warning', 'odometry lost: no longer holding the ball at the goal'))
         m = self.measurement()
         command, outcome = ex.command(now, m)
-        record = self.current
         if command is not None and self._joints:
             self._sent.append((now, np.array(command[0], dtype=float)))
         if m is not None and self._joints and (not self._paired or self._paired[-1][0] < m.t):
             self._paired.append((m.t, m.quat, m.omega, m.rotor_speed))
+        record = self.current
         if record is not None and record.phase == Phase.CANCELING and ex.source != Source.RAMP:
             self._end(record, GoalState.CANCELED, f'{record.cancel_reason}: ball brought to '
                       'rest', level='info')

@@ -71,6 +71,14 @@ def model_share(robot: RobotParams, estimate: BallInertia) -> float:
     return float(np.max((np.abs(est - stated) + INERTIA_SIGMAS * sigma) / np.abs(stated)))
 
 
+def rolling_drain(estimate: BallInertia, path_length: float, radius: float) -> float:
+    """Return c_roll L / R: the most momentum the estimated rolling resistance takes over a path.
+
+    [kg m^2/s]; equal to it on a straight path.
+    """
+    return float(estimate.floor[0] * path_length / radius)
+
+
 def floor_share(robot: RobotParams, estimate: BallInertia, path_length: float,
                 spin: bool) -> float:
     """Return the share f of the capacity the floor's drain fills by the middle of a path."""

@@ -86,7 +86,6 @@ class SimNode(Node):
         self.odom_line = DelayLine(v['odom_delay'], v['delay_jitter'], jitter)
         self.joint_line = DelayLine(v['joint_states_delay'], v['delay_jitter'], jitter)
         self.lockstep = Lockstep(v['lockstep_period'], v['lockstep_timeout'])
-        self.clock_sent = -1.0
         self.paused = False
         self.problem = ''
         self.trail: list[tuple[float, float, float]] = []
@@ -141,6 +140,8 @@ class SimNode(Node):
         v = {n: self.get_parameter(n).value for n in self.values}
         if names & SETTINGS_PARAMS or names & FLOOR_PARAMS:
             self.sim.update(settings_from(v), floor_from(v))
+        if 'lockstep_timeout' in names:
+            self.lockstep.timeout = v['lockstep_timeout']
         if 'noise_seed' in names:
             self.rng = np.random.default_rng(v['noise_seed'])
 
@@ -177,7 +178,6 @@ class SimNode(Node):
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         self.sim.reset()
         self.lockstep.reset()
-        self.clock_sent = -1.0
         self.odom_line.clear()
         self.joint_line.clear()
         self.trail.clear()
@@ -232,7 +232,6 @@ class SimNode(Node):
 
     def _lockstep_limit(self, wall: float) -> float:
         """Return the tick's sim time, held back by the lockstep (see sphere_sim.lockstep)."""
-        self.lockstep.timeout = self.get_parameter('lockstep_timeout').value
         was_free = self.lockstep.free
         step = self.lockstep.limit(self.sim.t + self.sim.carry, self.tick_sim, wall)
         if self.lockstep.free and not was_free:
@@ -253,13 +252,12 @@ class SimNode(Node):
             # in lockstep /clock is published where sim time stops, and only there (see
             # sphere_sim.lockstep): the commander fires at the time it waits at
             due = False
-            held = self.lockstep.waiting and self.clock_sent != self.sim.t
+            held = self.lockstep.waiting and self.lockstep.clock != self.sim.t
         else:
             due, held = self.sim.t + SCHEDULE_SLACK >= self.next_clock, False
         if self.clock_pub is not None and (due or held):
             if due:
                 self.next_clock = self.sim.t + 1.0 / self.get_parameter('clock_rate_hz').value
-            self.clock_sent = self.sim.t
             self.lockstep.published(self.sim.t)
             self.clock_pub.publish(Clock(clock=conv.stamp_from_seconds(t)))
         v = self.values
