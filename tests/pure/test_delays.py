@@ -59,14 +59,14 @@ def _starved_commander(period: float, seconds: float, rng, stop_at: float = np.i
 
     Sim time advances 2 ms of sim per 2 ms wall tick (real_time_factor 1), held back by the
     lockstep; /clock goes out every 10 ms of sim time when free, where sim time stops in
-    lockstep. The commander, a timer on sim time with a 10 ms period (deadlines 3 ms off the
-    simulator's grid), fires at the first clock past its deadline and answers 0-60 ms of wall
-    time later (a starved process). Returns [(sim time the command was for, sim time it
-    arrived)] and the wall time used.
+    lockstep. The commander fires at once at the first clock, then on a 10 ms period (deadlines
+    3 ms off the simulator's grid) at the first clock past its deadline, and answers 0-60 ms
+    of wall time later (a starved process). Returns [(sim time the command was for, sim time
+    it arrived)] and the wall time used.
     """
     from sphere_sim.lockstep import Lockstep
     lock = Lockstep(period, timeout=1.0)
-    t, wall, tick, next_clock, deadline = 0.0, 0.0, 0.002, 0.0, 0.013
+    t, wall, tick, next_clock, deadline = 0.0, 0.0, 0.002, 0.0, -0.007
     sent, pending, arrivals = None, [], []
     while t < seconds:
         wall += tick
@@ -97,13 +97,12 @@ def test_lockstep_commands_arrive_at_their_sim_time_whatever_the_lateness():
     60 ms late in sim time (what made an open-loop run depend on the machine's load).
     """
     arrivals, wall = _starved_commander(0.01, 1.0, np.random.default_rng(5))
-    # (until the first command arrives the simulator runs free: the commands sent by then
-    # come late, and those fired at the clocks they let pass; after a few, every one is on
-    # time, one per 10 ms of sim time)
+    # (sim time starts held at 0 for the first command: every one is on time, the first
+    # included, one per 10 ms of sim time)
     late = np.array([a - i for i, a in arrivals])
-    assert np.abs(late[:10]).max() > 0.01 and np.abs(late[10:]).max() < 1e-9, late
-    steps = np.diff([i for i, _ in arrivals[10:]])
-    assert len(arrivals) >= 90 and np.abs(steps - 0.01).max() < 1e-9, steps
+    assert arrivals[0][0] == 0.0 and np.abs(late).max() < 1e-9, late
+    steps = np.diff([i for i, _ in arrivals])
+    assert len(arrivals) >= 99 and np.abs(steps - 0.01).max() < 1e-9, steps
     assert wall > 2.0                              # (sim time waited: slower than real time)
     free, _ = _starved_commander(0.0, 1.0, np.random.default_rng(5))
     assert max(a - i for i, a in free) > 0.03
@@ -112,7 +111,10 @@ def test_lockstep_commands_arrive_at_their_sim_time_whatever_the_lateness():
 def test_lockstep_runs_free_after_the_timeout_and_reengages():
     from sphere_sim.lockstep import Lockstep
     lock = Lockstep(0.01, timeout=0.5)
-    assert lock.limit(0.0, 0.002, 0.0) == 0.002 and not lock.active   # no command yet: free
+    assert lock.limit(0.0, 0.002, 0.0) == 0.0 and lock.waiting        # held at 0 for a command
+    assert lock.limit(0.0, 0.002, 0.51) == 0.002 and lock.free        # none in 0.51 s: free
+    lock.reset()
+    assert lock.limit(0.0, 0.002, 1.0) == 0.0 and lock.waiting        # held again
     lock.published(0.0)
     lock.command(0.001)                        # answers the clock at 0: up to 0.01
     assert lock.limit(0.001, 0.002, 0.0) == 0.002 and not lock.waiting
@@ -125,4 +127,6 @@ def test_lockstep_runs_free_after_the_timeout_and_reengages():
     lock.command(5.002)                                               # in step again
     assert lock.active and lock.limit(5.002, 0.02, 0.8) == pytest.approx(0.008)
     lock.reset()
-    assert not lock.active and Lockstep(0.0, 1.0).limit(0.0, 0.002, 0.0) == 0.002
+    assert lock.limit(0.0, 0.002, 0.9) == 0.0 and lock.waiting
+    off = Lockstep(0.0, 1.0)
+    assert not off.active and off.limit(0.0, 0.002, 0.0) == 0.002

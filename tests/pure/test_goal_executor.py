@@ -238,6 +238,16 @@ def test_a_goal_waits_for_the_first_odometry_and_gives_up(sphere_robot):
     h.odom()
     h.tick()
     assert goal.state == GoalState.PLANNING
+    # with the node clock, the odometry itself starts the planning: no tick needed (a clock
+    # held still by a simulator in lockstep brings none)
+    held = Harness(sphere_robot)
+    goal = held.goal(LINE)
+    held.ex.on_odometry(odom_sample(held.now, (0.0, 0.0)))
+    assert goal.state == GoalState.WAITING                  # (without it: the next tick's)
+    held = Harness(sphere_robot)
+    goal = held.goal(LINE)
+    held.ex.on_odometry(odom_sample(held.now, (0.0, 0.0)), held.now)
+    assert goal.state == GoalState.PLANNING and len(held.worker.jobs) == 1
     late = Harness(sphere_robot)
     goal = late.goal(LINE)
     while goal.active and late.now < PREEMPT_REST_TIMEOUT + 2:

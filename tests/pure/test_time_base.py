@@ -2,7 +2,7 @@
 
 import pytest
 
-from sphere_control.time_base import check_clock
+from sphere_control.time_base import check_clock, TICK_SLACK_NS, TickSchedule
 
 WALL = 1.8e9
 
@@ -40,3 +40,42 @@ def test_tolerance_bounds_the_accepted_latency():
     """A stamp 0.5 s old is accepted with a 1 s tolerance and refused with 0.1 s."""
     assert check_clock(WALL - 0.5, WALL, WALL + 5, False, 0, 1.0, False).action == 'ok'
     assert check_clock(WALL - 0.5, WALL, WALL + 5, False, 0, 0.1, False).action == 'mismatch'
+
+
+def test_ticks_follow_the_clock_messages_and_keep_their_phase():
+    """Ticks at the first /clock at or past each period; a clock that does not move ticks once."""
+    period = 10_000_000
+    ticks = TickSchedule(period)
+    assert not ticks.running and not ticks.due(5 * period)
+    ticks.start(3_000_000)                      # next at 13 ms
+    clocks = [4_000_000, 8_000_000, 12_000_000, 16_000_000, 20_000_000, 24_000_000,
+              28_000_000, 32_000_000, 36_000_000]
+    fired = [c for c in clocks if ticks.due(c)]
+    assert fired == [16_000_000, 24_000_000, 36_000_000]     # at 13, 23, 33 ms, no drift
+    assert ticks.next_ns == 43_000_000
+    assert not ticks.due(36_000_000) and not ticks.due(36_000_000)   # a clock standing still
+    assert ticks.due(100_000_000) and ticks.next_ns == 103_000_000   # skipped ticks not made up
+    ticks.stop()
+    assert not ticks.running and not ticks.due(200_000_000)
+
+
+def test_a_lockstep_clock_a_nanosecond_early_is_the_tick():
+    """A lockstep simulator stops at clock + period in float seconds: a rounding short counts."""
+    period = 10_000_000
+    ticks = TickSchedule(period)
+    ticks.start(0)
+    stop = 0.0
+    for k in range(1, 1001):
+        stop += 0.01                            # where the simulator stops, summed in floats
+        assert ticks.due(round(stop * 1e9)), k
+    assert not ticks.due(ticks.next_ns - TICK_SLACK_NS - 1)
+    assert ticks.due(ticks.next_ns - TICK_SLACK_NS)
+
+
+def test_a_clock_that_went_back_restarts_the_period():
+    period = 10_000_000
+    ticks = TickSchedule(period)
+    ticks.start(5_000_000_000)
+    assert not ticks.due(0)                     # a simulator reset to t = 0
+    assert ticks.next_ns == period
+    assert ticks.due(period)

@@ -151,13 +151,15 @@ def set_remote_parameters(node, executor, target, values, timeout=30.0):
 
 def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
              planner_args=(), rtf=4.0, sim_params=('config/sphere.yaml',), goal_at=0.0,
-             planner_sim_time=True):
+             planner_sim_time=True, planner_heard=True):
     """Start a simulator and a planner, wait until they are ready, publish the goal.
 
     The simulator gets the parameter files sim_params, the planner the namespace ns (with
     use_sim_time:=true unless planner_sim_time is false, as a user who forgets it starts it). Waits
     for both, for the simulator's clock to reach goal_at [s] and for the planner to have heard the
-    odometry.
+    odometry (on its /diagnostics; planner_heard false: only that it subscribes to goal_path, as
+    a simulator in lockstep holds sim time, and with it the planner's 1 Hz diagnostics, until the
+    first command: the goal then waits in the planner for odometry).
     """
     remap = ['-r', f'__ns:={ns}'] if ns else []
     if 'speed_source:=trajectory' in sim_args:
@@ -177,7 +179,8 @@ def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
     assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms
                       and stamp_s(odoms[-1]) >= goal_at
-                      and planner_values(diags)[0].get('odometry_received') == 'True',
+                      and (not planner_heard
+                           or planner_values(diags)[0].get('odometry_received') == 'True'),
                       timeout=60), (sim.interrupt()[1], planner.interrupt()[1])
     from sphere_control.goal_node import make_path
     msg = make_path(goal, 'odom')

@@ -195,3 +195,14 @@ def test_bridge_reads_the_time_of_a_serialized_clock():
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = sec, nanosec
         assert clock_ns(serialize_message(msg)) == sec * 10**9 + nanosec
+
+
+def test_clock_cdr_reader_gives_the_simulators_clock_in_nanoseconds():
+    """The planner reads the simulator's /clock bytes as the same instant, to the nanosecond."""
+    from rosgraph_msgs.msg import Clock
+    for t in (0.0, 0.01, 2.5e-9, 12.34, 86400.999999999, 1.8e9 + 0.25):
+        msg = Clock(clock=sim.stamp_from_seconds(t))
+        ns = planner.clock_ns_from_cdr(serialize_message(msg))
+        assert ns == msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        assert abs(ns * 1e-9 - t) <= 1e-9 + 4e-16 * t, (t, ns)     # (a double's spacing)
+    assert planner.clock_ns_from_cdr(b'\x00\x01\x00') == 0

@@ -90,25 +90,31 @@ def test_required_orientation_over_ros(context, executor, processes):
 
 
 def test_streamed_open_loop_polyline(context, executor, processes):
-    """Open loop, streamed at 100 Hz on sim time (rtf 0.25), on the 0.34 m polyline with a corner.
+    """Open loop, streamed at 100 Hz on sim time in lockstep, on the 0.34 m polyline.
 
-    The ball ends within 2 mm of the goal (the plan starts when it is ready, so planning time does
-    not offset the stream; a streamed setpoint held for a period costs well under a millimetre
-    here). Open loop cannot correct a command that arrives late in sim time: at rtf 0.5 with
-    three CPU hogs on two cores the planner was starved long enough for 2.18 mm; at 0.25 it
-    has four wall periods per command period.
+    The ball ends within 0.1 mm of the goal (the plan starts when it is ready, so planning time
+    does not offset the stream; a streamed setpoint held for a period costs well under a
+    millimetre here). Open loop cannot correct a command that arrives late in sim time, and a
+    planner starved of CPU sends late (2.18 mm with three CPU hogs on two cores, running
+    free): in lockstep (lockstep_period 0.01, the planner's command period) sim time starts
+    held at 0 and waits for each command, so the result does not depend on the machine's load.
     """
     goal = np.array([[0.0, 0.0], [0.2, 0.0], [0.3, 0.1]])
     node, pub, diags, odoms, (sim, planner) = run_goal(
-        context, executor, processes, goal, rtf=0.25, sim_args=('-p', 'speed_source:=stream'),
-        planner_args=('-p', 'mode:=open_loop'))
+        context, executor, processes, goal, rtf=1.0, planner_heard=False,
+        sim_args=('-p', 'speed_source:=stream', '-p', 'lockstep_period:=0.01', '-p',
+                  'lockstep_timeout:=10.0'),
+        planner_args=('-p', 'mode:=open_loop', '-p', 'odom_timeout:=10.0'))
     try:
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'succeeded',
                           timeout=180), planner_state(diags)
         xy, _ = final_pose(executor, odoms)
         err = float(np.linalg.norm(xy - goal[-1]))
         print(f'streamed open loop polyline: final error {err * 1000:.3f} mm of 0.341 m')
-        assert err < 2e-3, err
+        assert err < 1e-4, err
+        # (held at 0 until the goal's first command: sim time never ran free before it, and
+        # the lockstep never had to take up the commands again)
+        assert 'commands again' not in sim.output(), sim.output()[-3000:]
     finally:
         node.destroy_node()
 

@@ -464,13 +464,22 @@ class GoalExecutor:
         return np.array([np.interp(t, ts, ws[:, k]) for k in range(ws.shape[1])])
 
     # -- inputs ----------------------------------------------------------------------------
-    def on_odometry(self, sample: Measurement) -> None:
-        """Take one odometry sample (unit quaternion, stamped, ``rotor_speed`` None)."""
+    def on_odometry(self, sample: Measurement, now: float | None = None) -> None:
+        """Take one odometry sample (unit quaternion, stamped, ``rotor_speed`` None).
+
+        With ``now`` (the node clock [s]) a goal waiting for odometry is tried at once, not at
+        the next tick (on sim time a clock that stands still, as a simulator in lockstep holds
+        it for the first command, brings no tick).
+        """
         if self._odoms and sample.t < self._odoms[-1].t:
             self._odoms.clear()         # the clock went back (a replayed bag, a reset sim)
             self._joints.clear()
         self.odom = sample
         self._odoms.append(sample)
+        record = self.current
+        if now is not None and record is not None and record.state == GoalState.WAITING \
+                and record.phase == Phase.ODOMETRY:
+            self._try_plan(record, now)
 
     def on_rotor_speeds(self, speeds: Vec, stamp: float | None = None) -> None:
         """Take the rotor speeds of one joint state, stamped at ``stamp`` [s] (node clock).

@@ -27,6 +27,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sphere_interfaces.action import FollowPath
 from sphere_interfaces.msg import GoalStatus
@@ -47,7 +48,7 @@ from sphere_control.plan_worker import PlanWorker
 from sphere_control.planner_params import check_planner, feedback_from, NODE_NAME
 from sphere_control.planner_params import options_from
 from sphere_control.planner_params import PLANNER_TABLE
-from sphere_control.time_base import check_clock
+from sphere_control.time_base import check_clock, TickSchedule
 
 DESCRIPTION = """\
 Plan and execute rest-to-rest maneuvers of the Chaplygin sphere with three rotors from
@@ -142,9 +143,21 @@ class PlannerNode(Node):
             cancel_callback=self.cancel_action)
         # The command tick runs only while there is something to command (a plan, a stop
         # ramp, a held goal, a goal waiting for rest or odometry): an idle planner costs
-        # nothing but its subscriptions.
-        self.tick_timer = self.create_timer(1.0 / self.values['command_rate_hz'], self.on_tick)
+        # nothing but its subscriptions. On wall time a timer on the steady clock ticks; on
+        # sim time the /clock messages do (time_base.TickSchedule: a timer on the sim-time node
+        # clock fires again and again while the clock stands still, as a simulator in lockstep
+        # holds it until the next command).
+        period = 1.0 / self.values['command_rate_hz']
+        self.tick_timer = self.create_timer(period, self.on_tick, clock=rclpy.clock.Clock(
+            clock_type=rclpy.clock.ClockType.STEADY_TIME))
         self.tick_timer.cancel()
+        self.sim_ticks = TickSchedule(int(round(period * 1e9)))
+        self.ticking = False
+        # best effort, as rclpy's own /clock subscription: it hears a publisher of either kind
+        clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.on_sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.create_subscription(Clock, '/clock', self.on_clock, clock_qos, raw=True,
+                                 event_callbacks=qos_events())
         self.create_timer(1.0, self.on_status_timer)
         # The odometry watchdog runs on the steady wall clock: on sim time a simulator that
         # stopped would also stop the node's clock, and nothing would notice.
@@ -169,6 +182,38 @@ class PlannerNode(Node):
         for p in params:
             if p.name in self.values:
                 self.values[p.name] = plain_value(p.value)
+            elif p.name == 'use_sim_time' and bool(p.value) != self.on_sim_time:
+                self.on_sim_time = bool(p.value)
+                if self.ticking:
+                    self.start_ticks()      # (on the other time base's ticks)
+
+    # -- the command tick ---------------------------------------------------------------------
+    def start_ticks(self) -> None:
+        """Start ticking every command period, one period from now (a tick now is the caller's)."""
+        self.ticking = True
+        if self.on_sim_time:
+            self.tick_timer.cancel()
+            self.sim_ticks.start(self.get_clock().now().nanoseconds)
+        else:
+            self.sim_ticks.stop()
+            self.tick_timer.reset()
+
+    def stop_ticks(self) -> None:
+        self.ticking = False
+        self.tick_timer.cancel()
+        self.sim_ticks.stop()
+
+    def on_clock(self, data: bytes) -> None:
+        """Tick on sim time when a /clock message brings the tick's time.
+
+        (The node clock may not have taken this message yet: rclpy's own /clock subscription
+        can run after this one; the later of the two is now.)
+        """
+        if not (self.ticking and self.on_sim_time):
+            return
+        now_ns = max(conv.clock_ns_from_cdr(data), self.get_clock().now().nanoseconds)
+        if self.sim_ticks.due(now_ns):
+            self.on_tick(now_ns * 1e-9)
 
     def on_incompatible_qos(self, event: Any) -> None:
         """Say that a publisher's QoS keeps its messages from a subscription (as rclpy would)."""
@@ -192,7 +237,11 @@ class PlannerNode(Node):
         except PlanningError as exc:
             self.get_logger().error(f'odometry dropped: {exc}', throttle_duration_sec=1.0)
             return
-        self.goals.on_odometry(sample)
+        first = self.goals.odom is None
+        self.goals.on_odometry(sample, now)
+        if first:
+            self.handle_events()            # (a goal that waited for it is planned)
+            self.publish_diagnostics()      # (odometry_received: a client may wait for it)
         if self.goals.clock_problem or abs(now - stamp) > self.param('clock_tolerance'):
             self.check_time_base(stamp)
 
@@ -385,8 +434,8 @@ class PlannerNode(Node):
                     entry[1].set_result(True)
         if status_changed:
             self.publish_diagnostics()
-        if self.goals.needs_tick and self.tick_timer.is_canceled():
-            self.tick_timer.reset()
+        if self.goals.needs_tick and not self.ticking:
+            self.start_ticks()
 
     def log(self, event: Log) -> None:
         # (one call site per severity: rclpy refuses a severity change at one call site)
@@ -402,7 +451,7 @@ class PlannerNode(Node):
 
         What the messages need of the parameters is read here, on the executor thread.
         """
-        self.tick_timer.reset()
+        self.start_ticks()
         self.on_tick()
         start_ns = int(round(event.run.t0 * 1e9))   # the plan's t = 0
         plan, rate = event.run.plan, event.trajectory_rate
@@ -433,8 +482,14 @@ class PlannerNode(Node):
                                                       conv.stamp_from_ns(start_ns)))
 
     # -- commands -----------------------------------------------------------------------------
-    def on_tick(self) -> None:
-        command = self.goals.tick(self.now_s(), time.monotonic(), self.param('odom_timeout'))
+    def on_tick(self, now: float | None = None) -> None:
+        """One command period: the executor's command out, its events handled.
+
+        :param now: the node clock [s] (None: read it).
+        """
+        if now is None:
+            now = self.now_s()
+        command = self.goals.tick(now, time.monotonic(), self.param('odom_timeout'))
         if command is not None:
             speeds, volts = command
             # (as serialized bytes: the message's conversion was a third of a tick; a command
@@ -447,7 +502,7 @@ class PlannerNode(Node):
             self.publish_feedback()
         self.handle_events()
         if not self.goals.needs_tick:
-            self.tick_timer.cancel()
+            self.stop_ticks()
 
     # -- status -------------------------------------------------------------------------------
     def publish_feedback(self) -> None:

@@ -255,17 +255,31 @@ def rotor_speeds_from_cdr(data: bytes, joints: Sequence[str]) -> Vec | None:
     return speeds if np.all(np.isfinite(speeds)) else None
 
 
+def _leading_time(data: bytes) -> tuple[int, int]:
+    """(sec, nanosec) of the builtin_interfaces/Time a serialized message starts with.
+
+    (0, 0) when the bytes are too short.
+    """
+    buf = bytes(data)
+    if len(buf) < 12:
+        return 0, 0
+    e = '<' if buf[1] & 1 else '>'
+    return struct.unpack_from(e + 'iI', buf, 4)
+
+
 def stamp_from_cdr(data: bytes) -> float:
     """Return the header stamp [s] of a serialized message that starts with a std_msgs/Header.
 
     0 when it has none, or the bytes are too short.
     """
-    buf = bytes(data)
-    if len(buf) < 12:
-        return 0.0
-    e = '<' if buf[1] & 1 else '>'
-    sec, nsec = struct.unpack_from(e + 'iI', buf, 4)
+    sec, nsec = _leading_time(data)
     return sec + nsec * 1e-9
+
+
+def clock_ns_from_cdr(data: bytes) -> int:
+    """Return a serialized rosgraph_msgs/Clock's time [ns] (0 when the bytes are too short)."""
+    sec, nsec = _leading_time(data)
+    return sec * 1_000_000_000 + nsec
 
 
 def seconds_from_stamp(stamp) -> float:

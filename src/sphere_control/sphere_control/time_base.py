@@ -13,6 +13,9 @@ tells the node what to do about it:
   on wall time): switch it to wall time;
 - ``wait``: the node is on sim time and has not received /clock yet, but /clock has a publisher;
 - ``mismatch``: none of these; goals are refused with :attr:`ClockVerdict.message`.
+
+On sim time the planner's command ticks follow the ``/clock`` messages (:class:`TickSchedule`),
+not a timer on the node clock.
 """
 
 from __future__ import annotations
@@ -20,6 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 VERDICTS = ('ok', 'follow_sim', 'follow_wall', 'wait', 'mismatch')
+
+#: A clock this close before a tick's time counts as at it [ns]: a simulator in lockstep stops
+#: (and publishes /clock) at its last clock + one period, summed in float seconds, which can
+#: land a nanosecond before the tick's time summed in integer nanoseconds.
+TICK_SLACK_NS = 1000
 
 
 @dataclass(frozen=True)
@@ -66,3 +74,45 @@ def check_clock(stamp: float, now: float, wall: float, use_sim_time: bool,
         fix = ('the odometry is in neither wall time nor a published /clock: publish /clock '
                '(simulator parameter publish_clock:=true) or stamp odometry with wall time')
     return ClockVerdict('mismatch', f'{text}; goals are refused until the clocks agree: {fix}')
+
+
+@dataclass
+class TickSchedule:
+    """Ticks every ``period_ns`` of a clock that moves only when a message moves it (/clock).
+
+    rclpy's EventsExecutor calls a timer on a sim-time node clock again and again while the
+    clock stands still past the timer's time (measured: tens of thousands of calls a second at
+    one /clock value), and a lockstep simulator stands its clock still until the next command.
+    The planner on sim time therefore ticks from the /clock messages themselves: a tick is due
+    at the first clock at or past its time (:data:`TICK_SLACK_NS`); ticks a jump of the clock
+    stepped over are not made up, and the phase is kept (as rcl's timers do); a clock that went
+    back (a simulator reset) starts the period again from there. ``next_ns`` None: stopped.
+    """
+
+    #: the tick period [ns]
+    period_ns: int
+    #: clock of the next tick [ns] (None: not ticking)
+    next_ns: int | None = None
+
+    @property
+    def running(self) -> bool:
+        return self.next_ns is not None
+
+    def start(self, now_ns: int) -> None:
+        """Tick one period after ``now_ns``, and every period from there."""
+        self.next_ns = now_ns + self.period_ns
+
+    def stop(self) -> None:
+        self.next_ns = None
+
+    def due(self, now_ns: int) -> bool:
+        """Whether the clock ``now_ns`` (a new /clock) brings a tick; moves the schedule on."""
+        if self.next_ns is None:
+            return False
+        if now_ns + TICK_SLACK_NS < self.next_ns:
+            if self.next_ns - now_ns > self.period_ns + TICK_SLACK_NS:     # the clock went back
+                self.next_ns = now_ns + self.period_ns
+            return False
+        passed = now_ns + TICK_SLACK_NS - self.next_ns
+        self.next_ns += (passed // self.period_ns + 1) * self.period_ns
+        return True

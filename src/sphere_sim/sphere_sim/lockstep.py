@@ -15,7 +15,10 @@ the same on any machine.
 A commander that stops streaming (a planner that went idle between goals) would stop sim time
 for good; after ``timeout`` seconds of wall time without a command the simulator runs free (at
 ``real_time_factor``, /clock at its own rate) until the next command, which re-engages the
-lockstep. Until the first command it runs free too.
+lockstep. Sim time starts held at 0 (and again after a reset), waiting for the first command
+as it waits for every other: a commander's first command, however late it comes, then takes
+effect at the clock it answered (running free until then made an open-loop run start
+wherever the commander's start-up latency put it).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ class Lockstep:
     period: float
     #: wall time without a command after which sim time runs free until the next [s]
     timeout: float
-    #: sim time up to which the simulation may advance (None: no command yet, run free)
+    #: sim time up to which the simulation may advance (None: run free; 0 at the start)
     until: float | None = None
     #: sim time of the newest /clock published
     clock: float | None = None
@@ -42,6 +45,12 @@ class Lockstep:
     stopped_since: float | None = None
     #: the timeout ran out: run free until the next command
     free: bool = False
+    #: a command came since the start (or the last reset)
+    commanded: bool = False
+
+    def __post_init__(self) -> None:
+        if self.until is None and self.period > 0.0:
+            self.until = 0.0            # (held at the start)
 
     @property
     def active(self) -> bool:
@@ -57,12 +66,13 @@ class Lockstep:
         if self.period <= 0.0:
             return
         self.until = (self.clock if self.clock is not None else t) + self.period
-        self.free = False
+        self.free, self.commanded = False, True
         self.stopped_since = None
 
     def reset(self) -> None:
-        """Forget the commands and clocks (the simulation was reset to t = 0)."""
-        self.until, self.clock, self.stopped_since, self.free = None, None, None, False
+        """Forget the commands and clocks, and hold sim time at 0 for the first command."""
+        self.until = 0.0 if self.period > 0.0 else None
+        self.clock, self.stopped_since, self.free, self.commanded = None, None, False, False
 
     def limit(self, t: float, step: float, wall: float) -> float:
         """Return how much of ``step`` sim time may advance from sim time ``t`` at ``wall``.
@@ -86,6 +96,11 @@ class Lockstep:
             self.stopped_since = None
             return step
         return 0.0
+
+    @property
+    def held_at_start(self) -> bool:
+        """Waiting at the start (or after a reset) for the first command."""
+        return self.waiting and not self.commanded
 
     @property
     def waiting(self) -> bool:

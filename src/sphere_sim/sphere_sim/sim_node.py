@@ -50,6 +50,10 @@ WALL_TICK = 0.002
 #: Round-off allowance of the publishing schedules [s]: sim time grows in physics steps, so
 #: t + 1 / rate is met after exactly rate-many steps, not one step late.
 SCHEDULE_SLACK = 1e-9
+#: Wall time after which a lockstep that waits publishes its /clock again [s] (a subscriber on
+#: best effort, as rclpy's clock and the planner's ticks are, may have lost it); held at the
+#: start, the odometry and joint states too (a node that starts later has not heard them).
+HELD_CLOCK_REPEAT = 0.1
 #: Writable parameters held in the simulator's settings and floor (applied on set).
 SETTINGS_PARAMS = {'command_timeout', 'stop_ramp_time', 'initial_x', 'initial_y',
                    'initial_orientation', 'pushes'}
@@ -120,6 +124,8 @@ class SimNode(Node):
         self.next_marker = 0.0
         self.next_diag = 0.0
         self.next_clock = 0.0
+        self.clock_wall = 0.0          # wall time of the last /clock published
+        self.state_wall = 0.0          # ... of the last odometry
         self.wall = time.monotonic()
         self.tick_sim = 0.0
         self.achieved = 0.0
@@ -252,16 +258,22 @@ class SimNode(Node):
             # in lockstep /clock is published where sim time stops, and only there (see
             # sphere_sim.lockstep): the commander fires at the time it waits at
             due = False
-            held = self.lockstep.waiting and self.lockstep.clock != self.sim.t
+            held = self.lockstep.waiting and (
+                self.lockstep.clock != self.sim.t
+                or time.monotonic() - self.clock_wall > HELD_CLOCK_REPEAT)
         else:
             due, held = self.sim.t + SCHEDULE_SLACK >= self.next_clock, False
         if self.clock_pub is not None and (due or held):
             if due:
                 self.next_clock = self.sim.t + 1.0 / self.get_parameter('clock_rate_hz').value
             self.lockstep.published(self.sim.t)
+            self.clock_wall = time.monotonic()
             self.clock_pub.publish(Clock(clock=conv.stamp_from_seconds(t)))
         v = self.values
-        if self.sim.t + SCHEDULE_SLACK >= self.next_publish:
+        again = self.lockstep.held_at_start and \
+            time.monotonic() - self.state_wall > HELD_CLOCK_REPEAT
+        if self.sim.t + SCHEDULE_SLACK >= self.next_publish or again:
+            self.state_wall = time.monotonic()
             self.next_publish = self.sim.t + 1.0 / self.get_parameter('publish_rate_hz').value
             std = (self.get_parameter('odom_noise_position').value,
                    self.get_parameter('odom_noise_angle').value,
@@ -297,7 +309,7 @@ class SimNode(Node):
             self.publish_diagnostics(t)
 
     def lockstep_state(self) -> str:
-        """off, running free (no command yet, or the timeout ran out), or in step."""
+        """off, running free (the timeout ran out), or in step (held at the start too)."""
         if self.lockstep.period <= 0.0:
             return 'off'
         return 'in step' if self.lockstep.active else 'free'

@@ -50,8 +50,9 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('lockstep_period', 0.0, 'lockstep with the commander: sim time advances at '
               'most this far past the newest streamed command, then publishes /clock and '
               'waits for the next (the planner: 1 / command_rate_hz), so that a starved '
-              'commander slows sim time instead of sending late; 0 runs free (needs '
-              'publish_clock and streamed commands) [s]', low=0.0, high=10.0, read_only=True),
+              'commander slows sim time instead of sending late; sim time starts held at 0 '
+              'for the first command; 0 runs free (needs publish_clock and streamed '
+              'commands) [s]', low=0.0, high=10.0, read_only=True),
     ParamSpec('lockstep_timeout', 1.0, 'wall time the lockstep waits for a command before sim '
               'time runs free until the next (a commander that stopped streaming) [s]',
               low=1e-3, high=3600.0),
