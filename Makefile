@@ -9,7 +9,7 @@ PKGS := src/sphere_common src/sphere_control src/sphere_sim src/sphere_log src/s
 	src/sphere_viz
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml) \
 	$(wildcard src/*/*/*.c) $(wildcard src/sphere_interfaces/*.* src/sphere_interfaces/*/*.*) \
-	scripts/build_interfaces.py
+	$(wildcard vendor/*/*.* vendor/*/*/*.*) scripts/build_interfaces.py
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export PYTHONDONTWRITEBYTECODE := 1
 
@@ -20,8 +20,11 @@ venv: $(STAMP)
 $(STAMP): $(SETUP_FILES)
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	@# the URDF parser of the tests, without the mesh stack its trimesh[easy] extra would pull
+	@# in (25 packages; the robot model has primitives only): its own needs are pinned above
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps yourdfpy==0.0.60
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
-	@# the message and action package (CMake + rosidl generators from the pinned wheels)
+	@# the message and action packages (CMake + rosidl generators from the pinned wheels)
 	$(BIN)/python scripts/build_interfaces.py
 	@# setup.cfg puts the executables in lib/<pkg>/ (the ament layout that `ros2 run` uses);
 	@# link them into bin/ as well so they are ordinary console scripts of the venv.

@@ -1,4 +1,7 @@
-"""Build the interface package ``src/sphere_interfaces`` into the venv (part of ``make venv``).
+"""Build the interface packages into the venv (part of ``make venv``).
+
+``vendor/tf2_msgs`` (the /tf message, which the PyPI wheels lack; on a real install the
+system's is used) and ``src/sphere_interfaces``, in that order.
 
 The ROS 2 Jazzy wheels on PyPI carry ament_cmake and the rosidl generators, but their CMake
 export files name the include directories of the machine the wheels were built on
@@ -20,7 +23,7 @@ import sysconfig
 import numpy
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGE = ROOT / 'src' / 'sphere_interfaces'
+PACKAGES = (ROOT / 'vendor' / 'tf2_msgs', ROOT / 'src' / 'sphere_interfaces')
 #: build-machine paths in the wheels' CMake files, and what they become here
 BUILD_PATHS = (
     (re.compile(r'/opt/python/cp3\d+-cp3\d+/lib/python3\.\d+/site-packages/numpy/_core/include'),
@@ -56,19 +59,24 @@ def run(cmd: list[str], log: Path, env: dict[str, str]) -> None:
                  f' last lines of {log}:\n' + '\n'.join(tail))
 
 
+def build(package: Path, prefix: Path) -> None:
+    """Configure, build and install one ament_cmake interface package into ``prefix``."""
+    out = ROOT / 'build' / package.name
+    out.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix), CMAKE_PREFIX_PATH=str(prefix))
+    run(['cmake', '-S', str(package), '-B', str(out), f'-DCMAKE_INSTALL_PREFIX={prefix}',
+         f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF'],
+        out / 'configure.log', env)
+    run(['cmake', '--build', str(out), '-j', str(os.cpu_count() or 1)], out / 'build.log', env)
+    run(['cmake', '--install', str(out)], out / 'install.log', env)
+    print(f'build_interfaces: {package.name} installed in {prefix}')
+
+
 def main() -> int:
     prefix = Path(sys.prefix)
     fix_build_paths(prefix)
-    build = ROOT / 'build' / 'sphere_interfaces'
-    build.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix), CMAKE_PREFIX_PATH=str(prefix))
-    run(['cmake', '-S', str(PACKAGE), '-B', str(build), f'-DCMAKE_INSTALL_PREFIX={prefix}',
-         f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF'],
-        build / 'configure.log', env)
-    run(['cmake', '--build', str(build), '-j', str(os.cpu_count() or 1)],
-        build / 'build.log', env)
-    run(['cmake', '--install', str(build)], build / 'install.log', env)
-    print(f'build_interfaces: sphere_interfaces installed in {prefix}')
+    for package in PACKAGES:
+        build(package, prefix)
     return 0
 
 

@@ -115,6 +115,14 @@ def test_qos_yaml_round_trip_and_rules():
     assert qos.subscription_profile([latched, reliable])['durability'] == 'volatile'
     assert qos.replay_profile([qos.profile(depth=0, durability='transient_local')])['depth'] == 1
     assert qos.replay_profile([qos.profile(depth=0)])['depth'] == 10
+    # /tf_static latched whatever was recorded, deep enough for all its messages
+    for topic in ('/tf_static', '/ball1/tf_static'):
+        static = qos.replay_profile([qos.profile(depth=0, reliability='best_effort')], topic,
+                                    count=7)
+        assert (static['durability'], static['reliability'], static['depth']) == \
+            ('transient_local', 'reliable', 7)
+    assert qos.replay_profile([], '/tf_static')['depth'] == 1
+    assert qos.replay_profile([best], '/tf_statics', count=7)['durability'] == 'volatile'
 
 
 def test_schedule_rate_and_pause():

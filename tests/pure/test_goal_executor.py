@@ -591,6 +591,81 @@ def test_the_rotors_are_estimated_from_a_plan_not_from_a_held_ball(sphere_robot)
     assert max(jobs) < plan.duration + ESTIMATE_PERIOD + 0.05, jobs
 
 
+def test_a_goal_in_another_frame_waits_for_its_transform(sphere_robot):
+    """A goal in a frame that tf does not yet join to odom waits for the transform.
+
+    It waits (waiting/transform) once the ball is ready, and is planned in odom when the
+    transform comes; rejected after TRANSFORM_TIMEOUT, canceled or preempted like any waiting
+    goal. (The transforms themselves: test_frames.py.)
+    """
+    from sphere_control.frames import TransformTree
+    from sphere_control.goal_executor import TRANSFORM_TIMEOUT
+
+    def harness():
+        h = Harness(sphere_robot)
+        h.ex.frames = TransformTree()
+        return h
+
+    def dock(h):
+        h.ex.frames.put('odom', 'dock', (1.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+
+    h = harness()
+    h.odom()
+    goal = h.goal(LINE, frame='dock')                   # at rest: waits for the transform only
+    assert (goal.state, goal.phase) == (GoalState.WAITING, Phase.TRANSFORM)
+    h.tick()
+    dock(h)
+    h.tick()
+    assert goal.state == GoalState.PLANNING
+    np.testing.assert_allclose(goal.point, [1.2, 0.0], atol=1e-12)
+    for end in ('timeout', 'cancel', 'preempt'):
+        h = harness()
+        h.odom()
+        goal = h.goal(LINE, frame='dock')
+        if end == 'timeout':
+            assert h.run_until(lambda: not goal.active, limit=TRANSFORM_TIMEOUT + 1.0)
+            assert goal.state == GoalState.REJECTED and "'dock'" in goal.message
+        elif end == 'cancel':
+            assert h.ex.cancel(goal.goal_id, h.now) and goal.state == GoalState.CANCELED
+        else:
+            h.goal(LINE)
+            assert goal.state == GoalState.PREEMPTED
+    # first odometry, then the transform
+    h = harness()
+    goal = h.goal(LINE, frame='dock')
+    assert goal.phase == Phase.ODOMETRY
+    h.ex.on_odometry(odom_sample(h.now, (0.0, 0.0)), h.now)
+    assert goal.phase == Phase.TRANSFORM
+    # a preempting goal in dock: the stop ramp, then the transform (the ball at rest at once,
+    # or after it settled)
+    for motion in (0.0, 0.01):
+        h = harness()
+        h.executing([[0.0, 0.0], [1.0, 0.0]], 40)
+        goal = h.goal(LINE, frame='dock')
+        assert goal.phase == Phase.RAMP
+        assert h.run_until(lambda: h.ex.execution.ramp is None, motion=motion)
+        if motion:
+            assert goal.phase == Phase.REST
+            h.odom(motion=0.0)
+            h.tick()
+        assert goal.phase == Phase.TRANSFORM
+        dock(h)
+        h.tick()
+        assert goal.state == GoalState.PLANNING
+    # a held ball that still moves while the goal waits for its transform: rest first
+    h, _ = _reached(sphere_robot)
+    h.ex.frames = TransformTree()
+    goal = h.goal([[0.2, 0.0], [0.2, 0.2]], frame='dock')
+    assert goal.phase == Phase.TRANSFORM
+    h.odom(xy=LINE[-1], motion=0.005)
+    h.tick()
+    assert goal.phase == Phase.REST
+    h.odom(xy=LINE[-1], motion=0.0)
+    dock(h)
+    h.tick()
+    assert goal.state == GoalState.PLANNING
+
+
 def test_every_transition_of_the_table_is_taken(sphere_robot):
     """Run this module's scenarios: the (state, phase) changes they make are exactly the table.
 

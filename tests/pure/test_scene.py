@@ -10,13 +10,14 @@ import sys
 import numpy as np
 import pytest
 
+from sphere_common.cdr import clock_ns
 from sphere_common.errors import ParameterError
 from sphere_common.rotations import quat_to_matrix
 from sphere_log.topic_filter import TopicFilter
 from sphere_viz import layout, scene, typed
 from sphere_viz.channels import PLOTS
 from sphere_viz.client_health import ClientHealth
-from sphere_viz.relay import clock_ns, log_times, RelayCounts
+from sphere_viz.relay import log_times, RelayCounts
 
 ROOT = Path(__file__).resolve().parents[2]
 RNG = np.random.default_rng(14)

@@ -151,7 +151,7 @@ def set_remote_parameters(node, executor, target, values, timeout=30.0):
 
 def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
              planner_args=(), rtf=4.0, sim_params=('config/sphere.yaml',), goal_at=0.0,
-             planner_sim_time=True, planner_heard=True):
+             planner_sim_time=True, planner_heard=True, frame='odom'):
     """Start a simulator and a planner, wait until they are ready, publish the goal.
 
     The simulator gets the parameter files sim_params, the planner the namespace ns (with
@@ -183,7 +183,7 @@ def run_goal(context, executor, processes, goal, quat=None, ns='', sim_args=(),
                            or planner_values(diags)[0].get('odometry_received') == 'True'),
                       timeout=60), (sim.interrupt()[1], planner.interrupt()[1])
     from sphere_control.goal_node import make_path
-    msg = make_path(goal, 'odom')
+    msg = make_path(goal, frame)
     if quat is not None:
         o = msg.poses[-1].pose.orientation
         o.w, o.x, o.y, o.z = quat

@@ -294,3 +294,45 @@ def test_bridge_survives_garbage_disconnects_and_a_slow_client(context, executor
     again.close()
     code, out = bridge.interrupt()
     assert code == 0, out
+
+
+def test_a_late_client_gets_the_latched_robot_description(context, executor, processes):
+    """robot_description (latched) reaches clients that subscribe after it was published.
+
+    The bridge keeps a latched topic's latest messages and logs them again when a client
+    subscribes, as a late ROS subscriber to a transient-local topic gets them; a volatile
+    topic's old message is not sent again.
+    """
+    from sphere_common.urdf import robot_urdf
+    from tests.conftest import load_robot
+    bridge, port = start_bridge(processes)
+    node = rclpy.create_node('latch_tester', context=context)
+    executor.add_node(node)
+    text = robot_urdf(load_robot('sphere'), ['rotor_1', 'rotor_2', 'rotor_3'])
+    latched = node.create_publisher(String, '/robot_description', LATCHED)
+    volatile = node.create_publisher(String, '/bridge_test_once', 10)
+    latched.publish(String(data=text))
+    volatile.publish(String(data='once'))
+
+    def spin():
+        executor.spin_once(timeout_sec=0)
+    clients = []
+    try:
+        for k in range(2):
+            client = FoxgloveClient(port)
+            clients.append(client)
+            assert client.wait(lambda: {'/robot_description', '/bridge_test_once'}
+                               <= set(client.channels), 60, spin), sorted(client.channels)
+            client.subscribe('/robot_description', '/bridge_test_once')
+            assert client.wait(lambda: client.messages.get('/robot_description'), 30, spin), \
+                bridge.output()[-2000:]
+            data = client.messages['/robot_description'][-1][1]
+            # CDR of std_msgs/String: header, length, the text and its NUL
+            assert data[8:8 + len(text)].decode() == text
+            client.wait(lambda: False, 1.0, spin)        # (a second to see nothing more)
+            assert '/bridge_test_once' not in client.messages
+    finally:
+        for client in clients:
+            client.close()
+    code, out = bridge.interrupt()
+    assert code == 0, out

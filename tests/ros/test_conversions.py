@@ -186,23 +186,20 @@ def test_planned_path_and_pose_round_trips(sphere_robot):
     np.testing.assert_array_equal(q0, q[3])
 
 
-def test_bridge_reads_the_time_of_a_serialized_clock():
-    """sphere_viz.relay.clock_ns against rclpy's serialization of rosgraph_msgs/Clock."""
+def test_the_time_of_a_serialized_clock():
+    """The time of a serialized Clock, as the bridge and the planner's sim-time ticks read it.
+
+    sphere_common.cdr.clock_ns against rclpy's serialization, and the simulator's clocks.
+    """
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
-    from sphere_viz.relay import clock_ns
+
+    from sphere_common.cdr import clock_ns
     for sec, nanosec in ((0, 0), (1797326099, 244_000_001), (2**31 - 1, 999_999_999)):
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = sec, nanosec
         assert clock_ns(serialize_message(msg)) == sec * 10**9 + nanosec
-
-
-def test_clock_cdr_reader_gives_the_simulators_clock_in_nanoseconds():
-    """The planner reads the simulator's /clock bytes as the same instant, to the nanosecond."""
-    from rosgraph_msgs.msg import Clock
-    for t in (0.0, 0.01, 2.5e-9, 12.34, 86400.999999999, 1.8e9 + 0.25):
-        msg = Clock(clock=sim.stamp_from_seconds(t))
-        ns = planner.clock_ns_from_cdr(serialize_message(msg))
-        assert ns == msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+    for t in (0.01, 2.5e-9, 12.34, 86400.999999999, 1.8e9 + 0.25):
+        ns = clock_ns(serialize_message(Clock(clock=sim.stamp_from_seconds(t))))
         assert abs(ns * 1e-9 - t) <= 1e-9 + 4e-16 * t, (t, ns)     # (a double's spacing)
-    assert planner.clock_ns_from_cdr(b'\x00\x01\x00') == 0
+    assert clock_ns(b'\x00\x01\x00') is None

@@ -109,7 +109,7 @@ class RobotParams:
         norms = np.linalg.norm(axes, axis=1)
         for k, norm in enumerate(norms):
             if abs(norm - 1.0) > AXIS_NORM_TOL:
-                raise ParameterError(f'robot.rotor_axes: axis n_{k + 1} = {tuple(axes[k])} has '
+                raise ParameterError(f'robot.rotor_axes: axis n_{k + 1} = {axes[k].tolist()} has '
                                      f'length {norm:.6g}, not 1 (tolerance {AXIS_NORM_TOL:g})')
         axes = axes / norms[:, None]
         det = float(np.linalg.det(axes))

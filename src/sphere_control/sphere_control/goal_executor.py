@@ -14,7 +14,10 @@ state (:class:`GoalState`, what ~/goal_status and /diagnostics show) and its sub
       +--> rejected                  (and from every active state: preempted, canceled, rejected
                                       as the table says)
 
-- **waiting/odometry**: no odometry yet; **waiting/ramp**: the stop ramp of the goal this one
+- **waiting/transform**: the ball is ready but the goal's frame is not (yet) joined to the
+  odometry frame by tf (until :data:`TRANSFORM_TIMEOUT` after the goal arrived, then rejected
+  with the missing transform's frames);
+  **waiting/odometry**: no odometry yet; **waiting/ramp**: the stop ramp of the goal this one
   preempted runs; **waiting/rest**: the ball, which the planner brought to rest itself (after a
   ramp, or while it holds a reached goal), still settles. At most :data:`PREEMPT_REST_TIMEOUT`,
   then rejected. A ball that moves while nothing controls it rejects the goal at once.
@@ -63,6 +66,7 @@ from sphere_control.estimation import estimate_rotor_response, NotIdentifiable, 
 from sphere_control.execution import Execution, Feedback, Outcome, planning_robot, prepare
 from sphere_control.execution import Run, Source
 from sphere_control.feedback import at_rest, Measurement
+from sphere_control.frames import MissingTransform, TransformTree
 from sphere_control.maneuver import Plan
 from sphere_control.planning import PlanOptions
 from sphere_control.reorientation import plan_reorientation
@@ -74,6 +78,10 @@ Vec = NDArray[np.float64]
 #: How long a preempting goal waits for the ball to come to rest after the stop ramp [s]
 #: (the ramp itself is at most a few seconds, plus the time the ball takes to settle).
 PREEMPT_REST_TIMEOUT = 13.0
+#: How long a goal in another frame waits for tf to join it to the odometry frame [s] (a goal
+#: sent as the first transforms arrive, or at the first goal in another frame, before the
+#: planner has heard its new tf subscription).
+TRANSFORM_TIMEOUT = 3.0
 #: Odometry older than this [s] (or than odom_timeout, if longer) ends holding a reached goal.
 HOLD_ODOM_TIMEOUT = 0.5
 #: Odometry samples and joint states kept to pair them by stamp (0.4 s at 50 Hz: more than
@@ -149,6 +157,7 @@ class Phase(StrEnum):
     """The sub-state of an active goal ('' in a final state)."""
 
     NONE = ''
+    TRANSFORM = 'transform'     # waiting: for tf to join the goal's frame to the odometry's
     ODOMETRY = 'odometry'       # waiting: for the first odometry
     RAMP = 'ramp'               # waiting: for the stop ramp of the preempted goal
     REST = 'rest'               # waiting: for the ball the planner stopped or holds to settle
@@ -163,7 +172,7 @@ FINAL = frozenset({GoalState.SUCCEEDED, GoalState.ABORTED, GoalState.REJECTED,
                    GoalState.CANCELED, GoalState.PREEMPTED})
 
 _W, _P, _E = GoalState.WAITING, GoalState.PLANNING, GoalState.EXECUTING
-_WAITING = ((_W, Phase.ODOMETRY), (_W, Phase.RAMP), (_W, Phase.REST))
+_WAITING = ((_W, Phase.TRANSFORM), (_W, Phase.ODOMETRY), (_W, Phase.RAMP), (_W, Phase.REST))
 _PLANNING = ((_P, Phase.GOAL), (_P, Phase.CORRECTION))
 _ENDS = {state: (state, Phase.NONE) for state in FINAL}
 #: Where a goal is (state, phase); NEW before its first state.
@@ -175,6 +184,8 @@ TRANSITIONS: frozenset[tuple[tuple[GoalState, Phase], tuple[GoalState, Phase]]] 
                                               _ENDS[GoalState.CANCELED],
                                               _ENDS[GoalState.PREEMPTED])]
     + [((_W, Phase.RAMP), (_W, Phase.REST))]
+    + [((_W, at), (_W, Phase.TRANSFORM)) for at in (Phase.ODOMETRY, Phase.RAMP, Phase.REST)]
+    + [((_W, Phase.TRANSFORM), (_W, Phase.REST))]
     + [(at, to) for at in _PLANNING for to in ((_E, Phase.PLAN), _ENDS[GoalState.REJECTED],
                                                _ENDS[GoalState.CANCELED],
                                                _ENDS[GoalState.PREEMPTED])]
@@ -196,12 +207,15 @@ class GoalPath:
     :param points: waypoints (n, 2) [m].
     :param last_quat: the last pose's orientation (w, x, y, z), None for an empty path.
     :param stamp: the path's header stamp (sec, nanosec), echoed in every status.
+    :param given_frame: the frame the client gave, when the path was transformed from it into
+        ``frame_id`` (:mod:`sphere_control.frames`); '' when it came in ``frame_id``.
     """
 
     frame_id: str
     points: Vec
     last_quat: Vec | None
     stamp: tuple[int, int] = (0, 0)
+    given_frame: str = ''
 
     @property
     def size(self) -> int:
@@ -215,7 +229,7 @@ def check_goal(goal: GoalPath, frame: str, max_points: int) -> None:
     """
     if goal.frame_id and goal.frame_id != frame:
         raise PlanningError(f'the path is in frame {goal.frame_id!r}, but the odometry frame '
-                            f'is {frame!r} (no tf here): publish it in {frame!r}')
+                            f'is {frame!r} and no tf is known here: publish it in {frame!r}')
     if goal.size > max_points:
         raise PlanningError(f'the path has {goal.size} poses, more than max_waypoints = '
                             f'{max_points}')
@@ -356,6 +370,8 @@ class GoalExecutor:
         self._on_transition = on_transition
         self._next_id = 1
         self._events: list[Event] = []
+        #: the transforms goals in other frames are taken through (None: only odom goals)
+        self.frames: TransformTree | None = None
         self._plan_started_steady = 0.0     # steady-clock time the current plan started
         #: steady-clock times of the last watchdog call and of the end of the caller's last
         #: stall (odometry that arrived meanwhile may not be read yet)
@@ -694,7 +710,10 @@ class GoalExecutor:
         if active is not None:
             self._preempt(active, record, now)
         self.current = record
-        self._emit(Log('info', f'goal {record.goal_id} received ({source}, {path.size} poses)'))
+        given = record.path.given_frame
+        moved = f', transformed from {given!r} to {record.path.frame_id!r}' if given else ''
+        self._emit(Log('info', f'goal {record.goal_id} received ({source}, {path.size} poses'
+                       f'{moved})'))
         self._try_plan(record, now)
         return record
 
@@ -958,15 +977,60 @@ class GoalExecutor:
         return record
 
     def _check(self, record: GoalRecord) -> None:
-        """Check a goal's message as far as it needs no odometry (raise on a bad goal)."""
+        """Check a goal's message as far as it needs no odometry (raise on a bad goal).
+
+        A goal in another frame is taken into the odometry frame when tf joins the two; while
+        it does not, only the frame is left unchecked (the goal waits, :meth:`_try_plan`).
+        """
         settings = self.settings()
         path = record.path
+        if self._foreign(path, settings) and self.frames is not None:
+            try:
+                path = record.path = self.frames.goal_in(path, settings.frame_id)
+            except MissingTransform:
+                path = replace(path, frame_id='')           # (the frame waits for tf)
         check_goal(path, settings.frame_id, settings.max_waypoints)
         clean_points(path.points)
+        self._set_required(record, settings)
+
+    @staticmethod
+    def _foreign(path: GoalPath, settings: GoalSettings) -> bool:
+        """Whether the path is in a frame other than the odometry's."""
+        return bool(path.frame_id) and path.frame_id != settings.frame_id
+
+    def _set_required(self, record: GoalRecord, settings: GoalSettings) -> None:
+        """Set the goal's required final orientation, when it has one (raise on a bad one)."""
         required = settings.orientation_required if record.orientation_required is None \
             else record.orientation_required
         if required:
-            record.quat = parse_quaternion(path.last_quat, 'final orientation (last pose)')
+            record.quat = parse_quaternion(record.path.last_quat,
+                                           'final orientation (last pose)')
+
+    def _resolve_frame(self, record: GoalRecord, now: float) -> bool:
+        """Take a goal that waits for tf into the odometry frame; False while it still waits.
+
+        Rejects it after :data:`TRANSFORM_TIMEOUT` without the transform.
+        """
+        settings = self.settings()
+        if not self._foreign(record.path, settings):
+            return True
+        given = record.path.frame_id
+        try:
+            record.path = self.frames.goal_in(record.path, settings.frame_id)
+            self._set_required(record, settings)
+        except MissingTransform as exc:
+            if now - record.waiting_since > TRANSFORM_TIMEOUT:
+                self._end(record, GoalState.REJECTED, f'{exc} (waited {TRANSFORM_TIMEOUT:g} s)')
+            elif record.phase != Phase.TRANSFORM:
+                self._wait(record, Phase.TRANSFORM, f'waiting for a transform from frame '
+                           f'{given!r} to {settings.frame_id!r} on /tf or /tf_static')
+            return False
+        except (SphereError, ValueError) as exc:
+            self._end(record, GoalState.REJECTED, str(exc))
+            return False
+        self._emit(Log('info', f'goal {record.goal_id}: transformed from {given!r} to '
+                       f'{settings.frame_id!r}'))
+        return True
 
     def _preempt(self, active: GoalRecord, new: GoalRecord, now: float) -> None:
         if active.phase == Phase.CANCELING:
@@ -1016,6 +1080,8 @@ class GoalExecutor:
             else:
                 self._wait(record, Phase.REST, record.message if record.phase == Phase.RAMP
                            else 'waiting for the ball to come to rest before planning')
+            return
+        if not self._resolve_frame(record, now):
             return
         self._submit(record, record.path.points, self.settings(), Phase.GOAL,
                      f'planning a goal of {record.path.size} poses')

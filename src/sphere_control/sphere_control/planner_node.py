@@ -32,15 +32,18 @@ from sensor_msgs.msg import JointState
 from sphere_interfaces.action import FollowPath
 from sphere_interfaces.msg import GoalStatus
 from std_msgs.msg import Float64MultiArray
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from sphere_common import ros_diagnostics
+from sphere_common.cdr import clock_ns
 from sphere_common.errors import PlanningError, SphereError
 from sphere_common.node_main import run_node
 from sphere_common.robot import robot_from_flat
 from sphere_common.ros_params import declare_table, plain_value
 from sphere_control import ros_conversions as conv
+from sphere_control.frames import TransformTree
 from sphere_control.goal_executor import GoalEnded, GoalExecutor, GoalRecord, GoalSettings
 from sphere_control.goal_executor import GoalState, Log, PlanStarted, StatusChanged
 from sphere_control.maneuver import Plan
@@ -124,6 +127,9 @@ class PlannerNode(Node):
         self.ball_estimate_pub = self.create_publisher(DiagnosticArray, '~/ball_estimate',
                                                        latched, event_callbacks=quiet)
         self.goals = GoalExecutor(self.worker, self.goal_settings)
+        # goals in other frames: the latest transforms on tf and tf_static (relative names, as
+        # the simulator's), composed when a goal arrives (sphere_control.frames)
+        self.goals.frames = TransformTree()
         # raw: a 100,000-pose Path read from its bytes costs milliseconds, not seconds. The
         # subscriptions report an incompatible QoS (which would silently drop their data), and
         # nothing else: each event handler is one more entity in every wait of the executor
@@ -137,6 +143,14 @@ class PlannerNode(Node):
                                  event_callbacks=qos_events())
         self.create_subscription(JointState, 'joint_states', self.on_joints, reliable,
                                  raw=True, event_callbacks=qos_events())
+        # tf_static always (latched, rare); tf from the first goal in another frame on (the
+        # simulator's tf, 100 messages a second, was a third of a held goal's CPU here)
+        self.tf_sub = None
+        self.tf_events = qos_events
+        self.create_subscription(TFMessage, 'tf_static', lambda msg: self.on_tf(msg, True),
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                            durability=DurabilityPolicy.TRANSIENT_LOCAL),
+                                 event_callbacks=qos_events())
         self.action_server = ActionServer(
             self, FollowPath, '~/follow_path', execute_callback=self.execute_action,
             goal_callback=lambda request: GoalResponse.ACCEPT,
@@ -209,9 +223,10 @@ class PlannerNode(Node):
         (The node clock may not have taken this message yet: rclpy's own /clock subscription
         can run after this one; the later of the two is now.)
         """
-        if not (self.ticking and self.on_sim_time):
+        clock = clock_ns(bytes(data))
+        if not (self.ticking and self.on_sim_time) or clock is None:
             return
-        now_ns = max(conv.clock_ns_from_cdr(data), self.get_clock().now().nanoseconds)
+        now_ns = max(clock, self.get_clock().now().nanoseconds)
         if self.sim_ticks.due(now_ns):
             self.on_tick(now_ns * 1e-9)
 
@@ -279,6 +294,28 @@ class PlannerNode(Node):
             stamp = conv.stamp_from_cdr(data)
             self.goals.on_rotor_speeds(speeds, stamp if stamp > 0 else self.now_s())
 
+    def read_tf_for(self, goal: conv.GoalPath) -> None:
+        """Subscribe to tf at the first goal in a frame other than the odometry's.
+
+        (A transform only tf has, a localisation's map -> odom, then arrives while the goal
+        waits for it.)
+        """
+        if self.tf_sub is None and goal.frame_id and goal.frame_id != self.values['frame_id']:
+            self.tf_sub = self.create_subscription(
+                TFMessage, 'tf', lambda msg: self.on_tf(msg, False),
+                QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+                event_callbacks=self.tf_events())
+
+    def on_tf(self, msg: TFMessage, static: bool) -> None:
+        """Keep the latest transform of each frame for goals in other frames."""
+        for tf in msg.transforms:
+            p, q = tf.transform.translation, tf.transform.rotation
+            try:
+                self.goals.frames.put(tf.header.frame_id, tf.child_frame_id, (p.x, p.y, p.z),
+                                      (q.w, q.x, q.y, q.z), static)
+            except PlanningError as exc:
+                self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+
     def check_odometry(self) -> None:
         self.goals.watchdog(self.now_s(), time.monotonic(), self.param('odom_timeout'))
         self.handle_events()
@@ -295,6 +332,7 @@ class PlannerNode(Node):
 
     def on_goal(self, goal: conv.GoalPath, source: str = 'topic',
                 orientation_required: bool | None = None) -> GoalRecord:
+        self.read_tf_for(goal)
         record = self.goals.on_goal(goal, self.now_s(), source, orientation_required)
         self.handle_events()
         return record
@@ -306,7 +344,9 @@ class PlannerNode(Node):
         """
         request = goal_handle.request
         done = Future()
-        record = self.goals.on_goal(conv.goal_from_msg(request.path), self.now_s(), 'action',
+        path = conv.goal_from_msg(request.path)
+        self.read_tf_for(path)
+        record = self.goals.on_goal(path, self.now_s(), 'action',
                                     bool(request.orientation_required))
         self.action_goals[record.goal_id] = (goal_handle, done)
         self.handle_events()

@@ -255,31 +255,17 @@ def rotor_speeds_from_cdr(data: bytes, joints: Sequence[str]) -> Vec | None:
     return speeds if np.all(np.isfinite(speeds)) else None
 
 
-def _leading_time(data: bytes) -> tuple[int, int]:
-    """(sec, nanosec) of the builtin_interfaces/Time a serialized message starts with.
-
-    (0, 0) when the bytes are too short.
-    """
-    buf = bytes(data)
-    if len(buf) < 12:
-        return 0, 0
-    e = '<' if buf[1] & 1 else '>'
-    return struct.unpack_from(e + 'iI', buf, 4)
-
-
 def stamp_from_cdr(data: bytes) -> float:
     """Return the header stamp [s] of a serialized message that starts with a std_msgs/Header.
 
     0 when it has none, or the bytes are too short.
     """
-    sec, nsec = _leading_time(data)
+    buf = bytes(data)
+    if len(buf) < 12:
+        return 0.0
+    e = '<' if buf[1] & 1 else '>'
+    sec, nsec = struct.unpack_from(e + 'iI', buf, 4)
     return sec + nsec * 1e-9
-
-
-def clock_ns_from_cdr(data: bytes) -> int:
-    """Return a serialized rosgraph_msgs/Clock's time [ns] (0 when the bytes are too short)."""
-    sec, nsec = _leading_time(data)
-    return sec * 1_000_000_000 + nsec
 
 
 def seconds_from_stamp(stamp) -> float:
@@ -413,7 +399,7 @@ def goal_status_to_msg(record: GoalRecord | None, progress: float, distance: flo
     msg.header.frame_id = record.path.frame_id
     msg.goal_id = record.goal_id
     msg.goal_stamp.sec, msg.goal_stamp.nanosec = record.path.stamp
-    msg.goal_frame_id = record.path.frame_id
+    msg.goal_frame_id = record.path.given_frame or record.path.frame_id
     msg.source = record.source
     msg.state, msg.message, msg.active = str(record.state), record.message, record.active
     msg.progress, msg.distance_to_goal = float(progress), float(distance)

@@ -101,7 +101,7 @@ class ReplayNode(Node):
         self.publishers_by_topic = {}
         for name in self.topics:
             entry = self.bag.topics[name]
-            profile = qos.replay_profile(entry.qos_profiles)
+            profile = qos.replay_profile(entry.qos_profiles, name, entry.count)
             fallback = qos.unknown_policies(entry.qos_profiles)
             if fallback:
                 self.get_logger().warning(f'{name}: recorded QoS {", ".join(fallback)} unknown; '

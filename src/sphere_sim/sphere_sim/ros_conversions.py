@@ -4,6 +4,8 @@ Frames (REP 103/105): ``odom`` is the fixed frame (x, y on the floor, z up); ``b
 the shell, its axes the principal body axes e1, e2, e3 (a rolling ball has no "forward"). The
 odometry pose is the ball centre (x, y, R) with the shell's full orientation; its twist is in
 ``base_link``: the centre's velocity and the body angular velocity Omega, both in body axes.
+On /tf the odometry's pose is ``odom -> base_link`` (the odometry's stamp) and each rotor's
+frame ``base_link -> <joint>`` turns with its joint_states angle (:mod:`sphere_common.urdf`).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
+from geometry_msgs.msg import Point, Pose, Quaternion, Transform, TransformStamped, Vector3
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +23,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
+from sphere_common.urdf import rotor_transform
 from sphere_sim.sensors import OdometryReading
 
 Vec = NDArray[np.float64]
@@ -170,3 +173,42 @@ def markers_to_msg(robot: RobotParams, y: Vec, trail: Vec, contact_trace: Vec, t
         line.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points]
         out.markers.append(line)
     return out
+
+
+def _transform(parent: str, child: str, stamp: Time, xyz: Sequence[float],
+               quat: Sequence[float]) -> TransformStamped:
+    """geometry_msgs/TransformStamped of ``child`` in ``parent``; ``quat`` is w, x, y, z."""
+    msg = TransformStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = parent
+    msg.child_frame_id = child
+    msg.transform = Transform(
+        translation=Vector3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])),
+        rotation=Quaternion(w=float(quat[0]), x=float(quat[1]), y=float(quat[2]),
+                            z=float(quat[3])))
+    return msg
+
+
+def odometry_transform(msg: Odometry) -> TransformStamped:
+    """``odom -> base_link`` of an odometry message: its frames, stamp and pose (REP 105)."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    return _transform(msg.header.frame_id, msg.child_frame_id, msg.header.stamp,
+                      (p.x, p.y, p.z), (q.w, q.x, q.y, q.z))
+
+
+def rotor_transforms(robot: RobotParams, msg: JointState, base_frame: str
+                     ) -> list[TransformStamped]:
+    """``base_frame -> <joint>`` of each rotor at its joint_states angle, the message's stamp."""
+    out = []
+    for k, (name, angle) in enumerate(zip(msg.name, msg.position)):
+        xyz, quat = rotor_transform(robot, k, angle)
+        out.append(_transform(base_frame, name, msg.header.stamp, xyz, quat))
+    return out
+
+
+def planar_transform(parent: str, child: str, x: float, y: float, yaw: float,
+                     stamp: Time) -> TransformStamped:
+    """Return a transform in the floor plane: ``child`` at (x, y) in ``parent``, turned by yaw."""
+    half = 0.5 * float(yaw)
+    return _transform(parent, child, stamp, (x, y, 0.0),
+                      (np.cos(half), 0.0, 0.0, np.sin(half)))

@@ -4,26 +4,29 @@ Subscribes (relative names): ``rotor_speed_controller/commands`` and
 ``rotor_voltage_controller/commands`` (std_msgs/Float64MultiArray, ros2_control forward-command
 convention, values in the order of ``joints``), ``rotor_trajectory_controller/joint_trajectory``
 (trajectory_msgs/JointTrajectory). Publishes ``odom``, ``joint_states``, ``markers``,
-``/clock`` (when ``publish_clock``) and ``/diagnostics``. Services ``~/reset``, ``~/pause``,
+``tf`` (``publish_tf``), ``tf_static`` and ``robot_description`` (latched), ``/clock`` (when
+``publish_clock``) and ``/diagnostics``. Services ``~/reset``, ``~/pause``,
 ``~/resume`` (std_srvs/Trigger).
 """
 
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 import numpy as np
 import rclpy.clock
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -32,6 +35,7 @@ from sphere_common.errors import SphereError
 from sphere_common.node_main import run_node
 from sphere_common.robot import robot_from_flat
 from sphere_common.ros_params import declare_table
+from sphere_common.urdf import robot_urdf
 from sphere_sim import ros_conversions as conv
 from sphere_sim.delays import DelayLine
 from sphere_sim.dynamics import Floor, rotation
@@ -103,6 +107,22 @@ class SimNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if v['publish_clock'] \
             else None
+        # tf as tf2 and robot_state_publisher have it: /tf reliable, depth 100; /tf_static and
+        # robot_description latched. Relative names: /tf without a namespace, <ns>/tf with one
+        # (as Nav2's multi-robot set-ups remap it)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.tf_pub = self.create_publisher(
+            TFMessage, 'tf', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)) \
+            if v['publish_tf'] else None
+        self.tf_static_pub = self.create_publisher(TFMessage, 'tf_static', latched)
+        self.description_pub = self.create_publisher(String, 'robot_description', latched)
+        self.description_pub.publish(String(data=robot_urdf(self.robot, self.joints,
+                                                            v['base_frame'])))
+        if len(v['map_to_odom']) == 3:
+            x, y, yaw = v['map_to_odom']
+            self.tf_static_pub.publish(TFMessage(transforms=[conv.planar_transform(
+                v['map_frame'], v['odom_frame'], x, y, yaw, Time())]))
         # The planner publishes speeds, voltages and the timed plan, each only while someone
         # reads it; the simulator subscribes to the one its (read-only) input parameters name,
         # so the planner sends nothing else (the voltages' stream was a tenth of a held goal's
@@ -279,22 +299,23 @@ class SimNode(Node):
                    self.get_parameter('odom_noise_angle').value,
                    self.get_parameter('odom_noise_twist').value)
             reading = read_odometry(self.robot, self.sim.y, self.rng, std)
-            self._send(self.odom_line, self.odom_pub, conv.odometry_to_msg(
+            self._send(self.odom_line, self.publish_odometry, conv.odometry_to_msg(
                 reading, t, v['odom_frame'], v['base_frame']))
             if self.truth_pub.get_subscription_count():
                 self.truth_pub.publish(conv.odometry_to_msg(
                     read_odometry(self.robot, self.sim.y), t, v['odom_frame'],
                     v['base_frame']))
-            self._send(self.joint_line, self.joint_pub, conv.joint_state_to_msg(
+            self._send(self.joint_line, self.publish_joints, conv.joint_state_to_msg(
                 self.joints, self.sim.y, self.sim.motor_torque(), t))
             self.trail.append((self.sim.y[0], self.sim.y[1], 0.0))
             del self.trail[:-2000]
             # contact direction gamma in body axes: the trace the floor leaves on the shell
             self.contact.append(rotation(self.sim.y[2:6])[2].copy())
             del self.contact[:-2000]
-        for line, pub in ((self.odom_line, self.odom_pub), (self.joint_line, self.joint_pub)):
+        for line, publish in ((self.odom_line, self.publish_odometry),
+                              (self.joint_line, self.publish_joints)):
             for msg in line.pop_due(self.sim.t):
-                pub.publish(msg)
+                publish(msg)
         rate = self.get_parameter('marker_rate_hz').value
         if rate > 0 and self.sim.t + SCHEDULE_SLACK >= self.next_marker:
             self.next_marker = self.sim.t + 1.0 / rate
@@ -314,12 +335,25 @@ class SimNode(Node):
             return 'off'
         return 'in step' if self.lockstep.active else 'free'
 
-    def _send(self, line: DelayLine, pub: Any, msg: Any) -> None:
+    def _send(self, line: DelayLine, publish: Callable[[Any], None], msg: Any) -> None:
         """Publish a reading now, or hold it for its transport delay (sim time)."""
         if line.active:
             line.push(self.sim.t, msg)
         else:
-            pub.publish(msg)
+            publish(msg)
+
+    def publish_odometry(self, msg: Odometry) -> None:
+        """Publish the odometry, and its pose on /tf (odom -> base_link, the same stamp)."""
+        self.odom_pub.publish(msg)
+        if self.tf_pub is not None:
+            self.tf_pub.publish(TFMessage(transforms=[conv.odometry_transform(msg)]))
+
+    def publish_joints(self, msg: JointState) -> None:
+        """Publish the joint states, and the rotors' frames on /tf at their angles."""
+        self.joint_pub.publish(msg)
+        if self.tf_pub is not None:
+            self.tf_pub.publish(TFMessage(transforms=conv.rotor_transforms(
+                self.robot, msg, self.values['base_frame'])))
 
     def publish_diagnostics(self, t: float) -> None:
         health = self.sim.health()

@@ -104,6 +104,15 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               read_only=True),
     ParamSpec('base_frame', 'base_link', 'body frame of the shell [-]', kind='string',
               read_only=True),
+    ParamSpec('publish_tf', True, 'publish odom_frame -> base_frame on /tf with each odometry '
+              '(its stamp and pose) and base_frame -> each rotor joint with each joint state; '
+              "false when the robot's own driver publishes /tf [-]", kind='bool',
+              read_only=True),
+    ParamSpec('map_to_odom', (), 'a static map_frame -> odom_frame transform on /tf_static '
+              '(x, y, yaw: [m], [m], [rad]), for goals in map_frame; empty: none [-]',
+              kind='double_array', read_only=True),
+    ParamSpec('map_frame', 'map', 'parent frame of map_to_odom [-]', kind='string',
+              read_only=True),
 )
 
 
@@ -136,6 +145,10 @@ def check_sim(values: Mapping[str, Any]) -> None:
                 values.get('speed_source', 'stream') != 'stream':
             raise ParameterError('lockstep_period needs streamed commands (speed_source '
                                  'stream, or input voltage): a timed plan is not streamed')
+    map_to_odom = values.get('map_to_odom', ())
+    if len(map_to_odom) not in (0, 3) or not np.all(np.isfinite(map_to_odom)):
+        raise ParameterError(f'map_to_odom must be empty or x, y, yaw (finite), got '
+                             f'{list(map_to_odom)!r}')
     pushes = values.get('pushes', ())
     if len(pushes) % 3:
         raise ParameterError('pushes must hold triples t, J_x, J_y')

@@ -23,6 +23,7 @@ The server never waits for a client: a slow one loses its oldest messages (count
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 import json
 import sys
@@ -41,6 +42,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from sphere_common import ros_diagnostics
+from sphere_common.cdr import clock_ns
 from sphere_common.errors import BagError, SphereError
 from sphere_common.node_main import run_node
 from sphere_common.robot import robot_from_flat
@@ -56,9 +58,12 @@ from sphere_viz import scene
 from sphere_viz.channels import PLOTS
 from sphere_viz.client_health import ClientHealth, SubscriptionListener
 from sphere_viz.priority import lower_priority
-from sphere_viz.relay import clock_ns, CLOCK_TOPIC, log_times, RelayCounts
+from sphere_viz.relay import CLOCK_TOPIC, log_times, RelayCounts
 from sphere_viz.typed import TYPED
 from sphere_viz.viz_params import BRIDGE_TABLE, NODE_NAME
+
+#: How often the messages of latched topics go out again to clients that subscribed [s].
+RESEND_PERIOD = 0.05
 
 DESCRIPTION = """\
 Live view in Foxglove: a WebSocket server (foxglove-sdk) that relays ROS topics raw (cdr,
@@ -73,7 +78,8 @@ odom -> base_link), with plot channels of the tracking error and the rotors.
 Topics: the list given, or all when it is empty, plus those matching include_regex, minus
 those matching exclude_regex; topics that appear later are advertised, topics whose last
 publisher went away unadvertised. A port in use is an error (exit 2). A slow client loses its
-oldest messages and never slows the bridge; its reports are counted on /diagnostics. The
+oldest messages and never slows the bridge; its reports are counted on /diagnostics. A
+latched topic (robot_description, tf_static) reaches a client that subscribes late. The
 bridge runs at a low CPU priority (priority, nice 10 on every thread): when the machine is busy,
 the nodes it shows get the CPU first."""
 
@@ -89,6 +95,10 @@ class Relayed:
     channel: Any
     single_publisher: bool
     counts: RelayCounts = field(default_factory=RelayCounts)
+    #: a latched topic's (every publisher transient local) latest messages and their log
+    #: times, logged again when a client subscribes (as a late ROS subscriber gets them);
+    #: None: not latched
+    latched: deque | None = None
 
 
 class BridgeNode(Node):
@@ -109,7 +119,11 @@ class BridgeNode(Node):
             v['trace_length'])
         self.health = ClientHealth()
         self.health.attach()
-        self.listener = SubscriptionListener()
+        # (a subscription, on the server's thread, only notes the topic; the latched messages
+        # go out again from a timer, under the lock the relay logs with)
+        self.resend: set[str] = set()
+        self.resend_lock = threading.Lock()
+        self.listener = SubscriptionListener(self._note_subscription)
         self.context_fg = foxglove.Context()
         try:
             self.server = foxglove.start_server(
@@ -165,6 +179,7 @@ class BridgeNode(Node):
         self.create_timer(1.0 / v['scene_rate_hz'], self.publish_scene, clock=steady)
         self.create_timer(1.0 / v['floor_rate_hz'], self.publish_floor, clock=steady)
         self.create_timer(1.0, self.report, clock=steady)
+        self.create_timer(RESEND_PERIOD, self.resend_latched, clock=steady)
         self.discover()
         self.receive = ReceiveLoop(self.lock, self._sources, self.raw.wait, self.raw.take,
                                    self.on_messages, lambda rec: rec.name, self.stop,
@@ -223,10 +238,13 @@ class BridgeNode(Node):
         offered = [log_conv.profile_to_dict(p.qos_profile) for p in publishers]
         profile = log_conv.dict_to_profile(qos.subscription_profile(
             offered, self.values['queue_depth']))
+        latched = None
+        if all(p['durability'] == 'transient_local' for p in offered):
+            latched = deque(maxlen=sum(max(1, int(p['depth'])) for p in offered))
         handle = self.raw.subscribe(name, cls, profile)
         with self.lock:
             self.relayed[name] = Relayed(name, type_name, cls, handle, channel,
-                                         len(publishers) == 1)
+                                         len(publishers) == 1, latched=latched)
         self.skipped.pop(name, None)
         self.get_logger().info(f'relaying {name} ({type_name})' if wanted
                                else f'reading {name} for the time or the scene')
@@ -256,6 +274,28 @@ class BridgeNode(Node):
             return
         for (data, _, _, _), t_ns in zip(batch, log_times(batch, self.sim_ns)):
             rec.channel.log(data, log_time=t_ns)
+            if rec.latched is not None:
+                rec.latched.append((data, t_ns))
+
+    def _note_subscription(self, topic: str) -> None:
+        with self.resend_lock:
+            self.resend.add(topic)
+
+    def resend_latched(self) -> None:
+        """Log a latched topic's latest messages again for the client that just subscribed.
+
+        (The SDK's server has no per-client send; the clients already subscribed get them once
+        more, as a latched ROS topic's new subscription does not disturb the old ones either.)
+        """
+        with self.resend_lock:
+            topics, self.resend = self.resend, set()
+        for topic in topics:
+            with self.lock:
+                rec = self.relayed.get(topic)
+                if rec is None or rec.channel is None or not rec.latched:
+                    continue
+                for data, t_ns in rec.latched:
+                    rec.channel.log(data, log_time=t_ns)
 
     # -- scene ---------------------------------------------------------------------------------
     def _update_scene(self, scene_input: tuple, batch: list[Taken]) -> None:

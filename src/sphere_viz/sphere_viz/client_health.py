@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import re
 import threading
-from typing import Any
+from typing import Any, Callable
 
 import foxglove
 
@@ -78,15 +78,22 @@ class ClientHealth(logging.Handler):
 
 
 class SubscriptionListener(foxglove.ServerListener):
-    """The server's listener: which channels each client is subscribed to, by client id."""
+    """The server's listener: which channels each client is subscribed to, by client id.
 
-    def __init__(self) -> None:
+    ``subscribed`` (optional) is told each topic a client subscribes to, on the server's thread
+    (it must not wait for anything the threads logging to the server hold).
+    """
+
+    def __init__(self, subscribed: Callable[[str], None] | None = None) -> None:
         self.guard = threading.Lock()
         self.by_client: dict[int, set[str]] = {}
+        self.subscribed = subscribed
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
         with self.guard:
             self.by_client.setdefault(client.id, set()).add(channel.topic)
+        if self.subscribed is not None:
+            self.subscribed(channel.topic)
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:
         with self.guard:

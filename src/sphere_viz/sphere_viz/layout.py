@@ -2,7 +2,9 @@
 
 Built with the Foxglove SDK's layouts API (``foxglove.layouts``), which writes the layout file
 the app imports (Layouts -> Import from file). Left, the 3D panel on the bridge's scene (the
-ball followed in ``base_link``, the floor grid in ``odom``); right, plots of the tracking error,
+ball followed in ``base_link``, the floor grid in ``odom``) and the robot model from
+``/robot_description``, posed by ``/tf`` (the shell's dots and the rotors' notches turn with
+the ball and the rotors); right, plots of the tracking error,
 the rotor speeds against their limits and the voltages against theirs, above the diagnostics
 summary and the raw messages panel on ``/odom``. Rotor speeds and voltages are plotted from the
 ROS topics (``/joint_states``, ``rotor_voltage_controller/commands``), so those plots work on a
@@ -23,6 +25,8 @@ from sphere_viz import scene
 
 VOLTAGE_TOPIC = '/rotor_voltage_controller/commands'
 JOINTS_TOPIC = '/joint_states'
+#: the simulator's URDF (sphere_common.urdf), latched
+DESCRIPTION_TOPIC = '/robot_description'
 ROTOR_COLOURS = ('#e05d5d', '#4fbf5f', '#5d7de0')
 LIMIT_COLOUR = '#9a9a9a'
 
@@ -64,7 +68,9 @@ def layout() -> fl.Layout:
             far=5000),
         follow_mode='follow-position', follow_tf='base_link',
         topics={scene.BALL_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
-                scene.FLOOR_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)},
+                scene.FLOOR_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                DESCRIPTION_TOPIC: fl.BaseRendererUrdfTopicSettings(
+                    visible=True, control_mode='transforms', display_mode='visual')},
         layers={'grid': fl.BaseRendererGridLayerSettings(
             visible=True, label='Floor', instance_id='grid', layer_id='foxglove.Grid',
             frame_id='odom', size=4, divisions=40, line_width=1, color='#248eff40',

@@ -3,25 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import struct
 
 from sphere_log.receiving import DropCounter, Taken
 
 CLOCK_TOPIC = '/clock'
-
-
-def clock_ns(cdr: bytes) -> int | None:
-    """Return the time [ns] in a serialized rosgraph_msgs/Clock, None if it is not one.
-
-    CDR: a 4-byte encapsulation header (its second byte 1 for little endian, 0 for big), then
-    builtin_interfaces/Time as int32 sec and uint32 nanosec.
-    """
-    if len(cdr) < 12 or cdr[0] != 0 or cdr[1] not in (0, 1):
-        return None
-    sec, nanosec = struct.unpack_from('<iI' if cdr[1] == 1 else '>iI', cdr, 4)
-    if sec < 0 or nanosec >= 1_000_000_000:
-        return None
-    return sec * 1_000_000_000 + nanosec
 
 
 @dataclass

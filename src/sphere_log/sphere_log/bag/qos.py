@@ -191,14 +191,26 @@ def subscription_profile(offered: list[dict[str, Any]], depth: int = 100) -> dic
                    'transient_local' if latched else 'volatile')
 
 
-def replay_profile(offered: list[dict[str, Any]]) -> dict[str, Any]:
+def is_static_tf(topic: str) -> bool:
+    """Whether ``topic`` is tf's static topic (``/tf_static``, or a namespace's)."""
+    return topic == '/tf_static' or topic.endswith('/tf_static')
+
+
+def replay_profile(offered: list[dict[str, Any]], topic: str = '',
+                   count: int = 0) -> dict[str, Any]:
     """Return the profile a replayed topic is published with.
 
     The recorded publishers' (reliable and transient local if all of them were), keep last of their
     largest depth (at least 1 for a latched topic, so late subscribers get what was latched; at
     least 10 otherwise, as publishers report depth 0 and a depth of 1 would drop samples of a fast
-    topic).
+    topic). ``/tf_static`` (:func:`is_static_tf`) is replayed reliable and transient local
+    whatever was recorded, deep enough for all its ``count`` messages (each static broadcaster
+    latches its own; one replaying publisher must latch them all), as tf2 listeners expect and
+    rosbag2's QoS overrides are used for.
     """
+    if is_static_tf(topic):
+        depth = max([1, count] + [int(p['depth']) for p in offered])
+        return profile('keep_last', depth, 'reliable', 'transient_local')
     if not offered:
         return profile()
     # (an unknown reliability counts as the ROS default, reliable; see unknown_policies)
