@@ -385,3 +385,20 @@ def _subset(want, got):
         return isinstance(got, list) and len(want) == len(got) and all(
             _subset(a, b) for a, b in zip(want, got))
     return want == got
+
+
+def test_the_rviz_view_shows_the_simulators_frames_and_model():
+    """docs/sphere.rviz: fixed frame odom, the tf tree, the model on the latched description."""
+    import yaml
+    from sphere_sim.sim_params import SIM_TABLE
+    defaults = {spec.name: spec.default for spec in SIM_TABLE}
+    view = yaml.safe_load((ROOT / 'docs/sphere.rviz').read_text())['Visualization Manager']
+    assert view['Global Options']['Fixed Frame'] == defaults['odom_frame']
+    assert view['Views']['Current']['Target Frame'] == defaults['base_frame']
+    displays = {d['Class']: d for d in view['Displays']}
+    model = displays['rviz_default_plugins/RobotModel']
+    assert model['Description Source'] == 'Topic'
+    assert model['Description Topic']['Value'] == '/robot_description'
+    assert model['Description Topic']['Durability Policy'] == 'Transient Local'
+    assert displays['rviz_default_plugins/TF']['Enabled']
+    assert displays['rviz_default_plugins/Path']['Topic']['Durability Policy'] == 'Transient Local'
