@@ -83,7 +83,16 @@ def test_tf_composes_to_the_odometry_and_the_rotor_angles(context, executor):
     try:
         assert spin_until(executor, lambda: pub.get_subscription_count() > 0 and odoms)
         pub.publish(Float64MultiArray(data=[120.0, -70.0, 90.0]))
-        assert spin_until(executor, lambda: np.abs(sim.sim.y[9:12]).min() > 3.0, timeout=60)
+
+        def paired():
+            """How many base and rotor transforms have their odometry (and joint state)."""
+            stamps = [(t.child_frame_id, stamp_ns(t.header)) for m in list(tfs)
+                      for t in m.transforms]
+            return (sum(1 for c, k in stamps if c == 'base_link' and k in odoms),
+                    sum(1 for c, k in stamps if c != 'base_link' and k in joints and k in odoms))
+        # (waits for the pairs, not for an amount of time: a loaded machine drops some samples)
+        assert spin_until(executor, lambda: np.abs(sim.sim.y[9:12]).min() > 3.0
+                          and paired()[0] > 10 and paired()[1] > 30, timeout=120), paired()
         # (late subscribers: the latched messages reach them)
         statics, descriptions = [], []
         probe.create_subscription(TFMessage, 'tf_static', statics.append, LATCHED)
@@ -141,12 +150,16 @@ def test_publish_tf_false_leaves_tf_to_the_robots_driver(context, executor):
     probe = rclpy.create_node('probe', context=context)
     executor.add_node(sim)
     executor.add_node(probe)
-    odoms = []
+    odoms, tfs = [], []
     probe.create_subscription(Odometry, 'odom', odoms.append, QoSProfile(
         depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    probe.create_subscription(TFMessage, 'tf', tfs.append, QoSProfile(
+        depth=100, reliability=ReliabilityPolicy.RELIABLE))
     try:
-        assert spin_until(executor, lambda: len(odoms) > 3)
-        assert probe.count_publishers('/tf') == 0 and probe.count_publishers('/odom') == 1
+        # (the graph may still list an earlier test's simulator for a while: judged by the
+        # messages, not by the publisher count)
+        assert spin_until(executor, lambda: len(odoms) > 20)
+        assert sim.tf_pub is None and not tfs, len(tfs)
     finally:
         sim.destroy_node()
         probe.destroy_node()
