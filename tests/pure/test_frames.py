@@ -80,7 +80,7 @@ def test_a_goal_turns_with_its_frame_on_the_floor():
 def test_the_executor_plans_a_map_goal_in_odom_or_waits_for_its_transform(sphere_robot):
     h = Harness(sphere_robot)
     h.ex.frames = TransformTree()
-    h.ex.frames.put('map', 'odom', (1.0, 0.5, 0.0), (1, 0, 0, 0), static=True)
+    h.ex.frames.put('map', 'odom', (1.0, 0.5, 0.0), (1, 0, 0, 0))
     h.odom()
     goal = h.goal([[1.0, 0.5], [1.3, 0.5]], frame='map')
     assert goal.state == GoalState.PLANNING, goal.message

@@ -61,10 +61,10 @@ class TransformTree:
     """The latest transform of each child frame in its parent, from /tf and /tf_static."""
 
     def __init__(self) -> None:
-        #: child -> (parent, its transform in the parent, static)
-        self.edges: dict[str, tuple[str, Transform, bool]] = {}
+        #: child -> (parent, its transform in the parent)
+        self.edges: dict[str, tuple[str, Transform]] = {}
 
-    def put(self, parent: str, child: str, translation, quat, static: bool = False) -> None:
+    def put(self, parent: str, child: str, translation, quat) -> None:
         """Take one transform; a bad one (not finite, a zero or loop) raises PlanningError."""
         t, q = np.asarray(translation, dtype=float), np.asarray(quat, dtype=float)
         norm = float(np.linalg.norm(q)) if q.shape == (4,) else 0.0
@@ -75,7 +75,7 @@ class TransformTree:
         if child in self._ancestors(parent):
             raise PlanningError(f'transform {parent!r} -> {child!r} dropped: it would close a '
                                 f'loop in the tf tree')
-        self.edges[child] = (parent, Transform(t, q / norm), static)
+        self.edges[child] = (parent, Transform(t, q / norm))
 
     def _ancestors(self, frame: str) -> list[str]:
         """``frame`` and its parents up to the root."""
@@ -88,7 +88,7 @@ class TransformTree:
         """Return ``frame``'s pose in its ancestor ``ancestor``."""
         out = IDENTITY
         while frame != ancestor:
-            parent, edge, _ = self.edges[frame]
+            parent, edge = self.edges[frame]
             out = edge.then(out)
             frame = parent
         return out
@@ -103,7 +103,7 @@ class TransformTree:
         up_source, up_target = self._ancestors(source), self._ancestors(target)
         common = next((f for f in up_source if f in up_target), None)
         if common is None:
-            known = sorted(set(self.edges) | {p for p, _, _ in self.edges.values()})
+            known = sorted(set(self.edges) | {p for p, _ in self.edges.values()})
             raise MissingTransform(
                 f'no transform from frame {source!r} to {target!r} on /tf or /tf_static '
                 f'(frames known: {", ".join(known) if known else "none"}): publish '

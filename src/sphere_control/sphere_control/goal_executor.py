@@ -1006,12 +1006,11 @@ class GoalExecutor:
             record.quat = parse_quaternion(record.path.last_quat,
                                            'final orientation (last pose)')
 
-    def _resolve_frame(self, record: GoalRecord, now: float) -> bool:
+    def _resolve_frame(self, record: GoalRecord, now: float, settings: GoalSettings) -> bool:
         """Take a goal that waits for tf into the odometry frame; False while it still waits.
 
         Rejects it after :data:`TRANSFORM_TIMEOUT` without the transform.
         """
-        settings = self.settings()
         if not self._foreign(record.path, settings):
             return True
         given = record.path.frame_id
@@ -1081,7 +1080,8 @@ class GoalExecutor:
                 self._wait(record, Phase.REST, record.message if record.phase == Phase.RAMP
                            else 'waiting for the ball to come to rest before planning')
             return
-        if not self._resolve_frame(record, now):
+        settings = self.settings()
+        if not self._resolve_frame(record, now, settings):
             return
-        self._submit(record, record.path.points, self.settings(), Phase.GOAL,
+        self._submit(record, record.path.points, settings, Phase.GOAL,
                      f'planning a goal of {record.path.size} poses')

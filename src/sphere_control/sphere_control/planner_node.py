@@ -147,7 +147,7 @@ class PlannerNode(Node):
         # simulator's tf, 100 messages a second, was a third of a held goal's CPU here)
         self.tf_sub = None
         self.tf_events = qos_events
-        self.create_subscription(TFMessage, 'tf_static', lambda msg: self.on_tf(msg, True),
+        self.create_subscription(TFMessage, 'tf_static', self.on_tf,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                                             durability=DurabilityPolicy.TRANSIENT_LOCAL),
                                  event_callbacks=qos_events())
@@ -166,7 +166,6 @@ class PlannerNode(Node):
             clock_type=rclpy.clock.ClockType.STEADY_TIME))
         self.tick_timer.cancel()
         self.sim_ticks = TickSchedule(int(round(period * 1e9)))
-        self.ticking = False
         # best effort, as rclpy's own /clock subscription: it hears a publisher of either kind
         clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.on_sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -202,9 +201,13 @@ class PlannerNode(Node):
                     self.start_ticks()      # (on the other time base's ticks)
 
     # -- the command tick ---------------------------------------------------------------------
+    @property
+    def ticking(self) -> bool:
+        """Whether the command tick runs (on the /clock schedule or the steady timer)."""
+        return self.sim_ticks.running or not self.tick_timer.is_canceled()
+
     def start_ticks(self) -> None:
         """Start ticking every command period, one period from now (a tick now is the caller's)."""
-        self.ticking = True
         if self.on_sim_time:
             self.tick_timer.cancel()
             self.sim_ticks.start(self.get_clock().now().nanoseconds)
@@ -213,7 +216,6 @@ class PlannerNode(Node):
             self.tick_timer.reset()
 
     def stop_ticks(self) -> None:
-        self.ticking = False
         self.tick_timer.cancel()
         self.sim_ticks.stop()
 
@@ -223,8 +225,10 @@ class PlannerNode(Node):
         (The node clock may not have taken this message yet: rclpy's own /clock subscription
         can run after this one; the later of the two is now.)
         """
+        if not self.sim_ticks.running:      # (it runs only while ticking on sim time)
+            return
         clock = clock_ns(bytes(data))
-        if not (self.ticking and self.on_sim_time) or clock is None:
+        if clock is None:
             return
         now_ns = max(clock, self.get_clock().now().nanoseconds)
         if self.sim_ticks.due(now_ns):
@@ -302,17 +306,17 @@ class PlannerNode(Node):
         """
         if self.tf_sub is None and goal.frame_id and goal.frame_id != self.values['frame_id']:
             self.tf_sub = self.create_subscription(
-                TFMessage, 'tf', lambda msg: self.on_tf(msg, False),
+                TFMessage, 'tf', self.on_tf,
                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
                 event_callbacks=self.tf_events())
 
-    def on_tf(self, msg: TFMessage, static: bool) -> None:
+    def on_tf(self, msg: TFMessage) -> None:
         """Keep the latest transform of each frame for goals in other frames."""
         for tf in msg.transforms:
             p, q = tf.transform.translation, tf.transform.rotation
             try:
                 self.goals.frames.put(tf.header.frame_id, tf.child_frame_id, (p.x, p.y, p.z),
-                                      (q.w, q.x, q.y, q.z), static)
+                                      (q.w, q.x, q.y, q.z))
             except PlanningError as exc:
                 self.get_logger().error(str(exc), throttle_duration_sec=5.0)
 

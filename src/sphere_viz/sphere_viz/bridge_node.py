@@ -236,10 +236,10 @@ class BridgeNode(Node):
                               schema=Schema(name=type_name, encoding='ros2msg',
                                             data=definition(type_name).encode()))
         offered = [log_conv.profile_to_dict(p.qos_profile) for p in publishers]
-        profile = log_conv.dict_to_profile(qos.subscription_profile(
-            offered, self.values['queue_depth']))
+        wanted_qos = qos.subscription_profile(offered, self.values['queue_depth'])
+        profile = log_conv.dict_to_profile(wanted_qos)
         latched = None
-        if all(p['durability'] == 'transient_local' for p in offered):
+        if wanted_qos['durability'] == 'transient_local':
             latched = deque(maxlen=sum(max(1, int(p['depth'])) for p in offered))
         handle = self.raw.subscribe(name, cls, profile)
         with self.lock:
