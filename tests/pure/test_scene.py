@@ -345,6 +345,38 @@ def test_subscriptions_come_from_the_sdk_server_listener():
             channel.close()
 
 
+def test_the_test_client_follows_a_topic_that_goes_and_comes_back():
+    """As a viewer does: a subscribed topic unadvertised and advertised again is read again.
+
+    (A bridge started beside the previous test's simulator may advertise its /odom, then
+    unadvertise it when that publisher goes and advertise the new simulator's.)
+    """
+    import foxglove
+    from sphere_harness.foxglove_client import FoxgloveClient
+    context = foxglove.Context()
+    server = foxglove.start_server(port=0, context=context)
+    first = foxglove.Channel('/odom', context=context, message_encoding='json')
+    try:
+        client = FoxgloveClient(server.port)
+        assert client.wait(lambda: '/odom' in client.channels, 30)
+        old_id = client.channels['/odom']['id']
+        client.subscribe('/odom')
+        assert client.wait(lambda: (first.log(b'{"n": 1}'), client.messages.get('/odom'))[1],
+                           30)
+        first.close()
+        assert client.wait(lambda: old_id in client.unadvertised, 30)
+        second = foxglove.Channel('/odom', context=context, message_encoding='json')
+        try:
+            assert client.wait(lambda: (second.log(b'{"n": 2}'), client.json_messages(
+                '/odom')[-1]['n'] == 2)[1], 30)
+            assert client.channels['/odom']['id'] != old_id
+            assert not [s for s in client.statuses if s.get('level', 0) >= 2], client.statuses
+        finally:
+            second.close()
+    finally:
+        server.stop()
+
+
 def test_typed_messages_decode_back_to_the_scene_by_the_sdks_schemas():
     """Scene dict -> the SDK's typed message -> protobuf bytes -> Google's decoder -> the dict.
 

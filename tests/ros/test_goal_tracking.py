@@ -21,11 +21,19 @@ LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def _start(context, executor, processes, goal=((0.0, 0.0), (0.05, 0.0))):
-    """Start a simulator and a planner (closed loop, sim time), a short goal, status reports."""
+def _start(context, executor, processes, goal=((0.0, 0.0), (0.05, 0.0)), lockstep=False):
+    """Start a simulator and a planner (closed loop, sim time), a short goal, status reports.
+
+    ``lockstep``: sim time waits for each of the planner's commands (lockstep_period 0.01, its
+    command period), so that what the ball does while a goal executes does not depend on the
+    machine's load (idle between goals, the planner sends none: the simulator runs free after
+    lockstep_timeout until the next command).
+    """
     # (the action's mechanics are tested here; the required orientation's accuracy is the
     # scenario benchmark's, docs/benchmarks.md)
+    sim_args = ('-p', 'lockstep_period:=0.01', '-p', 'lockstep_timeout:=2.0') if lockstep else ()
     node, pub, diags, odoms, procs = run_goal(context, executor, processes, np.array(goal),
+                                              sim_args=sim_args, planner_heard=not lockstep,
                                               planner_args=('-p',
                                                             'orientation_tolerance_deg:=10.0'))
     reports = []
@@ -113,9 +121,11 @@ def test_follow_path_action(context, executor, processes):
     """Accept, feedback and result.
 
     A required orientation; cancel; preempt; reject; and sphere_goal --wait through the action
-    (exit 0 on success, 3 on a rejected goal).
+    (exit 0 on success, 3 on a rejected goal). In lockstep the feedback's tracking error does
+    not depend on the machine's load: bound 0.01 m on the 0.27 m path (1.6 mm measured with
+    three CPU hogs on two cores; running free, such a run reached 0.058 m).
     """
-    node, pub, odoms, reports, procs = _start(context, executor, processes)
+    node, pub, odoms, reports, procs = _start(context, executor, processes, lockstep=True)
     try:
         _follow(executor, reports, StatusFollower((0, 0), 'odom'))
         # success, with feedback and a required final orientation
@@ -135,7 +145,10 @@ def test_follow_path_action(context, executor, processes):
         progress = [f.progress for f in feedback if f.state == 'executing']
         assert len(progress) >= 3 and progress == sorted(progress) and progress[-1] > 0.5
         tracking = [f.tracking_error for f in feedback if math.isfinite(f.tracking_error)]
-        assert tracking and max(tracking) < 0.05, [
+        print(f'follow_path: tracking error up to {max(tracking, default=math.nan):.4f} m, '
+              f'final {r.position_error * 1000:.3f} mm, '
+              f'{math.degrees(r.orientation_error):.2f} deg')
+        assert tracking and max(tracking) < 0.01, [
             (f.state, round(f.progress, 3), f.distance_to_goal, f.tracking_error)
             for f in feedback]
         # cancel while executing: the ball is brought to rest, the goal ends canceled

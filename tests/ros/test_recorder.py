@@ -1,5 +1,7 @@
 """sphere_recorder and sphere_replay as processes; bags read back by rosbags and mcap-ros2."""
 
+import itertools
+import os
 from pathlib import Path
 import signal
 import subprocess
@@ -17,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 import yaml
 
 from tests.ros.conftest import BIN, ROOT, spin_until
@@ -26,15 +29,25 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
+_NAMES = itertools.count()
+
+
 def recorder(processes, bag, topics=None, *params, name=None):
-    args = ['-p', f'output:={bag}']
-    if name:
-        args += ['-r', f'__node:={name}']
+    """Start a recorder with a node name of its own (``.name``).
+
+    (A name no earlier test used: a recorder of an earlier test that is still in the graph, or
+    killed and in it until its lease runs out, is then neither mistaken for this one on
+    /diagnostics nor counted as this one's subscription.)
+    """
+    name = name or f'recorder_{os.getpid()}_{next(_NAMES)}'
+    args = ['-p', f'output:={bag}', '-r', f'__node:={name}']
     if topics is not None:
         args += ['-p', f'topics:=[{",".join(topics)}]']
     for p in params:
         args += ['-p', p]
-    return processes('sphere_recorder', *args, params=())
+    proc = processes('sphere_recorder', *args, params=())
+    proc.name = name
+    return proc
 
 
 def odom(k):
@@ -111,6 +124,24 @@ class Probe:
         text = self.value(topic, name)
         return int(text.split()[0]) if text and text[0].isdigit() else 0
 
+    def subscribed(self, node_name, *topics, publishers=(), timeout=60.0):
+        """Wait until node ``node_name`` subscribes to each topic, and each publisher matched it.
+
+        The graph must list a subscription of that node on every topic (of ``topics`` and of
+        the ``publishers``), and every publisher must have matched as many subscriptions as the
+        graph lists on its topic: ``get_subscription_count() > 0`` alone can count a subscriber
+        of an earlier test and let messages go out before this node listens.
+        """
+        def listed(topic):
+            return [i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)]
+
+        every = [*topics, *(p.topic_name for p in publishers)]
+
+        def ready():
+            return all(node_name in listed(t) for t in every) and all(
+                p.get_subscription_count() >= len(listed(p.topic_name)) for p in publishers)
+        return self.spin(ready, timeout)
+
     def spin(self, predicate, timeout=120.0):
         return spin_until(self.executor, predicate, timeout)
 
@@ -127,6 +158,25 @@ def publish_paced(probe, pub, messages, period):
             probe.executor.spin_once(timeout_sec=max(0.0, min(0.002, t_next - time.monotonic())))
 
 
+def replay_matched(probe, replay, topic, node_name):
+    """Whether the replay reports ``node_name`` among the subscribers of ``topic``, all matched.
+
+    (Its /diagnostics value ``TOPIC subscribers``: "N matched; node, node".)
+    """
+    count, _, nodes = (probe.value(f'{topic} subscribers', replay) or '').partition(' matched; ')
+    listed = nodes.split(', ') if nodes else []
+    return node_name in listed and count.isdigit() and int(count) >= len(listed)
+
+
+def call_trigger(probe, service, timeout=30.0):
+    """Call a std_srvs/Trigger service and return its response."""
+    client = probe.node.create_client(Trigger, service)
+    assert client.wait_for_service(timeout_sec=timeout), service
+    future = client.call_async(Trigger.Request())
+    assert probe.spin(future.done, timeout), service
+    return future.result()
+
+
 def test_record_and_read_back_with_two_readers(context, executor, processes, tmp_path):
     bag = tmp_path / 'run'
     probe = Probe(context, executor)
@@ -138,15 +188,14 @@ def test_record_and_read_back_with_two_readers(context, executor, processes, tmp
     rec = recorder(processes, bag, ['/odom', '/planned_path',
                                     '/rotor_speed_controller/commands'])
     try:
-        assert probe.spin(lambda: odom_pub.get_subscription_count() > 0
-                          and cmd_pub.get_subscription_count() > 0, 30)
+        assert probe.subscribed(rec.name, '/planned_path', publishers=(odom_pub, cmd_pub))
         sent = [odom(k) for k in range(200)]
         publish_paced(probe, odom_pub, sent, 0.002)
         for k in range(20):
             cmd_pub.publish(Float64MultiArray(data=[float(k), -1.0, 2.5]))
-        assert probe.spin(lambda: probe.recorded('/odom') == 200
-                          and probe.recorded('/rotor_speed_controller/commands') == 20)
-        assert probe.status().level == b'\x00'
+        assert probe.spin(lambda: probe.recorded('/odom', rec.name) == 200
+                          and probe.recorded('/rotor_speed_controller/commands', rec.name) == 20)
+        assert probe.status(rec.name).level == b'\x00'
         code, out = rec.interrupt()
         assert code == 0, out
     finally:
@@ -198,7 +247,7 @@ def test_replay_rerecords_the_same_messages_with_timing_and_latching(
     odom_pub = probe.node.create_publisher(Odometry, 'odom', 1000)   # keeps every sample
     path_pub.publish(a_path(3))
     rec = recorder(processes, first, ['/odom', '/planned_path'])
-    assert probe.spin(lambda: odom_pub.get_subscription_count() > 0, 30)
+    assert probe.subscribed(rec.name, '/planned_path', publishers=(odom_pub,))
     sent = [odom(k) for k in range(150)]
     period = np.where(np.arange(150) % 10 == 0, 0.03, 0.005)   # uneven timing
     t_next = time.monotonic()
@@ -207,22 +256,34 @@ def test_replay_rerecords_the_same_messages_with_timing_and_latching(
         t_next += dt
         while time.monotonic() < t_next:
             executor.spin_once(timeout_sec=0.001)
-    assert probe.spin(lambda: probe.recorded('/odom') == 150)
+    assert probe.spin(lambda: probe.recorded('/odom', rec.name) == 150)
     assert rec.interrupt()[0] == 0
     probe.node.destroy_publisher(odom_pub)
     probe.node.destroy_publisher(path_pub)
 
     rec2 = recorder(processes, second, ['/odom', '/planned_path'])
-    play = processes('sphere_replay', params=(), extra=[str(first), '--delay', '2.0'])
+    replay = f'replay_{os.getpid()}'
+    play = processes('sphere_replay', '-r', f'__node:={replay}', params=(),
+                     extra=[str(first), '--start-paused'])
     late = []
     try:
+        # started paused: nothing is played until the replay's own report shows the recorder
+        # subscribed to its publishers and matched (the recorder subscribes to a topic once it
+        # has seen its publisher; a recorder that came too late would miss messages)
+        assert probe.spin(lambda: replay_matched(probe, replay, '/odom', rec2.name)
+                          and replay_matched(probe, replay, '/planned_path', rec2.name), 60), \
+            (probe.status(replay), play.output())
+        assert probe.status(replay).message == 'paused'
+        assert probe.value('published', replay) == '0'
+        assert probe.recorded('/odom', rec2.name) == 0
+        assert call_trigger(probe, f'/{replay}/resume').message == 'playing'
         # a subscriber that joins after the path was replayed still gets it (latched)
-        assert probe.spin(lambda: probe.recorded('/odom') > 50
+        assert probe.spin(lambda: probe.recorded('/odom', rec2.name) > 50
                           or play.proc.poll() is not None, 30)
         probe.node.create_subscription(PathMsg, 'planned_path', late.append, LATCHED)
         assert probe.spin(lambda: late, 10)
         assert play.proc.wait(30) == 0, play.output()
-        assert probe.spin(lambda: probe.recorded('/odom') == 150)
+        assert probe.spin(lambda: probe.recorded('/odom', rec2.name) == 150)
         assert rec2.interrupt()[0] == 0
     finally:
         probe.destroy()
@@ -248,9 +309,9 @@ def test_sigkill_then_recover_keeps_every_flushed_message(context, executor, pro
     pub = probe.node.create_publisher(Odometry, 'odom', 1000)   # keeps every sample
     rec = recorder(processes, bag, ['/odom'], 'flush_interval:=0.2')
     try:
-        assert probe.spin(lambda: pub.get_subscription_count() > 0, 30)
+        assert probe.subscribed(rec.name, publishers=(pub,))
         publish_paced(probe, pub, [odom(k) for k in range(100)], 0.002)
-        assert probe.spin(lambda: probe.recorded('/odom') == 100)
+        assert probe.spin(lambda: probe.recorded('/odom', rec.name) == 100)
         # the first flush puts a chunk of those 100 on disk
         mcap_file = next(bag.glob('*.mcap'))
         assert probe.spin(lambda: mcap_file.stat().st_size > 2000, 30)
@@ -284,7 +345,8 @@ def test_split_by_size_and_duration(context, executor, processes, tmp_path):
     by_time = recorder(processes, tmp_path / 'time', ['/odom'], 'max_bag_duration:=0.5',
                        name='rec_time')
     try:
-        assert probe.spin(lambda: pub.get_subscription_count() == 2, 30)
+        assert probe.subscribed('rec_size', publishers=(pub,))
+        assert probe.subscribed('rec_time', publishers=(pub,))
         publish_paced(probe, pub, [odom(k) for k in range(400)], 0.005)
         assert probe.spin(lambda: probe.recorded('/odom', 'rec_size') == 400
                           and probe.recorded('/odom', 'rec_time') == 400)
@@ -310,12 +372,12 @@ def test_unwritable_output_is_reported_and_node_stays_up(context, executor, proc
     probe = Probe(context, executor)
     rec = recorder(processes, blocker / 'bag')
     try:
-        assert probe.spin(lambda: probe.status() is not None
-                          and probe.status().level == b'\x02')
-        assert 'cannot create bag directory' in probe.status().message
+        assert probe.spin(lambda: probe.status(rec.name) is not None
+                          and probe.status(rec.name).level == b'\x02')
+        assert 'cannot create bag directory' in probe.status(rec.name).message
         # a second error report (1 Hz) shows the node still running after the error
         assert probe.spin(lambda: sum(1 for d in probe.diags for st in d.status
-                                      if st.name.endswith('sphere_recorder')
+                                      if st.name.endswith(rec.name)
                                       and st.level == b'\x02') >= 2, 30)
         assert rec.proc.poll() is None, 'the recorder must keep running'
         code, out = rec.interrupt()
@@ -331,14 +393,14 @@ def test_all_topics_include_exclude_and_late_topics(context, executor, processes
     skipped = probe.node.create_publisher(Odometry, 'skip_me', 10)
     rec = recorder(processes, bag, None, 'exclude_regex:=^/skip|^/rosout|^/parameter_events')
     try:
-        assert probe.spin(lambda: early.get_subscription_count() > 0, 30)
+        assert probe.subscribed(rec.name, publishers=(early,))
         early.publish(odom(1))
         skipped.publish(odom(2))
-        assert probe.spin(lambda: probe.recorded('/early') == 1, 30)
+        assert probe.spin(lambda: probe.recorded('/early', rec.name) == 1, 30)
         late = probe.node.create_publisher(Odometry, 'late/odom', 10)
-        assert probe.spin(lambda: late.get_subscription_count() > 0, 30)
+        assert probe.subscribed(rec.name, publishers=(late,))
         late.publish(odom(3))
-        assert probe.spin(lambda: probe.recorded('/late/odom') == 1)
+        assert probe.spin(lambda: probe.recorded('/late/odom', rec.name) == 1)
         assert skipped.get_subscription_count() == 0
         assert rec.interrupt()[0] == 0
     finally:
@@ -361,7 +423,7 @@ def test_burst_at_10khz_is_counted_with_drops_reported(context, executor, proces
     pub = probe.node.create_publisher(Float64MultiArray, 'burst', 10)
     rec = recorder(processes, bag, ['/burst'])
     try:
-        assert probe.spin(lambda: pub.get_subscription_count() > 0, 30)
+        assert probe.subscribed(rec.name, publishers=(pub,))
         t_next = time.monotonic()
         for k in range(10000):
             pub.publish(Float64MultiArray(data=[float(k)]))
@@ -370,13 +432,13 @@ def test_burst_at_10khz_is_counted_with_drops_reported(context, executor, proces
                 pass
 
         def accounted():        # recorded + dropped, as the recorder reports them
-            text = probe.value('/burst') or ''
+            text = probe.value('/burst', rec.name) or ''
             try:
                 return int(text.split()[0]) + int(text.split(',')[2].split()[0])
             except (ValueError, IndexError):
                 return 0
-        assert probe.spin(lambda: accounted() == 10000, 60), probe.value('/burst')
-        text = probe.value('/burst')
+        assert probe.spin(lambda: accounted() == 10000, 60), probe.value('/burst', rec.name)
+        text = probe.value('/burst', rec.name)
         assert rec.interrupt()[0] == 0
     finally:
         probe.destroy()
@@ -476,14 +538,14 @@ def test_running_recorder_receives_every_replayed_message(context, executor, pro
     # the recorder subscribes to /odom once it has seen a publisher of it
     first = probe.node.create_publisher(Odometry, 'odom', 10)
     rec = recorder(processes, out, ['/odom'])
-    assert probe.spin(lambda: first.get_subscription_count() >= 1, 60), rec.output()
+    assert probe.subscribed(rec.name, publishers=(first,)), rec.output()
     probe.node.destroy_publisher(first)
     play = processes('sphere_replay', params=(), extra=[str(bag)])
     try:
         assert probe.spin(lambda: play.proc.poll() is not None, 60), play.output()
         assert play.proc.returncode == 0, play.output()
-        assert probe.spin(lambda: probe.recorded('/odom') >= 200, 30), \
-            (probe.recorded('/odom'), play.output())
+        assert probe.spin(lambda: probe.recorded('/odom', rec.name) >= 200, 30), \
+            (probe.recorded('/odom', rec.name), play.output())
         assert rec.interrupt()[0] == 0
     finally:
         probe.destroy()

@@ -44,6 +44,7 @@ class FoxgloveClient:
         self.unadvertised: list[int] = []
         self.statuses: list[dict[str, Any]] = []
         self.subscriptions: dict[int, str] = {}           # subscription id -> topic
+        self.wanted: dict[str, int] = {}                  # topic subscribed -> its channel id
         self.messages: dict[str, list[tuple[int, bytes]]] = {}   # topic -> (log time, data)
         self.times: list[int] = []
         self._next_id = 1
@@ -57,8 +58,13 @@ class FoxgloveClient:
         if isinstance(m, str):
             op = json.loads(m)
             if op['op'] == 'advertise':
+                again = []
                 for c in op['channels']:
                     self.channels[c['topic']] = c
+                    if c['topic'] in self.wanted and self.wanted[c['topic']] != c['id']:
+                        again.append(c['topic'])
+                if again:       # a topic that went and came back: subscribed again, as a viewer
+                    self.subscribe(*again)
             elif op['op'] == 'unadvertise':
                 self.unadvertised += op['channelIds']
                 gone = set(op['channelIds'])
@@ -96,11 +102,13 @@ class FoxgloveClient:
         return bool(predicate())
 
     def subscribe(self, *topics: str) -> None:
+        """Subscribe to the topics' channels, and again to a channel that replaces one of them."""
         subs = []
         for topic in topics:
             sid = self._next_id
             self._next_id += 1
             self.subscriptions[sid] = topic
+            self.wanted[topic] = self.channels[topic]['id']
             subs.append({'id': sid, 'channelId': self.channels[topic]['id']})
         self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
 

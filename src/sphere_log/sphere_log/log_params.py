@@ -44,6 +44,9 @@ REPLAY_TABLE: tuple[ParamSpec, ...] = (
               read_only=True),
     ParamSpec('loop', False, 'play again from the start when done (--loop) [-]', kind='bool',
               read_only=True),
+    ParamSpec('start_paused', False, 'start paused (--start-paused): nothing is published '
+              'until the ~/resume or ~/toggle_pause service, or the space key [-]', kind='bool',
+              read_only=True),
     ParamSpec('wait_for_subscribers', 5.0, 'before playing, watch the graph for up to this long '
               '(3.2 s at least, one discovery announcement period) until every subscription '
               'on a replayed topic has matched its publisher (--wait-for-subscribers), 0 to '

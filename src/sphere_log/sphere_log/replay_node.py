@@ -39,7 +39,7 @@ with its original timing scaled by --rate, from --start seconds in, once or --lo
 each topic's recorded QoS (a latched topic stays latched). Messages are published raw.
 
   sphere_replay BAG [--rate R] [--start SECONDS] [--delay SECONDS] [--loop] [--clock]
-                [--wait-for-subscribers SECONDS]
+                [--wait-for-subscribers SECONDS] [--start-paused]
                 [--topics T ...] [--exclude T ...] [--remap FROM:=TO ...] [--ros-args ...]
   sphere_replay BAG --info        what ros2 bag info would print
 
@@ -48,7 +48,10 @@ they span, the wall time that took and how late the latest message went out.
 
 With --clock, /clock is published from bag time (and a recorded /clock is not replayed).
 Pause and resume: the space bar on a terminal, or the services ~/pause, ~/resume and
-~/toggle_pause (std_srvs/Trigger); a one-line progress display runs on a terminal."""
+~/toggle_pause (std_srvs/Trigger); a one-line progress display runs on a terminal. With
+--start-paused nothing is published until resumed: start it, start the recorders and other
+listeners, see on /diagnostics (TOPIC subscribers: matched count and the nodes the graph lists)
+that the replay's publishers matched them, then resume."""
 
 
 #: Shortest time the replay gives discovery to show the subscriptions that exist [s]: a
@@ -76,6 +79,7 @@ class ReplayNode(Node):
                 if getattr(cli, attr) not in (None, []):
                     v[key] = getattr(cli, attr)
             v['loop'] = v['loop'] or cli.loop
+            v['start_paused'] = v['start_paused'] or cli.start_paused
             v['clock'] = v['clock'] or cli.clock
         if not v['bag']:
             raise BagError('no bag given: sphere_replay BAG or -p bag:=BAG')
@@ -117,6 +121,9 @@ class ReplayNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.schedule = Schedule(self.bag.start_ns + int(v['start_offset'] * 1e9), v['rate'])
         self.paused = threading.Event()
+        self.pause_lock = threading.Lock()     # (the services' thread and the player's)
+        if v['start_paused']:
+            self.paused.set()
         self.stop = threading.Event()
         self.finished = False
         self.published = 0
@@ -147,12 +154,13 @@ class ReplayNode(Node):
 
     # -- services --------------------------------------------------------------------------
     def _set_paused(self, paused: bool) -> None:
-        if paused and not self.paused.is_set():
-            self.schedule.pause(time.monotonic_ns())
-            self.paused.set()
-        elif not paused and self.paused.is_set():
-            self.schedule.resume(time.monotonic_ns())
-            self.paused.clear()
+        with self.pause_lock:
+            if paused and not self.paused.is_set():
+                self.schedule.pause(time.monotonic_ns())
+                self.paused.set()
+            elif not paused and self.paused.is_set():
+                self.schedule.resume(time.monotonic_ns())
+                self.paused.clear()
 
     def _pause(self, request, response):
         self._set_paused(True)
@@ -267,7 +275,11 @@ class ReplayNode(Node):
             while not self.stop.is_set():
                 messages = self._messages()
                 first = next(messages, None)   # the first chunk is read before the clock starts
-                self.schedule.start(time.monotonic_ns())
+                with self.pause_lock:
+                    start = time.monotonic_ns()
+                    self.schedule.start(start)
+                    if self.paused.is_set():     # (started paused, or paused while waiting)
+                        self.schedule.pause(start)
                 for msg in itertools.chain([first] if first else [], messages):
                     if not self._wait_until(msg.log_time_ns):
                         return
@@ -353,6 +365,13 @@ class ReplayNode(Node):
         values = {'bag': str(self.bag.path), 'published': self.published,
                   'bag_time': (self.bag_time_ns - self.bag.start_ns) / 1e9,
                   'rate': self.settings['rate'], 'topics': ', '.join(self.topics)}
+        for name, pub in self.publishers_by_topic.items():
+            # who listens, as this node's graph lists them, and how many its publisher matched
+            # (a recorder started late shows here before it may be resumed into)
+            nodes = sorted(i.node_name for i in self.get_subscriptions_info_by_topic(
+                pub.topic_name))
+            values[f'{name} subscribers'] = (f'{pub.get_subscription_count()} matched; '
+                                             + ', '.join(nodes))
         status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message, values)
         self.diag_pub.publish(ros_diagnostics.array(self.get_clock().now().to_msg(), [status]))
 
@@ -377,6 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
                         'subscription on a replayed topic has matched (default 5, 0: play at '
                         'once)')
     parser.add_argument('--loop', action='store_true', help='play again when done')
+    parser.add_argument('--start-paused', action='store_true',
+                        help='start paused: play on ~/resume (or the space key)')
     parser.add_argument('--clock', action='store_true', help='publish /clock from bag time')
     parser.add_argument('--topics', nargs='+', default=[], help='play only these topics')
     parser.add_argument('--exclude', nargs='+', default=[], help='never play these topics')
