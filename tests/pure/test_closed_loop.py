@@ -218,8 +218,13 @@ def test_path_velocity_control_slows_the_plan_instead_of_clipping(sphere_robot):
     limit unclipped, the plan's clock runs slower (tau advances less than the node clock), and
     once the momentum is gone the rate recovers to 1 at LAMBDA_RECOVERY per second.
     """
+    from sphere_control.execution import planning_robot
     from sphere_control.feedback import LAMBDA_RECOVERY, SPEED_MARGIN
-    plan = plan_waypoints(PATH, sphere_robot)
+    # made as the closed loop makes its plans, with the feedback's reserve of the limits
+    # (a plan at the full voltage limit would be slowed by the voltages' margin at rate 1)
+    plan = replace(plan_waypoints(PATH, planning_robot(sphere_robot, Feedback(Gains(), 0.01,
+                                                                              3.0))),
+                   robot=sphere_robot)
     dt = 0.01
     tracker = Tracker(plan, 0.0, dt, Gains(position=0.0, integral=0.0, orientation=0.0,
                                            heading=0.0))
@@ -247,6 +252,80 @@ def test_path_velocity_control_slows_the_plan_instead_of_clipping(sphere_robot):
         rates.append(tracker.rate)
     assert rates[-1] == 1.0
     assert np.all(np.diff(rates) <= LAMBDA_RECOVERY * dt + 1e-12)
+
+
+def test_the_largest_rate_within_the_bound():
+    """largest_rate_within: the fastest rate that keeps every component of u within the bound.
+
+    Checked against a fine scan of the rate (u affine in it); where no rate can, the one with the
+    smallest violation; a component no rate changes and within the bound does not count.
+    """
+    from sphere_control.feedback import largest_rate_within
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        u0, u1 = rng.normal(0.0, 30.0, 3), rng.normal(0.0, 30.0, 3)
+        if rng.random() < 0.2:
+            u1[0] = u0[0] = rng.uniform(-20.0, 20.0)        # a component the rate cannot move
+        high, low, bound = rng.uniform(0.5, 1.0), 0.25, 24.0
+        got = largest_rate_within(u0, u1, high, low, bound)
+        scan = np.linspace(low, high, 20001)
+        worst = np.abs(u0[None] + scan[:, None] * ((u1 - u0) / high)[None]).max(axis=1)
+        ok = scan[worst <= bound]
+        assert low <= got <= high
+        if ok.size:
+            assert got >= ok.max() - 1e-9 and got <= ok.max() + (high - low) / 20000
+        else:
+            assert np.abs(u0 + got * (u1 - u0) / high).max() <= worst.min() + 1e-9
+
+
+@pytest.mark.parametrize('share', [0.5, 0.7])
+def test_motors_weaker_than_planned_slow_the_plan_instead_of_clipping_its_voltages(
+        sphere_robot, monkeypatch, share):
+    """The voltages a plan needs beyond the limit slow it down along the path (issue 24).
+
+    A plan made for the config's 24 V run by motors that give ``share`` of its peak voltage,
+    the simulator (full dynamics) driven by the commanded voltages (rotor dynamics, back-EMF)
+    and clipped at that limit. Against the same run with the voltage part of path-velocity
+    control switched off (largest_rate_within kept at the present rate): fewer commands
+    clipped (40 % or fewer; measured 98 against 544, 102 against 306) and the goal reached
+    closer (1.1 against 12.8 mm, 2.9 against 6.9 mm).
+    """
+    from sphere_control import feedback
+    from sphere_control.motor import voltages
+    from sphere_sim.dynamics import Floor, kinematics
+    from sphere_sim.realtime import RealTimeSim, SimSettings
+    plan = plan_waypoints(PATH, sphere_robot)
+    tab = plan.sample(plan.times(0.01))
+    peak = float(np.abs(voltages(sphere_robot, tab.momentum, tab.dmomentum, tab.domega)).max())
+    weak = replace(sphere_robot, voltage_limit=share * peak)
+
+    def run_it():
+        tracker = Tracker(replace(plan, robot=weak), 0.0, 0.01, Gains())
+        sim = RealTimeSim(weak, Floor(), SimSettings(input_mode='voltage',
+                                                     physics_rate_hz=1000.0,
+                                                     command_timeout=0.0))
+        t = 0.0
+        while tracker.ended_at is None or t < tracker.ended_at + 1.0:
+            y = sim.y
+            speed = float(np.linalg.norm(kinematics(weak, y)[0]))
+            m = Measurement(t, y[0:2].copy(), y[2:6] / np.linalg.norm(y[2:6]), y[6:9].copy(),
+                            y[12:15].copy(), measured_motion(speed, np.linalg.norm(y[6:9])))
+            _, u, _ = tracker.command(t, m)
+            assert np.abs(u).max() <= weak.voltage_limit
+            sim.command_voltages(u)
+            sim.advance(0.01)
+            t += 0.01
+            assert t < 3.0 * plan.duration
+        return tracker, float(np.hypot(*(sim.y[0:2] - PATH[-1])))
+    slowed, slowed_error = run_it()
+    monkeypatch.setattr(feedback, 'largest_rate_within', lambda u0, u1, high, low, bound: high)
+    clipped, clipped_error = run_it()
+    print(f"motors at {share:.0%} of the plan's peak voltage: clipped in "
+          f'{slowed.voltage_saturated} against {clipped.voltage_saturated} commands, '
+          f'{slowed_error * 1000:.2f} against {clipped_error * 1000:.2f} mm from the goal')
+    assert slowed.min_rate < 1.0 and slowed.ended_at > clipped.ended_at
+    assert slowed.voltage_saturated <= 0.4 * clipped.voltage_saturated
+    assert slowed_error < 0.5 * clipped_error
 
 
 def test_the_mean_at_rest_is_better_than_one_sample_and_starts_again_on_motion():

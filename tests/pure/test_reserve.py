@@ -5,6 +5,7 @@ independent integrator.
 """
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -82,8 +83,10 @@ def test_on_a_heavy_floor_the_raised_reserve_slows_and_clips_less(sphere_robot):
     """Evidence for the rule: a heavy floor, known, gets the reserve it needs.
 
     2 m with a corner and a required orientation on a floor of 0.03 N m s (three times the
-    scenarios' largest). With the floor known the plan keeps half the limits free: the voltages
-    are clipped in well under half the commands of the fixed 20 % plan, and both goals succeed.
+    scenarios' largest). With the floor known the plan keeps half the limits free: the tracker
+    slows it along the path in well under half the commands it slows the fixed 20 % plan
+    (215 against 588), neither has a voltage or rotor speed clipped (path-velocity control
+    keeps both within their limits), and both goals succeed.
     """
     robot = sphere_robot
     c = 0.03
@@ -95,8 +98,13 @@ def test_on_a_heavy_floor_the_raised_reserve_slows_and_clips_less(sphere_robot):
     fixed, raised = run_scenario(case, robot), run_scenario(case, robot, known_ball=known)
     assert fixed.passed and raised.passed, (fixed.message, raised.message)
     assert any('50 % of the rotor limits free' in line for line in raised.log)
-    assert raised.voltage_saturated < 0.5 * fixed.voltage_saturated, (
-        raised.voltage_saturated, fixed.voltage_saturated)
+
+    def slowed(result):
+        found = re.search(r'slowed down along the path in (\d+) commands', result.message)
+        return int(found.group(1)) if found else 0
+    assert 0 < slowed(raised) < 0.5 * slowed(fixed), (raised.message, fixed.message)
+    assert raised.voltage_saturated == fixed.voltage_saturated == 0
+    assert raised.saturated == fixed.saturated == 0
 
 
 def test_a_floor_beyond_the_rotors_is_said_before_the_plan(sphere_robot):

@@ -21,17 +21,21 @@ LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+#: The simulator's sim time waits for each of the planner's commands (its command period):
+#: what the ball does while a goal executes does not depend on the machine's load (idle
+#: between goals, the planner sends none: the simulator runs free after lockstep_timeout [s]
+#: until the next command).
+LOCKSTEP = ('-p', 'lockstep_period:=0.01', '-p', 'lockstep_timeout:=2.0')
+
+
 def _start(context, executor, processes, goal=((0.0, 0.0), (0.05, 0.0)), lockstep=False):
     """Start a simulator and a planner (closed loop, sim time), a short goal, status reports.
 
-    ``lockstep``: sim time waits for each of the planner's commands (lockstep_period 0.01, its
-    command period), so that what the ball does while a goal executes does not depend on the
-    machine's load (idle between goals, the planner sends none: the simulator runs free after
-    lockstep_timeout until the next command).
+    ``lockstep``: the simulator in :data:`LOCKSTEP`.
     """
     # (the action's mechanics are tested here; the required orientation's accuracy is the
     # scenario benchmark's, docs/benchmarks.md)
-    sim_args = ('-p', 'lockstep_period:=0.01', '-p', 'lockstep_timeout:=2.0') if lockstep else ()
+    sim_args = LOCKSTEP if lockstep else ()
     node, pub, diags, odoms, procs = run_goal(context, executor, processes, np.array(goal),
                                               sim_args=sim_args, planner_heard=not lockstep,
                                               planner_args=('-p',
@@ -206,9 +210,9 @@ def test_the_planner_estimates_a_servo_it_is_not_told_and_publishes_it(context, 
 
     While the goal runs, the planner estimates both from joint states against its commands,
     publishes the estimate on ~/rotor_estimate (with the config's values), puts it on
-    /diagnostics and says in its log that it differs from the config. The delay it sees is
-    the bus's plus the transport between the processes (milliseconds); the time constant is
-    the servo's within a factor of two (the processes' scheduling jitters the samples). The
+    /diagnostics and says in its log that it differs from the config. The simulator runs in
+    lockstep with the commands (:data:`LOCKSTEP`): the estimate is then the servo's and the
+    bus's within 10 % whatever the machine's load. The
     simulated ball's inertia and mass are 5-7 % off the config too: ~/ball_estimate has them
     within 2 % (odometry and joint states paired by their stamps), and the log says so.
     """
@@ -225,7 +229,7 @@ def test_the_planner_estimates_a_servo_it_is_not_told_and_publishes_it(context, 
         sim_args=('-p', 'stream_follow:=servo', '-p', 'servo_time_constant:=0.03',
                   '-p', 'command_delay:=0.01', '-p',
                   f'robot.inertia:=[{", ".join(f"{v:.9g}" for v in inertia)}]',
-                  '-p', f'robot.mass:={mass:.9g}'))
+                  '-p', f'robot.mass:={mass:.9g}', *LOCKSTEP), planner_heard=False)
     estimates, balls = [], []
     node.create_subscription(DiagnosticArray, 'sphere_planner/rotor_estimate',
                              estimates.append, LATCHED)
@@ -234,10 +238,13 @@ def test_the_planner_estimates_a_servo_it_is_not_told_and_publishes_it(context, 
     sim, planner = procs
     assert spin_until(executor, lambda: bool(estimates), timeout=120), planner.interrupt()[1]
     values = {kv.key: float(kv.value) for kv in estimates[-1].status[0].values}
-    # (over ROS the processes' scheduling adds lag and jitter of its own, more so on a loaded
-    # machine: 39 ms was seen for this 30 ms servo; the 10 % test is the pure one)
-    assert 0.015 <= values['time_constant'] <= 0.06, values
-    assert 0.008 <= values['delay'] <= 0.05, values
+    print('rotor estimate over ROS in lockstep:', values)
+    # (in lockstep each command takes effect at the sim time it was computed for, plus the
+    # bus's 10 ms, whatever the load: both within 10 %, 30.0 and 10.0 ms measured with three
+    # CPU hogs on two cores; running free, the processes' scheduling added lag and jitter of
+    # its own: 51 and 2 ms were seen with a busy loop on each core)
+    assert values['time_constant'] == pytest.approx(0.03, rel=0.1), values
+    assert values['delay'] == pytest.approx(0.01, rel=0.1), values
     assert values['stated_time_constant'] == 0.0 and values['stated_delay'] == 0.0
     assert spin_until(executor, lambda: 'rotor_time_constant_estimate' in planner_values(
         diags)[0], timeout=30)

@@ -174,6 +174,7 @@ PLANNER_CHECKS = {
     'feedback.rotor_time_constant': (0.02, _changes_commands),
     'feedback.rotor_delay': (0.02, _changes_commands),
     'feedback.inertia_tolerance': (0.2, _inertia_off_is_quiet),
+    'feedback.reserve': (0.4, lambda n: _plan(n)[0] > _plan(_baseline(n))[0]),
     'orientation_tolerance_deg': (5.0, lambda n: _end(n, angle_error=2.0)[0] == 'succeeded'),
     'settle_time': (7.0, lambda n: _end(n, xy_error=0.01, after=5.0)[0] == 'executing'),
     # (held still 3 mm off: within 5 mm it succeeds, within 2 mm a correction is planned)

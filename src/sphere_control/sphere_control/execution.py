@@ -411,7 +411,7 @@ class Execution:
         if tracker.slowed:
             text += (f'; slowed down along the path in {tracker.slowed} commands (to '
                      f'{tracker.min_rate:.2f} of the plan speed) to stay within the rotor '
-                     'speed limit')
+                     'speed and voltage limits')
         if tracker.saturated:
             text += f'; rotor speeds saturated in {tracker.saturated} commands'
         if tracker.voltage_saturated:

@@ -23,8 +23,13 @@ the floor and pushes change it). So, each command period,
   path instead of leaving it: each period lambda is the largest value in [LAMBDA_MIN, 1] for
   which every rotor speed stays within SPEED_MARGIN of the limit (omega is affine in lambda to
   first order; the final command is computed again at that lambda), and it recovers at
-  LAMBDA_RECOVERY per second. Only what is still out of bounds at LAMBDA_MIN is clipped and
-  counted as saturated; the integral term does not wind up meanwhile.
+  LAMBDA_RECOVERY per second. The voltages likewise: when the motor law asks more than
+  VOLTAGE_MARGIN of the voltage limit (motors weaker than the plan assumed, a model error, a
+  correction), lambda is the largest in [LAMBDA_MIN, 1] that keeps every voltage within it
+  (u is affine in lambda through omega and omega'; :func:`largest_rate_within`), or the one
+  that exceeds it least when none can (lambda cannot drop by much in one period without a
+  step of omega that itself costs voltage). Only what is still out of bounds then is clipped
+  and counted as saturated; the integral term does not wind up meanwhile.
 
 The orientation is the non-holonomic part: tilts cannot be corrected while the contact point is
 held on the plan. When the plan requires a final orientation, the tracker hands back to the
@@ -65,6 +70,45 @@ LAMBDA_MIN = 0.25
 LAMBDA_RECOVERY = 1.0
 #: Fraction of the rotor speed limit path-velocity control keeps the commands within.
 SPEED_MARGIN = 0.98
+#: Fraction of the voltage limit path-velocity control keeps the voltages within.
+VOLTAGE_MARGIN = 0.98
+
+
+def largest_rate_within(u0: Vec, u1: Vec, high: float, low: float, bound: float) -> float:
+    """Return the largest rate in [low, high] whose values u(rate) stay within +-bound.
+
+    u is taken affine in the rate, u(rate) = u0 + rate (u1 - u0) / high (``u0`` at rate 0,
+    ``u1`` at ``high``). When no rate in [low, high] keeps every component within the bound,
+    the rate there with the smallest largest |u| (the violation the limits leave, clipped
+    by the caller).
+    """
+    u0 = np.asarray(u0, dtype=float)
+    slope = (np.asarray(u1, dtype=float) - u0) / high
+    lo, hi = low, high
+    for a, b in zip(u0, slope):
+        if b == 0.0:
+            if abs(a) > bound:
+                lo, hi = high, low          # (no rate helps this component)
+            continue
+        ends = sorted(((-bound - a) / b, (bound - a) / b))
+        lo, hi = max(lo, ends[0]), min(hi, ends[1])
+    if lo <= hi:
+        return float(hi)
+    # max_k |u_k| is convex and piecewise linear in the rate: its least is at an end of
+    # [low, high] or where two of the lines +-u_k cross; of equal ones the faster
+    candidates = [low, high]
+    for j in range(u0.size):
+        for k in range(j, u0.size):
+            for sign in (1.0, -1.0):
+                db = slope[j] - sign * slope[k]
+                if db != 0.0:
+                    r = (sign * u0[k] - u0[j]) / db
+                    if low <= r <= high:
+                        candidates.append(float(r))
+
+    def worst(rate: float) -> float:
+        return float(np.abs(u0 + rate * slope).max())
+    return float(min(candidates, key=lambda r: (round(worst(r), 12), -r)))
 
 
 def measured_motion(speed: float, rate: float, speed_sigma: float = 0.0,
@@ -372,6 +416,17 @@ class Tracker:
         k = rq_mid.T @ momentum - a @ (rq_mid.T @ om_d)
         return robot.rotor_speeds(k)
 
+    def _voltages(self, w: Vec, domega: Vec, rate: float) -> Vec:
+        """Voltages for the rotor speeds ``w`` sent now (the plan's motor law).
+
+        omega' from the change since the last command, Omega' the plan's ``domega`` at the
+        plan's clock rate ``rate`` (it goes as rate^2).
+        """
+        robot = self.robot
+        dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
+        return voltages(robot, robot.momentum(w)[None], robot.momentum(dw)[None],
+                        (domega * rate ** 2)[None], self.plan.motor_law)[0]
+
     def _advance(self, now: float) -> float:
         """Advance the plan's clock to ``now`` with the last rate; return the elapsed time."""
         end = self.plan.duration
@@ -516,6 +571,21 @@ class Tracker:
                 best = min(best, max(edge, 0.0))
             rate = float(np.clip(best, LAMBDA_MIN, rate))
             w = self._rotor_speeds(om_fb + rate * om_ref, momentum, q_now)
+        # the plan's motor law (sphere_control.motor), with omega' from the change of the
+        # command and Omega' the plan's (smooth; the measured one is noisy), scaled to the rate
+        u = self._voltages(w, tab.domega[row], rate)
+        volt_bound = VOLTAGE_MARGIN * robot.voltage_limit
+        if np.abs(u).max() > volt_bound and self.ticks and self.tau < self.plan.duration:
+            # the same for the voltages: slower along the path rather than clipped (u affine in
+            # lambda to first order, through omega and omega'; the Omega' term goes as
+            # lambda^2 and is small beside them)
+            w0 = self._rotor_speeds(om_fb, momentum, q_now)
+            slower = largest_rate_within(self._voltages(w0, tab.domega[row], 0.0), u, rate,
+                                         min(LAMBDA_MIN, rate), volt_bound)
+            if slower < rate:
+                rate = slower
+                w = self._rotor_speeds(om_fb + rate * om_ref, momentum, q_now)
+                u = self._voltages(w, tab.domega[row], rate)
         self.rate = rate
         if rate < 1.0:
             self.slowed += 1
@@ -524,14 +594,9 @@ class Tracker:
         if saturated:
             w = np.clip(w, -limit, limit)
             self.saturated += 1
+            u = self._voltages(w, tab.domega[row], rate)
         if not (limited or saturated or rate < 1.0):
             self.integral += err * self.dt       # no wind-up while a limit is reached
-        # the plan's motor law (sphere_control.motor), with omega' from the change of the
-        # command and Omega' the plan's (smooth; the measured one is noisy), scaled to the rate
-        dw = (w - self.last_w) / self.dt if self.ticks else np.zeros(3)
-        dom = tab.domega[row] * rate ** 2
-        u = voltages(robot, robot.momentum(w)[None], robot.momentum(dw)[None], dom[None],
-                     self.plan.motor_law)[0]
         if np.abs(u).max() > robot.voltage_limit:
             u = np.clip(u, -robot.voltage_limit, robot.voltage_limit)
             self.voltage_saturated += 1

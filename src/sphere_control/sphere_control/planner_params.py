@@ -85,6 +85,10 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               "config's values) the ball's inertia and m R^2 estimated from odometry and joint "
               'states (~/ball_estimate) may differ from robot.inertia and robot.mass before '
               "the log says so; the plans keep the config's [-]", low=0.0, high=1.0),
+    ParamSpec('feedback.reserve', 0.2, 'closed loop: share of the rotor speed and voltage '
+              'limits a plan leaves to the feedback, at least (a precise ball estimate and the '
+              'floor may raise it for a goal, up to 0.5: sphere_control.reserve) [-]',
+              low=0.0, high=0.9),
     ParamSpec('orientation_tolerance_deg', 0.5, 'closed loop, required final orientation: '
               'largest final orientation error; beyond it up to five corrections (a '
               'reorientation maneuver from the pose averaged at rest) follow [deg]',
@@ -113,7 +117,8 @@ def feedback_from(values: Mapping[str, Any]):
                     float(values['settle_time']), float(values['goal_tolerance']),
                     orientation_tolerance=float(np.radians(
                         values.get('orientation_tolerance_deg', 0.5))),
-                    inertia_tolerance=float(values.get('feedback.inertia_tolerance', 0.03)))
+                    inertia_tolerance=float(values.get('feedback.inertia_tolerance', 0.03)),
+                    reserve=float(values.get('feedback.reserve', 0.2)))
 
 
 def options_from(values: Mapping[str, Any]) -> PlanOptions:

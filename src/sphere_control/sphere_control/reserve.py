@@ -29,9 +29,11 @@ that is wrong low must not take away headroom).
 Measured (pure harness, the product's goal executor against the simulator): on the 40 generated
 scenarios of seed 2024 (floors up to 0.01 N m s) it raised the reserve in 14 and changed
 nothing that counts (40 of 40 passed either way, no rotor speed clipped, voltages clipped in
-195 commands against 191); on a 2 m path with a corner and a required orientation on a floor
-of 0.03 N m s (50 %) the plan was slowed in 91 commands instead of 414 and the voltages
-clipped in 49 instead of 144, for 11.2 s instead of 9.8 s (tests/pure/test_reserve.py). A floor
+195 commands against 191, before the tracker slowed for the voltages too); on a 2 m path
+with a corner and a required orientation on a floor of 0.03 N m s (50 %) the plan is slowed
+along its path in 215 commands instead of 588, nothing clipped in either (path-velocity
+control keeps the rotor speeds and the voltages within their limits), for 11.4 s instead of
+10.4 s (tests/pure/test_reserve.py). A floor
 that takes more momentum over the path than the rotors hold (c_roll L / R above the capacity)
 cannot be driven through by any reserve: the planner warns.
 """
