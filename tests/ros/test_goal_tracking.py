@@ -248,6 +248,7 @@ def test_the_planner_estimates_a_servo_it_is_not_told_and_publishes_it(context, 
     assert values['stated_time_constant'] == 0.0 and values['stated_delay'] == 0.0
     assert spin_until(executor, lambda: 'rotor_time_constant_estimate' in planner_values(
         diags)[0], timeout=30)
+    assert float(planner_values(diags)[0]['rotor_delay_sigma']) >= 0.0
     assert spin_until(executor, lambda: bool(balls), timeout=60), planner.interrupt()[1]
     ball = {kv.key: kv.value for kv in balls[-1].status[0].values}
     got = np.array([float(ball[f'inertia_{k}']) for k in (1, 2, 3)])

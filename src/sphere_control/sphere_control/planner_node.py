@@ -417,7 +417,10 @@ class PlannerNode(Node):
                                                         [status]))
 
     def publish_ball_estimate(self) -> None:
-        """~/ball_estimate: the ball's inertia, m R^2, floor and momentum in use, with sigmas."""
+        """~/ball_estimate: the ball's latest inertia, m R^2, floor and momentum, with sigmas.
+
+        (The plans keep the config's inertia; the floor raises their reserve.)
+        """
         est = self.goals.ball_estimate
         if est is None:
             return
@@ -597,11 +600,15 @@ class PlannerNode(Node):
         est = goals.rotor_estimate
         if est is not None:
             values['rotor_time_constant_estimate'] = est.time_constant
+            values['rotor_time_constant_sigma'] = est.time_constant_sigma
             values['rotor_delay_estimate'] = est.delay
+            values['rotor_delay_sigma'] = est.delay_sigma
         ball = goals.ball_estimate
         if ball is not None:
             values['inertia_estimate'] = ', '.join(f'{v:.5g}' for v in ball.inertia)
+            values['inertia_sigma'] = ', '.join(f'{v:.2g}' for v in ball.inertia_sigma)
             values['m_r2_estimate'] = ball.d
+            values['m_r2_sigma'] = ball.d_sigma
         if self.clock_note:
             values['time_base'] = self.clock_note
         if record is not None and record.notes:
