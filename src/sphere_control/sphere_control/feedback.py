@@ -557,6 +557,7 @@ class Tracker:
         limit = robot.rotor_speed_limit
         rate = min(1.0, self.rate + LAMBDA_RECOVERY * elapsed)
         w = self._rotor_speeds(om_fb + rate * om_ref, momentum, q_now)
+        w0 = None       # the rotor speeds at lambda = 0 (the feedback's part), when needed
         bound = SPEED_MARGIN * limit
         if np.abs(w).max() > bound and self.tau < self.plan.duration:
             # path-velocity control: omega(lambda) ~ w0 + lambda (w - w0); the largest lambda
@@ -579,7 +580,8 @@ class Tracker:
             # the same for the voltages: slower along the path rather than clipped (u affine in
             # lambda to first order, through omega and omega'; the Omega' term goes as
             # lambda^2 and is small beside them)
-            w0 = self._rotor_speeds(om_fb, momentum, q_now)
+            if w0 is None:
+                w0 = self._rotor_speeds(om_fb, momentum, q_now)
             slower = largest_rate_within(self._voltages(w0, tab.domega[row], 0.0), u, rate,
                                          min(LAMBDA_MIN, rate), volt_bound)
             if slower < rate:
