@@ -345,6 +345,27 @@ def test_subscriptions_come_from_the_sdk_server_listener():
             channel.close()
 
 
+def test_a_topic_that_comes_back_counts_once_whatever_order_the_server_reports():
+    """The listener keeps channels, not topics: the old channel's late unsubscribe is its own.
+
+    (Seen on CI: the bridge's count stayed one short after the test client subscribed to a
+    re-advertised /odom before the server reported the old /odom channel's unsubscribe.)
+    """
+    from types import SimpleNamespace as NS
+    from sphere_viz.client_health import SubscriptionListener
+    listener = SubscriptionListener()
+    client = NS(id=7)
+    old, new, other = NS(id=1, topic='/odom'), NS(id=2, topic='/odom'), NS(id=3, topic='/tf')
+    listener.on_subscribe(client, old)
+    listener.on_subscribe(client, other)
+    listener.on_subscribe(client, new)      # the client follows the re-advertised topic ...
+    listener.on_unsubscribe(client, old)    # ... before the server drops the old channel
+    assert listener.snapshot() == {'clients_subscribed': 1, 'subscriptions': 2}
+    listener.on_unsubscribe(client, new)
+    listener.on_unsubscribe(client, other)
+    assert listener.snapshot() == {'clients_subscribed': 0, 'subscriptions': 0}
+
+
 def test_the_test_client_follows_a_topic_that_goes_and_comes_back():
     """As a viewer does: a subscribed topic unadvertised and advertised again is read again.
 
@@ -353,8 +374,10 @@ def test_the_test_client_follows_a_topic_that_goes_and_comes_back():
     """
     import foxglove
     from sphere_harness.foxglove_client import FoxgloveClient
+    from sphere_viz.client_health import SubscriptionListener
+    listener = SubscriptionListener()
     context = foxglove.Context()
-    server = foxglove.start_server(port=0, context=context)
+    server = foxglove.start_server(port=0, context=context, server_listener=listener)
     first = foxglove.Channel('/odom', context=context, message_encoding='json')
     try:
         client = FoxgloveClient(server.port)
@@ -370,6 +393,8 @@ def test_the_test_client_follows_a_topic_that_goes_and_comes_back():
             assert client.wait(lambda: (second.log(b'{"n": 2}'), client.json_messages(
                 '/odom')[-1]['n'] == 2)[1], 30)
             assert client.channels['/odom']['id'] != old_id
+            assert client.wait(lambda: listener.snapshot()['subscriptions'] == 1, 30), \
+                listener.snapshot()
             assert not [s for s in client.statuses if s.get('level', 0) >= 2], client.statuses
         finally:
             second.close()

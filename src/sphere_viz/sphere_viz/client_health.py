@@ -80,25 +80,27 @@ class ClientHealth(logging.Handler):
 class SubscriptionListener(foxglove.ServerListener):
     """The server's listener: which channels each client is subscribed to, by client id.
 
+    Kept by channel id, not topic: a topic that goes and comes back is a new channel, and the
+    server may report the old channel's unsubscribe after the client subscribed to the new one.
     ``subscribed`` (optional) is told each topic a client subscribes to, on the server's thread
     (it must not wait for anything the threads logging to the server hold).
     """
 
     def __init__(self, subscribed: Callable[[str], None] | None = None) -> None:
         self.guard = threading.Lock()
-        self.by_client: dict[int, set[str]] = {}
+        self.by_client: dict[int, set[int]] = {}
         self.subscribed = subscribed
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
         with self.guard:
-            self.by_client.setdefault(client.id, set()).add(channel.topic)
+            self.by_client.setdefault(client.id, set()).add(channel.id)
         if self.subscribed is not None:
             self.subscribed(channel.topic)
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:
         with self.guard:
             topics = self.by_client.get(client.id, set())
-            topics.discard(channel.topic)
+            topics.discard(channel.id)
             if not topics:
                 self.by_client.pop(client.id, None)
 
