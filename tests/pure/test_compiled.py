@@ -212,3 +212,22 @@ def test_servo_is_a_mode_of_the_one_stepping_loop(sphere_robot):
     assert np.abs(ends[True][1][:9] - ref.y[-1][:9]).max() < 1e-8
     assert np.abs(ends[True][1][12:15] - ref.y[-1][12:15]).max() < 1e-6
     assert np.linalg.norm(ends[True][1][12:15]) > 0.9 * np.linalg.norm(setpoint)
+
+
+def test_a_held_command_is_the_constant_table_and_a_non_finite_one_is_refused(sphere_robot):
+    """HermiteSpeeds.held (one per streamed command) equals the two-sample constant table."""
+    from sphere_sim.realtime import RealTimeSim, SimSettings
+    w = np.array([40.0, -25.0, 10.0])
+    held = HermiteSpeeds.held(w)
+    table = HermiteSpeeds([0.0, 1.0], [w, w], [np.zeros(3), np.zeros(3)])
+    for name in ('knots', 'values', 'slopes', 't_start', 't_end'):
+        np.testing.assert_array_equal(getattr(held, name), getattr(table, name))
+    for t in (0.0, 0.3, 1.0, 2.0):
+        np.testing.assert_array_equal(held(t)[0], table(t)[0])
+        np.testing.assert_array_equal(held(t)[1], table(t)[1])
+    with pytest.raises(SimulationError, match='NaN or infinite'):
+        HermiteSpeeds.held([1.0, np.nan, 0.0])
+    sim = RealTimeSim(sphere_robot, Floor(), SimSettings(stream_follow='servo'))
+    sim.command_speeds(np.array([np.inf, 0.0, 0.0]))
+    with pytest.raises(SimulationError, match='NaN or infinite'):
+        sim.advance(0.01)

@@ -154,3 +154,24 @@ def test_a_ball_that_hardly_turns_gives_no_inertia_estimate(sphere_robot):
     with pytest.raises(NotIdentifiable, match='angular velocity ranged'):
         estimate_ball_inertia(np.arange(n) * 0.02, np.tile([1.0, 0, 0, 0], (n, 1)),
                               np.full((n, 3), 0.01), np.zeros((n, 3)), sphere_robot)
+
+
+def test_the_compiled_grid_sums_are_the_predictions_sums():
+    """_rss_by_tau (compiled, all time constants at once) against _predict one by one."""
+    from sphere_control.estimation import _pieces, _predict, _rss_by_tau
+    rng = np.random.default_rng(5)
+    cmd_t = np.arange(0.0, 2.0, 0.01)
+    cmd_u = np.cumsum(rng.normal(0.0, 3.0, (cmd_t.size, 3)), axis=0)
+    t = np.sort(rng.uniform(0.2, 2.0, 90))
+    w = rng.normal(0.0, 10.0, (t.size, 3))
+    taus = np.array([1e-4, 0.003, 0.02, 0.1, 0.3])
+    for delay in (0.0, 0.013, 0.05):
+        pieces = _pieces(cmd_t, cmd_u, t, delay)
+        want = [float(np.sum((_predict(pieces, w, t, tau) - w[1:]) ** 2)) for tau in taus]
+        np.testing.assert_allclose(_rss_by_tau(pieces, w, t, taus), want, rtol=1e-12)
+    # two samples with one stamp: an interval without a piece, the loop's answer
+    t2 = np.insert(t, 10, t[10])
+    w2 = np.insert(w, 10, w[10], axis=0)
+    pieces = _pieces(cmd_t, cmd_u, t2, 0.01)
+    want = [float(np.sum((_predict(pieces, w2, t2, tau) - w2[1:]) ** 2)) for tau in taus]
+    np.testing.assert_allclose(_rss_by_tau(pieces, w2, t2, taus), want, rtol=1e-12)

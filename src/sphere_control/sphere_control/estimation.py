@@ -52,6 +52,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
+from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
@@ -123,9 +124,56 @@ def _predict(pieces, w: Vec, t: Vec, tau: float) -> Vec:
     k, dur, rest, u = pieces
     tau = max(tau, TAU_FLOOR)
     gain = np.exp(-rest / tau) - np.exp(-(rest + dur) / tau)
-    drive = np.zeros((len(t) - 1, w.shape[1]))
-    np.add.at(drive, k, gain[:, None] * u)
+    # (the pieces' sum per interval; bincount adds in order, as np.add.at, at a fraction of
+    # its cost)
+    weighted = gain[:, None] * u
+    drive = np.column_stack([np.bincount(k, weights=weighted[:, c], minlength=len(t) - 1)
+                             for c in range(w.shape[1])])
     return np.exp(-np.diff(t) / tau)[:, None] * w[:-1] + drive
+
+
+def _rss_by_tau(pieces, w: Vec, t: Vec, taus: Vec) -> Vec:
+    """Return the residual sum of squares of :func:`_predict` for each of ``taus``.
+
+    All at once, compiled (:func:`_rss_kernel`): the pieces are in time order, so each
+    interval's sum is one stretch of them; an interval without a piece (two samples with one
+    stamp) falls back to one prediction per time constant.
+    """
+    k, dur, rest, u = pieces
+    n = len(t) - 1
+    starts = np.searchsorted(k, np.arange(n + 1))
+    if np.any(np.diff(starts) < 1) or not np.all(np.isfinite(u)):
+        return np.array([float(np.sum((_predict(pieces, w, t, tau) - w[1:]) ** 2))
+                         for tau in taus])
+    taus = np.maximum(np.asarray(taus, dtype=float), TAU_FLOOR)
+    return _rss_kernel(starts, np.ascontiguousarray(dur), np.ascontiguousarray(rest),
+                       np.ascontiguousarray(u), np.ascontiguousarray(w), np.diff(t), taus)
+
+
+@njit(cache=True)
+def _rss_kernel(starts: Vec, dur: Vec, rest: Vec, u: Vec, w: Vec, dt: Vec, taus: Vec) -> Vec:
+    """For each tau: sum over intervals and rotors of (e^-dt/tau w_k + drive - w_k+1)^2.
+
+    drive = sum of the interval's pieces (e^-rest/tau - e^-(rest+dur)/tau) u, as _predict.
+    """
+    out = np.zeros(taus.size)
+    m = w.shape[1]
+    drive = np.zeros(m)
+    for j in range(taus.size):
+        tau = taus[j]
+        total = 0.0
+        for i in range(dt.size):
+            drive[:] = 0.0
+            for p in range(starts[i], starts[i + 1]):
+                gain = math.exp(-rest[p] / tau) - math.exp(-(rest[p] + dur[p]) / tau)
+                for c in range(m):
+                    drive[c] += gain * u[p, c]
+            decay = math.exp(-dt[i] / tau)
+            for c in range(m):
+                r = decay * w[i, c] + drive[c] - w[i + 1, c]
+                total += r * r
+        out[j] = total
+    return out
 
 
 def estimate_rotor_response(cmd_t: Vec, cmd_u: Vec, meas_t: Vec, meas_w: Vec) -> RotorResponse:
@@ -153,8 +201,7 @@ def estimate_rotor_response(cmd_t: Vec, cmd_u: Vec, meas_t: Vec, meas_w: Vec) ->
     delays = np.arange(0.0, DELAY_MAX + 1e-12, DELAY_STEP)
     taus = np.concatenate([[TAU_FLOOR], np.geomspace(0.002, TAU_MAX, 30)])
     # (the pieces depend on the delay only: split once per delay of the grid)
-    rss = np.array([[float(np.sum((_predict(pieces, w, t, tau) - w[1:]) ** 2)) for tau in taus]
-                    for pieces in (_pieces(cmd_t, cmd_u, t, d) for d in delays)])
+    rss = np.array([_rss_by_tau(_pieces(cmd_t, cmd_u, t, d), w, t, taus) for d in delays])
     i, j = np.unravel_index(np.argmin(rss), rss.shape)
     best = (rss[i, j], taus[j], delays[i])
     fit = least_squares(lambda p: residuals(p[0], p[1]), x0=[best[1], best[2]],

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,6 +51,7 @@ from sphere_common.rotations import quat_to_matrix, quat_to_rotvec, rotvec_to_qu
 from sphere_control.control_law import contact_matrix
 from sphere_control.maneuver import Plan
 from sphere_control.motor import held_voltages, voltages
+from sphere_control.reference import DenseReference
 
 Vec = NDArray[np.float64]
 
@@ -122,6 +124,40 @@ def measured_motion(speed: float, rate: float, speed_sigma: float = 0.0,
     """
     motion = float(speed) + float(rate)
     return max(0.0, motion - REST_NOISE_SIGMAS * math.sqrt(3.0) * (speed_sigma + rate_sigma))
+
+
+def _std(covariance) -> list[float]:
+    """Return the six standard deviations of a 6x6 row-major covariance (zeros if unusable)."""
+    cov = [float(c) for c in covariance]
+    if len(cov) == 36 and all(map(math.isfinite, cov)):
+        return [math.sqrt(max(cov[7 * k], 0.0)) for k in range(6)]
+    return [0.0] * 6
+
+
+def measurement_from_odometry(stamp: float, p: Sequence[float], q_wxyz: Sequence[float],
+                              v: Sequence[float], w: Sequence[float], pose_covariance,
+                              twist_covariance, received: float, now: float) -> Measurement:
+    """Return the planner's view of one odometry reading (the fields of nav_msgs/Odometry).
+
+    One conversion for planning and the closed loop, for the node
+    (:mod:`sphere_control.ros_conversions`) and the pure harness alike: contact point,
+    orientation, Omega in body axes (twist.angular), the motion that decides rest (|v| +
+    |omega| less what the twist covariance explains, :func:`measured_motion`), its stamp
+    (``now`` when it has none), its arrival time on the steady clock, and the position and angle
+    standard deviations of the pose covariance (the averaging at rest needs them).
+    """
+    twist_sigma = _std(twist_covariance)
+    motion = measured_motion(math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2),
+                             math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2),
+                             max(twist_sigma[:3]), max(twist_sigma[3:]))
+    sigma = _std(pose_covariance)
+    qw, qx, qy, qz = (float(c) for c in q_wxyz)
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    # (a zero or non-finite quaternion stays non-finite: the closed loop then aborts)
+    q = np.array([qw, qx, qy, qz]) / norm if norm > 0 else np.full(4, np.nan)
+    return Measurement(stamp if stamp > 0 else now, np.array([p[0], p[1]], dtype=float), q,
+                       np.array(w, dtype=float), None, motion, max(sigma[:2]), max(sigma[3:]),
+                       received)
 
 
 def at_rest(motion: float) -> bool:
@@ -327,6 +363,8 @@ class Tracker:
 
     def __init__(self, plan: Plan, t0: float, dt: float, gains: Gains = Gains()) -> None:
         self.plan, self.t0, self.dt, self.gains = plan, t0, dt, gains
+        #: the plan as read each command: exact on a fine grid, splines between
+        self.dense = DenseReference(plan)
         self.robot = plan.robot
         self.integral = np.zeros(2)
         self.last_w = np.zeros(3)
@@ -382,8 +420,9 @@ class Tracker:
         if s.min() >= self.plan.duration:
             if self._end is None:
                 self._end = self.plan.sample(np.array([self.plan.duration]))
+                self.dense.release()        # (a held goal keeps no grid)
             return self._end
-        return self.plan.sample(s)
+        return self.dense.sample(s)
 
     def _orientation_spin(self, ref_q: Vec, rq: Vec) -> float:
         """Return the spin rate [rad/s] that steers the predicted final orientation to the plan's.
@@ -447,6 +486,8 @@ class Tracker:
         """Hold the ball still (True) or go back to the feedback on its pose (False)."""
         if on != self.still:
             self.still, self._m_still = on, None
+        if on:
+            self.dense.release()        # (a ball held still reads no plan)
 
     def repeats(self, m: Measurement) -> bool:
         """Say whether the ball is held still and ``m`` is the odometry its command came from.

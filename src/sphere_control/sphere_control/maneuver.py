@@ -202,6 +202,23 @@ class Plan:
             om[sel], dom[sel], k[sel], dk[sel] = st.omega, st.domega, st.momentum, st.dmomentum
             speed[sel] = st.speed
             names[sel] = phase.kind
+        return self._table(t, names, pos, quat, om, dom, k, dk, speed)
+
+    def sample_phase(self, j: int, local: ArrayLike) -> PlanTable:
+        """Evaluate phase ``j`` alone at its local times (in [0, its duration], not clipped).
+
+        At a phase's end this is that phase's own state, where :meth:`sample` takes the next
+        phase's start (equal in position and orientation: the phases join at rest).
+        """
+        local = np.atleast_1d(np.asarray(local, dtype=float))
+        phase = self.phases[j]
+        st = phase.state(self.robot, local)
+        names = np.full(local.size, phase.kind, dtype='<U10')
+        return self._table(local + self.starts[j], names, st.position,
+                           matrix_to_quat(st.rotation), st.omega, st.domega, st.momentum,
+                           st.dmomentum, st.speed)
+
+    def _table(self, t, names, pos, quat, om, dom, k, dk, speed) -> PlanTable:
         w = self.robot.rotor_speeds(k)
         a, b = voltage_terms(self.robot, k, dk, dom, self.motor_law)
         return PlanTable(t, names, pos, quat, om, k, dk, w, a + b, dom, speed)

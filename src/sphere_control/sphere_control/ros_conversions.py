@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import struct
 from typing import Sequence
 
@@ -17,7 +16,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from sphere_common.errors import PlanningError
 from sphere_common.rotations import angle_between, quat_to_matrix
-from sphere_control.feedback import measured_motion, Measurement
+from sphere_control.feedback import Measurement, measurement_from_odometry
 from sphere_control.goal_executor import GoalPath, GoalRecord
 from sphere_control.maneuver import PlanTable
 
@@ -132,46 +131,13 @@ def goal_from_cdr(data: bytes) -> GoalPath:
     return GoalPath(frame, pts, quat, stamp)
 
 
-def _std(covariance) -> list[float]:
-    """Return the six standard deviations of a 6x6 row-major covariance (zeros if unusable)."""
-    cov = [float(c) for c in covariance]
-    if len(cov) == 36 and all(map(math.isfinite, cov)):
-        return [math.sqrt(max(cov[7 * k], 0.0)) for k in range(6)]
-    return [0.0] * 6
-
-
-def _measurement(stamp: float, p: Sequence[float], q_wxyz: Sequence[float],
-                 v: Sequence[float], w: Sequence[float], pose_covariance, twist_covariance,
-                 received: float, now: float) -> Measurement:
-    """Return the planner's view of one odometry reading (the fields of nav_msgs/Odometry).
-
-    One conversion for planning and the closed loop: contact point, orientation, Omega in body
-    axes (twist.angular), the motion that decides rest (|v| + |omega| less what the twist
-    covariance explains, :func:`sphere_control.feedback.measured_motion`), its stamp (``now``
-    when it has none), its arrival time on the steady clock, and the position and angle
-    standard deviations of the pose covariance (the averaging at rest needs them).
-    """
-    twist_sigma = _std(twist_covariance)
-    motion = measured_motion(math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2),
-                             math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2),
-                             max(twist_sigma[:3]), max(twist_sigma[3:]))
-    sigma = _std(pose_covariance)
-    qw, qx, qy, qz = (float(c) for c in q_wxyz)
-    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    # (a zero or non-finite quaternion stays non-finite: the closed loop then aborts)
-    q = np.array([qw, qx, qy, qz]) / norm if norm > 0 else np.full(4, np.nan)
-    return Measurement(stamp if stamp > 0 else now, np.array([p[0], p[1]], dtype=float), q,
-                       np.array(w, dtype=float), None, motion, max(sigma[:2]), max(sigma[3:]),
-                       received)
-
-
 def odometry_from_msg(msg: Odometry, received: float, now: float) -> Measurement:
-    """Return the planner's view of one odometry message (:func:`_measurement`)."""
+    """Return the planner's view of one odometry message (:func:`measurement_from_odometry`)."""
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    return _measurement(seconds_from_stamp(msg.header.stamp), (p.x, p.y, p.z),
-                        (o.w, o.x, o.y, o.z), (v.x, v.y, v.z), (w.x, w.y, w.z),
-                        msg.pose.covariance, msg.twist.covariance, received, now)
+    return measurement_from_odometry(seconds_from_stamp(msg.header.stamp), (p.x, p.y, p.z),
+                                     (o.w, o.x, o.y, o.z), (v.x, v.y, v.z), (w.x, w.y, w.z),
+                                     msg.pose.covariance, msg.twist.covariance, received, now)
 
 
 def odometry_from_cdr(data: bytes, received: float, now: float) -> tuple[Measurement, float]:
@@ -198,8 +164,9 @@ def odometry_from_cdr(data: bytes, received: float, now: float) -> tuple[Measure
     except struct.error as exc:
         raise PlanningError(f'odom: truncated message ({exc})') from exc
     stamp = sec + nsec * 1e-9
-    return _measurement(stamp, values[0:3], values[6:7] + values[3:6], values[43:46],
-                        values[46:49], values[7:43], values[49:85], received, now), stamp
+    return measurement_from_odometry(stamp, values[0:3], values[6:7] + values[3:6],
+                                     values[43:46], values[46:49], values[7:43],
+                                     values[49:85], received, now), stamp
 
 
 def rotor_speeds_from_msg(msg, joints: Sequence[str]) -> Vec | None:

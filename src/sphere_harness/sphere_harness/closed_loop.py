@@ -2,8 +2,9 @@
 
 The simulator (sphere_sim.realtime, RK4 at 1 kHz, ideal speed streaming) is the judge; the
 planner's robot is config/sphere.yaml. Every command period (100 Hz) the planner node's own goal
-executor (:class:`sphere_control.goal_executor.GoalExecutor`) reads a measurement of the
-simulated state (with odometry noise when asked) and streams rotor speeds: open loop the plan's,
+executor (:class:`sphere_control.goal_executor.GoalExecutor`) reads the odometry and joint states
+the simulator node would have published (100 Hz, with odometry noise when asked:
+:class:`sphere_harness.sensing.NodeSensors`) and streams rotor speeds: open loop the plan's,
 closed loop the tracker's (planned with 20 % of the limits in reserve), with its corrective
 loops. The run lasts ``settle`` seconds past the goal's end (closed loop: the ball is held),
 then the final state is read.
@@ -16,7 +17,8 @@ Scenarios (issue 7):
    coefficient of about 0.006 at 0.2 m/s for this 3 kg, 0.15 m ball on a hard floor) and spin
    resistance 0.002 N m s;
 4. ``push``: a push mid-path whose impulse would change the centre speed by 20 %;
-5. ``noise``: odometry noise 2 mm, 0.5 degree, 0.01 rad/s (rotor encoders 0.1 rad/s), seed 7,
+5. ``noise``: odometry noise 2 mm, 0.5 degree, 0.01 rad/s (the rotor encoders noiseless, as the
+   simulator node publishes them), seed 7,
    together with 2-4.
 
 The path: an S through four waypoints (1.2 m across, 1.58 m long, three rolls with spins at
@@ -31,23 +33,27 @@ import numpy as np
 
 from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat
-from sphere_common.rotations import angle_between, quat_multiply, rotvec_to_quat
+from sphere_common.rotations import angle_between
 from sphere_control.correction import ORIENTATION_TOLERANCE
 from sphere_control.execution import Feedback
-from sphere_control.feedback import Gains, measured_motion, Measurement
+from sphere_control.feedback import Gains
 from sphere_control.goal_executor import GoalExecutor, GoalPath, GoalSettings, PlanStarted
 from sphere_control.planning import plan_waypoints, PlanOptions
 from sphere_harness.robots import CONFIG, load_robot
+from sphere_harness.sensing import NodeSensors
 from sphere_harness.workers import FakeWorker
 from sphere_log.series import cross_track
-from sphere_sim.dynamics import Floor, kinematics
+from sphere_sim.dynamics import Floor
 from sphere_sim.realtime import RealTimeSim, SimSettings
 from sphere_sim.sim_params import SIM_TABLE
 
 SCENARIOS = ('ideal', 'model', 'resistance', 'push', 'noise')
 #: A 1.2 m path: an S through four waypoints, smooth.
 PATH = np.array([[0.0, 0.0], [0.4, 0.25], [0.8, -0.25], [1.2, 0.0]])
-NOISE = {'position': 0.002, 'angle': np.radians(0.5), 'twist': 0.01, 'rotor': 0.1}
+NOISE = {'position': 0.002, 'angle': np.radians(0.5), 'twist': 0.01}
+#: Odometry and joint-states rate [Hz]: the simulator node's publish_rate_hz at the command
+#: rate (its default is 50 Hz; the generated scenarios of scenario_run draw theirs).
+PUBLISH_RATE = 100.0
 #: Longest simulated run [s]: a goal still active then is a failure of the harness's run.
 RUN_LIMIT = 300.0
 
@@ -138,26 +144,18 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
     sim = RealTimeSim(truth, floor(scenario), SimSettings(
         input_mode='voltage' if rotors == 'voltage' else 'speed', stream_follow=follow,
         servo_time_constant=tau, physics_rate_hz=1000.0, command_timeout=0.0))
-    rng = np.random.default_rng(seed)
     noisy = scenario == 'noise'
+    sensors = NodeSensors(truth, PUBLISH_RATE, dt, np.random.default_rng(seed), tuple(
+        NOISE[k] if noisy else 0.0 for k in ('position', 'angle', 'twist')))
     t, peak, worst, slowed, min_rate, ended = 0.0, 0.0, 0.0, 0, 1.0, None
     record, first, path = None, None, None
+    k = 0
     while ended is None or t < ended + settle - 1e-9:
-        y = sim.y
-        xy, q, om, w_meas = y[0:2].copy(), y[2:6] / np.linalg.norm(y[2:6]), y[6:9].copy(), \
-            y[12:15].copy()
-        if noisy:
-            xy += rng.normal(0.0, NOISE['position'], 2)
-            q = quat_multiply(rotvec_to_quat(rng.normal(0.0, NOISE['angle'], 3)), q)
-            om += rng.normal(0.0, NOISE['twist'], 3)
-            w_meas += rng.normal(0.0, NOISE['rotor'], 3)
-        speed = float(np.linalg.norm(kinematics(truth, y)[0]))     # |v|, not noised here
-        motion = measured_motion(speed, float(np.linalg.norm(om)), 0.0,
-                                 NOISE['twist'] if noisy else 0.0)
-        goals.on_odometry(Measurement(t, xy, q, om, None, motion,
-                                      NOISE['position'] if noisy else 0.0,
-                                      NOISE['angle'] if noisy else 0.0, t))
-        goals.on_rotor_speeds(w_meas)
+        sensors.read(k, t, sim.y)
+        for measurement in sensors.odometry(t):
+            goals.on_odometry(measurement)
+        for stamp, w_meas in sensors.joint_states(t):
+            goals.on_rotor_speeds(w_meas, stamp)
         if record is None:
             record = goals.on_goal(GoalPath('odom', PATH, qf), t)
         if worker.jobs:
@@ -177,7 +175,8 @@ def run(scenario: str, mode: str, required_orientation: bool = True, settle: flo
                 sim.command_speeds(w)
             peak = max(peak, float(np.abs(w).max()))
         sim.advance(dt)
-        t += dt
+        k += 1
+        t = k * dt
         if record.corrections == 0 and path is not None:
             # the path's cross-track (a corrective loop leaves it on purpose)
             worst = max(worst, float(cross_track(sim.y[None, 0:2], path)[0]))

@@ -2,10 +2,10 @@
 
 The pure counterpart of a run over ROS: the simulator (:class:`sphere_sim.realtime.RealTimeSim`,
 RK4 at 1 kHz, the scenario's true robot, floor, servo, command delay and push) is the judge;
-its odometry and joint states are read at the publish rate (50 Hz), odometry with the
-scenario's noise, and reach the planner through the scenario's transport delays and jitter
-(:class:`sphere_sim.delays.DelayLine`), stamped with the time they were read, as the simulator
-node stamps them. The planner is the node's own object,
+its odometry and joint states reach the planner as the nodes exchange them
+(:class:`sphere_harness.sensing.NodeSensors`: the scenario's publish rate, noise, transport
+delays and jitter, stamped with the time they were read, read by the planner node's own
+conversion). The planner is the node's own object,
 :class:`sphere_control.goal_executor.GoalExecutor`, with the config robot and the config's
 closed-loop settings (:func:`sphere_control.planner_params.feedback_from`), ticked at the
 command rate; its plans run at once (no simulated planning time). Nothing of the planner's
@@ -20,24 +20,24 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 import inspect
 import math
-from typing import Any, Mapping
+import time
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from sphere_common.param_table import defaults
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import angle_between
-from sphere_control.feedback import measured_motion, Measurement
-from sphere_control.goal_executor import GoalExecutor, GoalPath, GoalSettings, Log
+from sphere_control.goal_executor import GoalExecutor, GoalPath, GoalSettings, Log, PlanStarted
 from sphere_control.planner_params import feedback_from, options_from, PLANNER_TABLE
 from sphere_harness.scenarios import Scenario
+from sphere_harness.sensing import NodeSensors
 from sphere_harness.workers import FakeWorker
-from sphere_sim.delays import DelayLine
 from sphere_sim.dynamics import Floor
 from sphere_sim.realtime import RealTimeSim, SimSettings
-from sphere_sim.sensors import read_odometry
 
-#: Odometry and joint-states rate [Hz] (the simulator's publish_rate_hz default).
+#: Odometry and joint-states rate [Hz] (the simulator's publish_rate_hz default; a scenario
+#: may have its own).
 PUBLISH_RATE = 50.0
 #: How long the ball is watched after the goal ended [s] (the settle rule's window).
 SETTLE_WATCH = 2.0
@@ -81,6 +81,13 @@ class ScenarioResult:
     estimated_m_r2: float = math.nan
     #: |K| the rotors hold at the end (true state) [kg m^2/s]: the momentum the floor took
     rotor_momentum: float = math.nan
+    #: where the case's computing went [s of one core]: planning (the plan jobs), the
+    #: executor's ticks, the simulation, the estimation jobs, and the whole run
+    cpu_planning: float = 0.0
+    cpu_ticks: float = 0.0
+    cpu_simulation: float = 0.0
+    cpu_estimation: float = 0.0
+    cpu_total: float = 0.0
 
     @property
     def passed(self) -> bool:
@@ -109,7 +116,8 @@ def planner_values(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]
 
 def run_scenario(scenario: Scenario, nominal: RobotParams,
                  planner: Mapping[str, Any] | None = None,
-                 trace: list | None = None, known_ball: Any = None) -> ScenarioResult:
+                 trace: list | None = None, known_ball: Any = None,
+                 observer: Callable[[str, float, Any], None] | None = None) -> ScenarioResult:
     """Run ``scenario`` (goal sent at t = 0 to a ball at rest at the origin).
 
     :param nominal: the planner's robot (the config's; the scenario's robot is the truth).
@@ -118,7 +126,14 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
         to the goal's point [m], true orientation error [rad]).
     :param known_ball: a ball estimate the planner has before the goal (as from earlier
         goals: a :class:`sphere_control.estimation.BallInertia`), or None.
+    :param observer: if given, told what the node would publish, as ``(kind, t, value)``:
+        ``odom`` (the :class:`sphere_sim.sensors.OdometryReading` read at t),
+        ``joint_states`` (rotor speeds), ``command`` ((speeds, voltages) sent at t),
+        ``plan`` (a :class:`sphere_control.goal_executor.PlanStarted`), ``status`` (the goal
+        record, when its state or phase changes) and ``log`` (a planner log line).
     """
+    started = time.perf_counter()
+    cpu = dict.fromkeys(('planning', 'ticks', 'simulation', 'estimation'), 0.0)
     values = planner_values(planner)
     feedback = feedback_from(values)
     dt = 1.0 / float(values['command_rate_hz'])
@@ -134,10 +149,11 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                                   command_delay=scenario.command_delay,
                                   delay_jitter=scenario.delay_jitter,
                                   delay_seed=scenario.index + 1))
-    rng = np.random.default_rng(scenario.index + 1)
-    odom_line = DelayLine(scenario.odom_delay, scenario.delay_jitter, rng)
-    joint_line = DelayLine(scenario.joint_states_delay, scenario.delay_jitter, rng)
-    std = (scenario.odom_noise_position, scenario.odom_noise_angle, 0.0)
+    sensors = NodeSensors(truth, scenario.publish_rate, dt,
+                          np.random.default_rng(scenario.index + 1),
+                          (scenario.odom_noise_position, scenario.odom_noise_angle, 0.0),
+                          scenario.odom_delay, scenario.joint_states_delay,
+                          scenario.delay_jitter)
     worker = FakeWorker()
     goals = GoalExecutor(worker, lambda: settings)
     if known_ball is not None:
@@ -146,22 +162,19 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     estimating = hasattr(goals, 'estimation_job') and bool(values.get('rotor_estimation', True))
     qf = np.array(scenario.orientation, dtype=float)
     goal = np.array(scenario.path[-1], dtype=float)
-    publish_every = int(round(1.0 / PUBLISH_RATE / dt))
     record = None
     k, t, ended = 0, 0.0, None
     watch: list[np.ndarray] = []
     log: list[str] = []
+    status = None
     while True:
-        if k % publish_every == 0:
-            reading = read_odometry(truth, sim.y, rng, std)
-            odom_line.push(t, (t, reading))
-            joint_line.push(t, (t, sim.y[12:15].copy()))
-        for stamp, r in odom_line.pop_due(t):
-            motion = measured_motion(float(np.linalg.norm(r.velocity)),
-                                     float(np.linalg.norm(r.omega)))
-            goals.on_odometry(Measurement(stamp, r.position[:2].copy(), r.quat, r.omega, None,
-                                          motion, std[0], std[1], t))
-        for stamp, w in joint_line.pop_due(t):
+        reading = sensors.read(k, t, sim.y)
+        if reading is not None and observer is not None:
+            observer('odom', t, reading)
+            observer('joint_states', t, sim.y[12:15].copy())
+        for measurement in sensors.odometry(t):
+            goals.on_odometry(measurement)
+        for stamp, w in sensors.joint_states(t):
             if stamped:
                 goals.on_rotor_speeds(w, stamp)
             else:           # a planner from before the stamps were paired (benchmarks)
@@ -169,20 +182,42 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
         if record is None and goals.odom is not None:
             record = goals.on_goal(GoalPath('odom', scenario.path_array, qf), t)
         if worker.jobs:
-            goals.on_plan_ready(*worker.run(), t, t)
+            clock = time.perf_counter()
+            done = worker.run()
+            cpu['planning'] += time.perf_counter() - clock
+            goals.on_plan_ready(*done, t, t)
         job = goals.estimation_job(t) if estimating else None
         if job is not None:       # (run at once: no simulated time passes, as for plans)
             # (a planner from before the ball's estimate: rotors only, raising when it cannot)
             take = getattr(goals, 'on_estimates', None) or goals.on_rotor_estimate
+            clock = time.perf_counter()
             try:
-                take(job())
+                estimates = job()
             except ValueError as exc:       # not identifiable
-                take(exc)
-        log += [f'{t:8.2f} {e.text}' for e in goals.events() if isinstance(e, Log)]
+                estimates = exc
+            cpu['estimation'] += time.perf_counter() - clock
+            take(estimates)
+        for event in goals.events():
+            if isinstance(event, Log):
+                log.append(f'{t:8.2f} {event.text}')
+                if observer is not None:
+                    observer('log', t, event.text)
+            elif isinstance(event, PlanStarted) and observer is not None:
+                observer('plan', t, event)
+        clock = time.perf_counter()
         command = goals.tick(t, t, float(values['odom_timeout']))
+        cpu['ticks'] += time.perf_counter() - clock
         if command is not None:
             sim.command_speeds(command[0])
+            if observer is not None:
+                observer('command', t, command[:2])
+        if observer is not None and record is not None \
+                and (record.state, record.phase) != status:
+            status = (record.state, record.phase)
+            observer('status', t, record)
+        clock = time.perf_counter()
         sim.advance(dt)
+        cpu['simulation'] += time.perf_counter() - clock
         if trace is not None and record is not None:
             trace.append((t, f'{record.state.value}/{record.phase.value}',
                           float(np.hypot(*(sim.y[0:2] - goal))),
@@ -218,7 +253,9 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                             else (math.nan, math.nan)),
                           *((tuple(float(v) for v in ball.inertia), ball.d) if ball is not None
                             else ((), math.nan)),
-                          float(np.linalg.norm(truth.momentum(y[12:15]))))
+                          float(np.linalg.norm(truth.momentum(y[12:15]))),
+                          *(cpu[k] for k in ('planning', 'ticks', 'simulation', 'estimation')),
+                          time.perf_counter() - started)
 
 
 def summarise(results: list[ScenarioResult]) -> dict[str, Any]:

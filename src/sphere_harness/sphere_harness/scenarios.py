@@ -16,9 +16,12 @@ drawn (uniform unless said), around a nominal robot (the planner's, config/spher
 - the path from the ball's start (the origin), 0.5-2 m long in a random direction: half with
   corners (2-4 straight pieces, turns of 45-150 degrees), half smooth (a curve whose heading
   turns less than 30 degrees between its 40 points, so the planner sees no corner);
-- the required final orientation: uniform on SO(3) (a uniform unit quaternion).
+- the required final orientation: uniform on SO(3) (a uniform unit quaternion);
+- the odometry and joint-states rate: 50 Hz (a study may draw it from a range).
 
-The issue-24 ranges are the defaults of :class:`Ranges`; a study may give its own.
+The issue-24 ranges are the defaults of :class:`Ranges`; a study (:mod:`sphere_sweep.study`)
+may give its own. A range that is a single value draws nothing, so the cases of the defaults
+stay the same when a new quantity is added (drawn last).
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ class Ranges:
     push: tuple[float, float] = (0.02, 0.2)     #: impulse magnitude [N s]
     length: tuple[float, float] = (0.5, 2.0)    #: path length [m]
     corner_share: float = 0.5
+    publish_rate: tuple[float, float] = (50.0, 50.0)    #: odometry and joint states [Hz]
 
 
 @dataclass(frozen=True)
@@ -84,6 +88,7 @@ class Scenario:
     corners: bool
     path: tuple[tuple[float, float], ...]
     orientation: tuple[float, float, float, float]   #: required final (w, x, y, z)
+    publish_rate: float = 50.0        #: odometry and joint states [Hz]
 
     @property
     def path_array(self) -> Vec:
@@ -114,6 +119,7 @@ class Scenario:
             'odom_noise_position': self.odom_noise_position,
             'odom_noise_angle': self.odom_noise_angle,
             'noise_seed': self.index + 1, 'delay_seed': self.index + 1,
+            'publish_rate_hz': self.publish_rate,
             'pushes': [goal_sent + self.push_after, *self.push_impulse]}
         if self.servo_time_constant > 0:
             out['servo_time_constant'] = self.servo_time_constant
@@ -200,10 +206,12 @@ def generate(nominal: RobotParams, seed: int, index: int,
     impulse = rng.uniform(*g.push) * np.array([math.cos(direction), math.sin(direction)])
     push_after = float(rng.uniform(1.0, 1.0 + 2.0 * length))
     q = uniform_quaternion(rng)
+    low, high = g.publish_rate
+    rate = float(rng.uniform(low, high)) if high > low else float(low)
     return Scenario(int(seed), int(index), robot, servo, *delays, *floor, *noise, push_after,
                     (float(impulse[0]), float(impulse[1])), corners,
                     tuple((float(x), float(y)) for x, y in path),
-                    tuple(float(c) for c in q))
+                    tuple(float(c) for c in q), rate)
 
 
 def generate_many(nominal: RobotParams, seed: int, count: int,

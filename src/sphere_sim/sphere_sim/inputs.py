@@ -52,10 +52,26 @@ class HermiteSpeeds:
         self.t_end = float(t[-1])
         self.t_start = float(t[0])
         self.knots, self.values, self.slopes = t, omega, domega
-        self._spline = CubicHermiteSpline(t, omega, domega)
-        self._deriv = self._spline.derivative()
+        # (the spline is built when first evaluated: the compiled stepper reads the knots,
+        # values and slopes, and the simulator makes one of these per held command)
+        self._spline: CubicHermiteSpline | None = None
         self._last = omega[-1].copy()
         self._first = omega[0].copy()
+
+    @classmethod
+    def held(cls, w: ArrayLike) -> 'HermiteSpeeds':
+        """Constant speeds ``w`` on [0, 1] (a held command; the one check it needs)."""
+        w = np.asarray(w, dtype=float)
+        if w.shape != (3,) or not np.all(np.isfinite(w)):
+            raise SimulationError('rotor speeds: samples contain NaN or infinite values'
+                                  if w.shape == (3,) else 'rotor speeds: need three values')
+        self = cls.__new__(cls)
+        self.t_start, self.t_end = 0.0, 1.0
+        self.knots, self.values, self.slopes = np.array([0.0, 1.0]), np.stack([w, w]), \
+            np.zeros((2, 3))
+        self._spline = None
+        self._last, self._first = w.copy(), w.copy()
+        return self
 
     def __call__(self, t: float) -> tuple[Vec, Vec]:
         # Hold outside the samples, but evaluate the end points themselves on the spline:
@@ -64,6 +80,9 @@ class HermiteSpeeds:
             return self._last, np.zeros(3)
         if not reached(t, self.t_start):
             return self._first, np.zeros(3)
+        if self._spline is None:
+            self._spline = CubicHermiteSpline(self.knots, self.values, self.slopes)
+            self._deriv = self._spline.derivative()
         return self._spline(t), self._deriv(t)
 
 

@@ -291,8 +291,7 @@ class RealTimeSim:
             if timeout > 0 and np.isfinite(self.last_command):
                 limit = min(limit, self._steps_to(self.last_command + timeout))
         key = ('w', tuple(w))
-        inputs = self._cached(key, lambda: HermiteSpeeds([0.0, 1.0], [w, w],
-                                                         [np.zeros(3), np.zeros(3)]))
+        inputs = self._cached(key, lambda: HermiteSpeeds.held(w))
         return self._table_model(inputs), t, limit
 
     def _table_model(self, speeds: HermiteSpeeds) -> Model:

@@ -24,12 +24,10 @@ from visualization_msgs.msg import Marker, MarkerArray
 from sphere_common.errors import SimulationError
 from sphere_common.robot import RobotParams
 from sphere_common.urdf import rotor_transform
-from sphere_sim.sensors import OdometryReading
+# (the covariance of a reading is pure: sphere_sim.sensors; used here and by the harness)
+from sphere_sim.sensors import BASE_VARIANCE, covariance, OdometryReading  # noqa: F401
 
 Vec = NDArray[np.float64]
-
-#: Variances published when no noise is simulated (small, non-zero, as consumers expect).
-BASE_VARIANCE = 1e-9
 
 
 def stamp_from_seconds(t: float) -> Time:
@@ -41,13 +39,6 @@ def stamp_from_seconds(t: float) -> Time:
 def seconds_from_stamp(stamp: Time) -> float:
     """Seconds of a builtin_interfaces/Time (the inverse of :func:`stamp_from_seconds`)."""
     return stamp.sec + 1e-9 * stamp.nanosec
-
-
-def covariance(position_std: float, angle_std: float) -> list[float]:
-    """6x6 row-major covariance of (x, y, z, roll, pitch, yaw) with the given std."""
-    pos = max(position_std ** 2, BASE_VARIANCE)
-    ang = max(angle_std ** 2, BASE_VARIANCE)
-    return list(np.diag([pos, pos, pos, ang, ang, ang]).ravel())
 
 
 def odometry_to_msg(reading: OdometryReading, t: float, odom_frame: str,

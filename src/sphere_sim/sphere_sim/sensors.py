@@ -55,3 +55,14 @@ def read_odometry(robot: RobotParams, y: Vec, rng: np.random.Generator | None = 
         twist = rng.normal(0, std[2], 6)
         v_body, om = v_body + twist[:3], om + twist[3:]
     return OdometryReading(pos, q, v_body, om, tuple(float(s) for s in std))
+
+
+#: Variances published when no noise is simulated (small, non-zero, as consumers expect).
+BASE_VARIANCE = 1e-9
+
+
+def covariance(position_std: float, angle_std: float) -> list[float]:
+    """6x6 row-major covariance of (x, y, z, roll, pitch, yaw) with the given std."""
+    pos = max(position_std ** 2, BASE_VARIANCE)
+    ang = max(angle_std ** 2, BASE_VARIANCE)
+    return list(np.diag([pos, pos, pos, ang, ang, ang]).ravel())
