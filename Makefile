@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PKGS := src/sphere_common src/sphere_control src/sphere_sim src/sphere_log src/sphere_harness \
-	src/sphere_viz
+	src/sphere_viz src/sphere_sweep
 SETUP_FILES := requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml) \
 	$(wildcard src/*/*/*.c) $(wildcard src/sphere_interfaces/*.* src/sphere_interfaces/*/*.*) \
 	$(wildcard vendor/*/*.* vendor/*/*/*.*) scripts/build_interfaces.py

@@ -32,7 +32,7 @@ def update_readme(only_existing: bool = False) -> None:
 
 
 #: The files with generated sections.
-DOCS = ('README.md', 'docs/benchmarks.md', 'docs/parameters.md')
+DOCS = ('README.md', 'docs/benchmarks.md', 'docs/parameters.md', 'docs/studies.md')
 
 
 def _update(readme: Path, only_existing: bool) -> None:
@@ -42,11 +42,18 @@ def _update(readme: Path, only_existing: bool) -> None:
         result = ROOT / 'bench/results' / f'{name}.json'
         if not result.exists():
             continue
-        table = load(script).markdown(json.loads(result.read_text()))
+        module = load(script)
+        data = json.loads(result.read_text())
+        table = module.markdown(data)
         pattern = re.compile(rf'(<!-- bench:{name} -->\n).*?(<!-- /bench:{name} -->)', re.S)
         text, count = pattern.subn(lambda m: m.group(1) + table + '\n' + m.group(2), text)
         if count == 0 and readme.name == 'benchmarks.md':
             print(f'{readme} has no section for bench:{name}', file=sys.stderr)
+        # (a benchmark may fill more sections: sections(data) -> {name: markdown})
+        for extra, body in getattr(module, 'sections', lambda _: {})(data).items():
+            pattern = re.compile(rf'(<!-- bench:{extra} -->\n).*?(<!-- /bench:{extra} -->)',
+                                 re.S)
+            text = pattern.sub(lambda m: m.group(1) + body + '\n' + m.group(2), text)
     text = _param_tables(text)
     readme.write_text(text)
 

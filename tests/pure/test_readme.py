@@ -31,6 +31,7 @@ def test_readme_is_short_and_links_its_details():
     assert len(readme.splitlines()) <= 300
     for doc in ('docs/model.md', 'docs/nodes.md', 'docs/parameters.md', 'docs/benchmarks.md',
                 'docs/testing.md', 'docs/recording.md', 'docs/tools.md', 'docs/planning.md',
+                'docs/studies.md',
                 'docs/live_view.md', 'docs/foxglove_layout.json'):
         assert doc in readme and (ROOT / doc).exists(), doc
 

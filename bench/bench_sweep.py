@@ -1,0 +1,165 @@
+"""Robustness studies at scale: cases per second serially, on 1 and on 2 Dask workers.
+
+The same CASES cases of config/studies/robustness.yaml (cases 0 .. CASES-1) three ways, one
+after the other on this machine: serially in this process (``sphere_sweep run --workers 0``,
+the baseline), then on an embedded LocalCluster of 1 and of 2 single-threaded worker
+processes; each writes its own results folder. Wall time includes the cluster's start, so
+the Dask overhead per case is (1-worker wall - serial wall) / cases, and the start is given
+alone too. Where a case's time goes is the mean of the serial rows' CPU parts (planning, the
+executor's ticks, the simulation, the estimation, and the rest: sensors, events, the row).
+The three give the same rows (timings aside), which is checked.
+
+``--full`` also runs the whole shipped study with the default command (``sphere_sweep run
+config/studies/robustness.yaml``, one worker per core) and records its wall time, size and
+pass count; docs/studies.md has its report summary. Writes bench/results/sweep.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = Path(__file__).resolve().parent.parent
+STUDY = ROOT / 'config/studies/robustness.yaml'
+CASES = 80
+PARTS = ('cpu_planning', 'cpu_ticks', 'cpu_simulation', 'cpu_estimation')
+
+
+def _timed_run(study, out: Path, workers: int) -> tuple[float, list[dict]]:
+    from sphere_sweep import store
+    from sphere_sweep.runner import run_study
+    t0 = time.perf_counter()
+    outcome = run_study(study, str(out), workers=workers, limit=CASES, progress=False)
+    wall = time.perf_counter() - t0
+    assert outcome.ran == CASES and not outcome.interrupted, outcome
+    return wall, store.read_rows(out)
+
+
+def _startup() -> float:
+    """Seconds from nothing to a 2-worker LocalCluster that has run one trivial task."""
+    import logging
+    from distributed import Client, LocalCluster
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        client.submit(sum, [1, 2]).result()
+        return time.perf_counter() - t0
+
+
+def measure() -> dict:
+    from sphere_sweep import study as studies
+    study = studies.load(STUDY)
+    base = Path(tempfile.mkdtemp(prefix='bench_sweep_'))
+    try:
+        out = {}
+        rows = {}
+        for name, workers in (('serial', 0), ('dask1', 1), ('dask2', 2)):
+            wall, rows[name] = _timed_run(study, base / name, workers)
+            out[name] = {'workers': workers, 'wall_s': wall, 'cases_per_s': CASES / wall,
+                         'passed': sum(bool(r['passed']) for r in rows[name])}
+            print(f'{name}: {wall:.1f} s, {CASES / wall:.2f} cases/s', flush=True)
+        keep = [k for k in studies.OUTCOME if not k.startswith('cpu')]
+        same = all([{k: r[k] for k in keep} for r in rows['serial']]
+                   == [{k: r[k] for k in keep} for r in rows[name]] for name in ('dask1', 'dask2'))
+        serial = rows['serial']
+        parts = {k[4:]: sum(r[k] for r in serial) / CASES for k in PARTS}
+        total = sum(r['cpu_total'] for r in serial) / CASES
+        parts['other'] = total - sum(parts.values())
+        startup = _startup()
+        return {'cases': CASES, 'study': str(STUDY.relative_to(ROOT)), **out,
+                'speedup_1': out['dask1']['cases_per_s'] / out['serial']['cases_per_s'],
+                'speedup_2': out['dask2']['cases_per_s'] / out['serial']['cases_per_s'],
+                'overhead_per_case_s': (out['dask1']['wall_s'] - out['serial']['wall_s'])
+                / CASES, 'cluster_start_s': startup, 'same_rows': same,
+                'case_cpu_s': total, 'case_cpu_parts_s': parts}
+    finally:
+        shutil.rmtree(base, ignore_errors=True)
+
+
+def full() -> dict:
+    """Run the shipped study by its README command; return its wall time, rows and passes."""
+    from sphere_sweep import store
+    base = Path(tempfile.mkdtemp(prefix='bench_sweep_full_'))
+    try:
+        out = base / 'robustness'
+        t0 = time.perf_counter()
+        subprocess.run([str(Path(sys.executable).parent / 'sphere_sweep'), 'run', str(STUDY),
+                        '--out', str(out)], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - t0
+        rows = store.read_rows(out)
+        summary = (out / 'summary.md').read_text()
+        keep = ROOT / 'bench/results/sweep_full'
+        shutil.rmtree(keep, ignore_errors=True)
+        keep.mkdir(parents=True)
+        shutil.copy(out / 'summary.md', keep / 'summary.md')
+        shutil.copy(out / 'report.png', keep / 'report.png')
+        return {'wall_s': wall, 'runs': len(rows), 'passed': sum(bool(r['passed']) for r in rows),
+                'errors': sum(bool(r['error']) for r in rows), 'workers': os.cpu_count(),
+                'summary': summary}
+    finally:
+        shutil.rmtree(base, ignore_errors=True)
+
+
+def markdown(data: dict) -> str:
+    s, d1, d2 = data['serial'], data['dask1'], data['dask2']
+    parts = data['case_cpu_parts_s']
+    lines = [
+        f'{data["cases"]} cases of `{data["study"]}`, the same three ways '
+        f'(rows identical: {"yes" if data["same_rows"] else "NO"}):', '',
+        '| run | workers | wall [s] | cases/s | against serial |', '|---|---|---|---|---|',
+        f'| serial, one process | - | {s["wall_s"]:.1f} | {s["cases_per_s"]:.2f} | 1.00x |',
+        f'| Dask LocalCluster | 1 | {d1["wall_s"]:.1f} | {d1["cases_per_s"]:.2f} | '
+        f'{data["speedup_1"]:.2f}x |',
+        f'| Dask LocalCluster | 2 | {d2["wall_s"]:.1f} | {d2["cases_per_s"]:.2f} | '
+        f'**{data["speedup_2"]:.2f}x** (target 1.8x) |', '',
+        f'Dask overhead: {1e3 * data["overhead_per_case_s"]:.0f} ms per case (1 worker against '
+        "serial, the cluster's start included); a 2-worker cluster starts in "
+        f'{data["cluster_start_s"]:.1f} s. One case: {data["case_cpu_s"]:.2f} s of CPU, of '
+        'which ' + ', '.join(f'{k} {v:.2f} s' for k, v in parts.items()) + '.']
+    f = data.get('full')
+    if f:
+        lines += ['', f'The whole shipped study (`sphere_sweep run {data["study"]}`, '
+                  f'{f["workers"]} workers): **{f["runs"]} runs in {f["wall_s"] / 60:.1f} min** '
+                  f'(target 10 min), {f["passed"]} passed, {f["errors"]} errors.']
+    return '\n'.join(lines)
+
+
+def sections(data: dict) -> dict[str, str]:
+    """Return the shipped study's report summary (docs/studies.md) of the last ``--full`` run."""
+    f = data.get('full')
+    if not f:
+        return {}
+    return {'sweep_summary': f'`sphere_sweep run {data["study"]}` on this machine '
+            f'({f["workers"]} workers, {f["wall_s"] / 60:.1f} min): the summary it printed '
+            '(`bench/results/sweep_full/` has its page of figures).\n\n' + f['summary'].strip()}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--full', action='store_true', help='also run the whole study')
+    args = parser.parse_args(argv)
+    path = ROOT / 'bench/results/sweep.json'
+    old = json.loads(path.read_text()) if path.exists() else {}
+    data = measure()
+    if args.full:
+        data['full'] = full()
+    elif 'full' in old:
+        data['full'] = old['full']
+    data['machine'] = {'python': platform.python_version(), 'cpus': os.cpu_count(),
+                       'processor': platform.processor() or platform.machine()}
+    path.write_text(json.dumps(data, indent=1) + '\n')
+    print(markdown(data))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

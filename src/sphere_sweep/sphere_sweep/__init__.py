@@ -1,0 +1,1 @@
+"""Robustness studies at scale: study files, a Dask runner, Parquet results, reports."""
