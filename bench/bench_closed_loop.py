@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from sphere_harness.closed_loop import NOISE, run, SCENARIOS
+from sphere_harness.closed_loop import NOISE, PUBLISH_RATE, run, SCENARIOS
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -70,6 +70,7 @@ def main() -> int:
               and r['scenario'] in ('model', 'resistance', 'push', 'noise')]
     data = {'benchmark': 'closed_loop', 'machine': platform.processor() or platform.machine(),
             'python': platform.python_version(), 'noise': NOISE, 'rows': rows,
+            'publish_rate': PUBLISH_RATE,
             'orientations': ORIENTATIONS,
             'targets_met': all(r['worst_position_error'] <= TARGET_POSITION and
                                r['worst_orientation_error'] <= TARGET_ORIENTATION
@@ -95,9 +96,13 @@ def markdown(data: dict) -> str:
                      f"{r.get('saturated_max', r['saturated_ticks'])} | "
                      f"{r.get('slowed_max', 0)} ({r.get('min_rate', 1.0):.2f}) |")
     n = data['noise']
+    rotor = (f", rotor speeds {n['rotor']} rad/s" if 'rotor' in n
+             else ' (twist: linear and angular), rotor speeds noiseless')
+    rate = (f" Odometry and joint states at {data['publish_rate']:g} Hz through the nodes' "
+            'sensor model (sphere_harness.sensing).' if 'publish_rate' in data else '')
     lines += ['', f"Noise: position {n['position'] * 1000:.0f} mm, orientation "
-              f"{np.degrees(n['angle']):.1f} deg, angular velocity {n['twist']} rad/s, rotor "
-              f"speeds {n['rotor']} rad/s (std, seed 7). {data['orientations']} random required "
+              f"{np.degrees(n['angle']):.1f} deg, twist {n['twist']}{rotor} (std, seed 7)."
+              f"{rate} {data['orientations']} random required "
               'orientations per scenario, the worst shown. Closed-loop targets of scenarios '
               '2-5 (1 mm, 0.5 deg): '
               f"{'met in every one' if data['targets_met'] else 'NOT met in every one'}."]

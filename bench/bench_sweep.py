@@ -11,7 +11,8 @@ The three give the same rows (timings aside), which is checked.
 
 ``--full`` also runs the whole shipped study with the default command (``sphere_sweep run
 config/studies/robustness.yaml``, one worker per core) and records its wall time, size and
-pass count; docs/studies.md has its report summary. Writes bench/results/sweep.json.
+pass count (``--full-only``: that alone, the side-by-side figures kept); docs/studies.md has
+its report summary. Writes bench/results/sweep.json.
 """
 
 from __future__ import annotations
@@ -64,8 +65,12 @@ def measure() -> dict:
         rows = {}
         for name, workers in (('serial', 0), ('dask1', 1), ('dask2', 2)):
             wall, rows[name] = _timed_run(study, base / name, workers)
+            inside = sum(r['wall'] for r in rows[name])
             out[name] = {'workers': workers, 'wall_s': wall, 'cases_per_s': CASES / wall,
-                         'passed': sum(bool(r['passed']) for r in rows[name])}
+                         'passed': sum(bool(r['passed']) for r in rows[name]),
+                         # time the workers were not inside a case (start, scheduling,
+                         # results, idle at the end), per case
+                         'outside_per_case_s': (max(1, workers) * wall - inside) / CASES}
             print(f'{name}: {wall:.1f} s, {CASES / wall:.2f} cases/s', flush=True)
         keep = [k for k in studies.OUTCOME if not k.startswith('cpu')]
         same = all([{k: r[k] for k in keep} for r in rows['serial']]
@@ -121,8 +126,11 @@ def markdown(data: dict) -> str:
         f'{data["speedup_1"]:.2f}x |',
         f'| Dask LocalCluster | 2 | {d2["wall_s"]:.1f} | {d2["cases_per_s"]:.2f} | '
         f'**{data["speedup_2"]:.2f}x** (target 1.8x) |', '',
-        f'Dask overhead: {1e3 * data["overhead_per_case_s"]:.0f} ms per case (1 worker against '
-        "serial, the cluster's start included); a 2-worker cluster starts in "
+        "Dask overhead per case (worker time outside the cases: the cluster's start, "
+        f'scheduling, results, the idle tail): {1e3 * d1["outside_per_case_s"]:.0f} ms with 1 '
+        f'worker, {1e3 * d2["outside_per_case_s"]:.0f} ms with 2 (serial, the same outside the '
+        f'case function: {1e3 * s["outside_per_case_s"]:.0f} ms); 1-worker wall against serial: '
+        f'{1e3 * data["overhead_per_case_s"]:+.0f} ms per case. A 2-worker cluster starts in '
         f'{data["cluster_start_s"]:.1f} s. One case: {data["case_cpu_s"]:.2f} s of CPU, of '
         'which ' + ', '.join(f'{k} {v:.2f} s' for k, v in parts.items()) + '.']
     f = data.get('full')
@@ -146,11 +154,13 @@ def sections(data: dict) -> dict[str, str]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--full', action='store_true', help='also run the whole study')
+    parser.add_argument('--full-only', action='store_true',
+                        help='run the whole study only (keep the recorded side-by-side runs)')
     args = parser.parse_args(argv)
     path = ROOT / 'bench/results/sweep.json'
     old = json.loads(path.read_text()) if path.exists() else {}
-    data = measure()
-    if args.full:
+    data = {k: v for k, v in old.items() if k != 'full'} if args.full_only else measure()
+    if args.full or args.full_only:
         data['full'] = full()
     elif 'full' in old:
         data['full'] = old['full']

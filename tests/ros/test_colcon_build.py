@@ -33,7 +33,7 @@ def test_colcon_build_and_run_installed_executable(tmp_path):
     for pkg, exes in (('sphere_control', ('sphere_planner', 'sphere_plan', 'sphere_goal')),
                       ('sphere_sim', ('sphere_sim', 'sphere_simulate')),
                       ('sphere_log', ('sphere_recorder', 'sphere_replay', 'sphere_plot')),
-                      ('sphere_viz', ('sphere_bridge',))):
+                      ('sphere_viz', ('sphere_bridge',)), ('sphere_sweep', ('sphere_sweep',))):
         assert (install / pkg / 'share/ament_index/resource_index/packages' / pkg).exists()
         for exe in exes:
             assert (install / pkg / 'lib' / pkg / exe).exists(), exe
@@ -62,6 +62,9 @@ def test_colcon_build_and_run_installed_executable(tmp_path):
     helped = subprocess.run([str(install / 'sphere_sim/lib/sphere_sim/sphere_sim'), '--help'],
                             env=env, capture_output=True, text=True, timeout=120)
     assert helped.returncode == 0 and 'real time' in helped.stdout
+    swept = subprocess.run([str(install / 'sphere_sweep/lib/sphere_sweep/sphere_sweep'), 'run',
+                            '--help'], env=env, capture_output=True, text=True, timeout=120)
+    assert swept.returncode == 0 and '--scheduler' in swept.stdout, swept.stderr
     # colcon test runs the repository's pure tests of each package (two packages here: the
     # whole pure suite runs in tests/pure already)
     tested = subprocess.run(

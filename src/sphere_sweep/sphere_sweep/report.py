@@ -175,6 +175,7 @@ def draw(rows: list[dict[str, Any]], out: str | Path, title: str = '') -> Path:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
     out = Path(out)
     groups = by_setting(rows)
     keys = varied(rows)
@@ -215,6 +216,7 @@ def draw(rows: list[dict[str, Any]], out: str | Path, title: str = '') -> Path:
         for ax in (hist, cdf):
             if plotted:
                 ax.set_xscale('log')
+                ax.xaxis.set_minor_formatter(NullFormatter())     # (no crowded labels)
             ax.axvline(mark, color='k', ls='--', lw=0.8)
             ax.set_xlabel(f'final {key.replace("_deg", "")} [{unit}] (dashed: pass mark)')
             ax.grid(alpha=0.3)
