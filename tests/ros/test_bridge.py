@@ -92,11 +92,18 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
         assert (adv['encoding'], adv['schemaEncoding'], adv['schemaName']) == (
             'protobuf', 'protobuf', name), adv
 
-    def traced():     # the last floor update has a trace chunk of some length
-        floors = client.messages.get(scene.FLOOR_TOPIC)
-        last = client.decoded(scene.FLOOR_TOPIC, last=1)[0]['entities'] if floors else []
-        return any(len(e['lines'][0]['points']) > 10 for e in last
-                   if e['id'].startswith('trace/'))
+    drawn, seen = {}, [0]
+
+    def traced():     # the trace drawn so far: the latest of each chunk over every update
+        # (not the last update alone: that one may hold a chunk just begun, a few points,
+        # when the trace ends past a chunk's end; seen on a loaded machine)
+        count = len(client.messages.get(scene.FLOOR_TOPIC, ()))
+        if count > seen[0]:
+            for m in client.decoded(scene.FLOOR_TOPIC, last=count - seen[0]):
+                drawn.update((e['id'], e) for e in m['entities'])
+            seen[0] = count
+        return sum(len(e['lines'][0]['points']) for name, e in drawn.items()
+                   if name.startswith('trace/')) > 10
 
     def recomputable():     # tracking samples whose odometry this test has too
         stamps = {stamp_ns(m.header.stamp) for m in odoms}

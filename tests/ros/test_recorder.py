@@ -514,8 +514,8 @@ def test_running_recorder_receives_every_replayed_message(context, executor, pro
                                                           tmp_path):
     """A recorder already subscribed to /odom before a replay starts.
 
-    Every message of the bag reaches it (the replay waits until its subscription has matched before
-    it plays, and for the acknowledgements before it exits).
+    Every message of the bag reaches it (the replay, started paused, plays once it reports this
+    recorder's subscription matched, and waits for the acknowledgements before it exits).
     """
     from sphere_log.bag import qos
     from sphere_log.bag.writer import BagWriter, Topic
@@ -540,8 +540,17 @@ def test_running_recorder_receives_every_replayed_message(context, executor, pro
     rec = recorder(processes, out, ['/odom'])
     assert probe.subscribed(rec.name, publishers=(first,)), rec.output()
     probe.node.destroy_publisher(first)
-    play = processes('sphere_replay', params=(), extra=[str(bag)])
+    # started paused, resumed once the replay itself reports this recorder's subscription
+    # matched: a subscription of an earlier test's recorder, killed but still in the graph
+    # until its lease runs out, would otherwise count as the match and the first messages go
+    # out before this recorder listens (seen on a loaded machine: 193 of 200)
+    replay = f'replay_{os.getpid()}_running'
+    play = processes('sphere_replay', '-r', f'__node:={replay}', params=(),
+                     extra=[str(bag), '--start-paused'])
     try:
+        assert probe.spin(lambda: replay_matched(probe, replay, '/odom', rec.name), 60), \
+            (probe.status(replay), play.output())
+        assert call_trigger(probe, f'/{replay}/resume').message == 'playing'
         assert probe.spin(lambda: play.proc.poll() is not None, 60), play.output()
         assert play.proc.returncode == 0, play.output()
         assert probe.spin(lambda: probe.recorded('/odom', rec.name) >= 200, 30), \
