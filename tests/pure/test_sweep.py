@@ -175,7 +175,8 @@ def _wait_for(predicate, timeout, what):
     raise AssertionError(f'timed out waiting for {what}')
 
 
-def test_a_real_scheduler_with_two_workers_survives_a_killed_worker(tmp_path, monkeypatch):
+def test_a_real_scheduler_with_two_workers_survives_a_killed_worker(
+        tmp_path, monkeypatch, helpers_on_path):
     """``dask scheduler`` and two ``dask worker`` processes; one is killed mid-case.
 
     The cases wait at a gate until the test has killed a worker that was running one; the
