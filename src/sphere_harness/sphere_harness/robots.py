@@ -20,6 +20,11 @@ def load_robot(name: str) -> RobotParams:
     if not path.exists():
         raise ParameterError(f'{path} not found: sphere_harness runs from the repository '
                              '(an editable or symlink install)')
-    values = load_node_params(path, 'sphere_planner')
+    return load_robot_file(path)
+
+
+def load_robot_file(path: str | Path) -> RobotParams:
+    """Robot parameters of any parameter file as the planner reads them (sphere_planner)."""
+    values = load_node_params(Path(path), 'sphere_planner')
     robot_values = {k: v for k, v in values.items() if k.startswith('robot.')}
     return robot_from_flat(validate_values(ROBOT_TABLE, robot_values))

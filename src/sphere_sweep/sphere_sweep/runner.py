@@ -30,7 +30,7 @@ from typing import Any, Callable, TextIO
 
 from sphere_common.errors import ParameterError
 from sphere_sweep.store import Results
-from sphere_sweep.study import Study
+from sphere_sweep.study import row_head, Study
 
 #: Rows are written at least this often [s] and at most this many at once.
 BATCH_SECONDS, BATCH_ROWS = 2.0, 50
@@ -58,9 +58,8 @@ def run_pair(study: Study, case: int, setting: int, runner: str = DEFAULT_RUNNER
 
 
 def error_row(study: Study, case: int, setting: int, text: str) -> dict[str, Any]:
-    return {'case': case, 'setting': setting, 'setting_label': study.label(setting),
-            'seed': study.seed, 'digest': study.digest, 'error': text, 'state': 'error',
-            'worker': '', 'wall': math.nan}
+    """Return the row of a task that failed outside the case function's own guard."""
+    return {**row_head(study, case, setting, text), 'state': 'error', 'wall': math.nan}
 
 
 class Progress:

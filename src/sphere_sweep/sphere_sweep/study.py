@@ -66,8 +66,8 @@ import yaml
 
 from sphere_common.errors import ParameterError
 from sphere_common.param_table import validate_values
-from sphere_common.params_file import load_node_params
-from sphere_common.robot import robot_from_flat, ROBOT_TABLE, RobotParams
+from sphere_common.robot import RobotParams
+from sphere_harness.robots import load_robot_file
 from sphere_harness.scenarios import generate, Ranges, Scenario
 
 #: The study file's sections and keys, each with the Ranges field it sets and a conversion.
@@ -122,14 +122,21 @@ class Study:
     @cached_property
     def digest(self) -> str:
         """A hash of what decides the cases and settings (a study's results carry it)."""
-        text = json.dumps({'seed': self.seed, 'cases': self.cases,
-                           'robot': robot_fingerprint(self.robot()),
+        text = json.dumps({'seed': self.seed, 'cases': self.cases, 'robot': repr(self.robot()),
                            'ranges': repr(self.ranges), 'settings': self.settings},
                           sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def robot(self) -> RobotParams:
-        return load_planner_robot(self.robot_file)
+        """Return the planner's robot, read from its file once.
+
+        (It travels with the study to the workers, which need not have the file.)
+        """
+        return self._robot
+
+    @cached_property
+    def _robot(self) -> RobotParams:
+        return load_robot_file(self.robot_file)
 
     def scenario(self, case: int, robot: RobotParams | None = None) -> Scenario:
         """Case ``case`` of the study (the same everywhere)."""
@@ -146,17 +153,6 @@ class Study:
     def pairs(self) -> list[tuple[int, int]]:
         """Every (case, setting) of the study, case by case."""
         return [(c, s) for c in range(self.cases) for s in range(len(self.settings))]
-
-
-def robot_fingerprint(robot: RobotParams) -> str:
-    return repr(robot)
-
-
-def load_planner_robot(path: str | Path) -> RobotParams:
-    """Return the robot of a parameter file as the planner reads it (sphere_planner)."""
-    values = load_node_params(Path(path), 'sphere_planner')
-    robot_values = {k: v for k, v in values.items() if k.startswith('robot.')}
-    return robot_from_flat(validate_values(ROBOT_TABLE, robot_values))
 
 
 def _settings(raw: Any) -> tuple[dict[str, Any], ...]:
@@ -234,7 +230,7 @@ def parse(raw: Any, base: Path = Path('.')) -> Study:
                              'sphere_planner section)')
     study = Study(str(raw.get('name', 'study')), seed, cases, str(robot.resolve()),
                   Ranges(**fields), _settings(raw.get('planner')), raw)
-    study.robot()       # the robot file must be readable now, not in every worker
+    study.robot()       # read now: an unreadable robot file fails here, not in every worker
     return study
 
 
@@ -293,16 +289,21 @@ OUTCOME = ('state', 'message', 'passed', 'settled', 'position_error', 'orientati
            'cpu_estimation', 'cpu_total')
 
 
+def row_head(study: Study, case: int, setting: int, error: str = '') -> dict[str, Any]:
+    """Return the columns that name a run (and its error, if it has one)."""
+    label = study.label(setting) if 0 <= setting < len(study.settings) else ''
+    return {'case': case, 'setting': setting, 'setting_label': label, 'seed': study.seed,
+            'digest': study.digest, 'error': error, 'worker': ''}
+
+
 def run_case(study: Study, case: int, setting: int,
              observer: Callable[[str, float, Any], None] | None = None) -> dict[str, Any]:
     """Run (case, setting) of ``study`` and return its row (an error row if it raised)."""
     from sphere_harness.scenario_run import run_scenario
     started = time.perf_counter()
-    row: dict[str, Any] = {'case': case, 'setting': setting, 'setting_label': '',
-                           'seed': study.seed, 'digest': study.digest, 'error': '',
-                           'worker': f'{socket.gethostname()}:{os.getpid()}'}
+    row = row_head(study, case, setting)
+    row['worker'] = f'{socket.gethostname()}:{os.getpid()}'
     try:
-        row['setting_label'] = study.label(setting)
         nominal = study.robot()
         scenario = study.scenario(case, nominal)
         row.update(describe(scenario, nominal))
