@@ -6,6 +6,7 @@ and compared with what an rclpy subscriber in the test received.
 """
 
 import json
+import math
 import os
 from pathlib import Path
 import re
@@ -94,16 +95,30 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
 
     drawn, seen = {}, [0]
 
-    def traced():     # the trace drawn so far: the latest of each chunk over every update
-        # (not the last update alone: that one may hold a chunk just begun, a few points,
-        # when the trace ends past a chunk's end; seen on a loaded machine)
+    def trace_points():     # the trace drawn so far, in order: the latest of each chunk over
+        # every update (not the last update alone: that one may hold only a chunk just begun)
         count = len(client.messages.get(scene.FLOOR_TOPIC, ()))
         if count > seen[0]:
             for m in client.decoded(scene.FLOOR_TOPIC, last=count - seen[0]):
                 drawn.update((e['id'], e) for e in m['entities'])
             seen[0] = count
-        return sum(len(e['lines'][0]['points']) for name, e in drawn.items()
-                   if name.startswith('trace/')) > 10
+        chunks = sorted((int(name.split('/')[1]), e) for name, e in drawn.items()
+                        if name.startswith('trace/'))
+        points = np.array([[pt['x'], pt['y'], pt['z']] for _, e in chunks
+                           for pt in e['lines'][0]['points']]).reshape(-1, 3)
+        # (successive chunks share their end point)
+        return points[np.r_[True, np.any(np.diff(points, axis=0) != 0, axis=1)]] \
+            if len(points) else points
+
+    def traced():
+        # the trace reaches where the ball rests. How many points it has between depends on
+        # the odometry the bridge took while the ball moved: the bridge runs at nice 10 and on
+        # a loaded machine may take only a few messages of a short motion (seen in CI)
+        points = trace_points()
+        if len(points) < 2 or not odoms:
+            return False
+        end = odoms[-1].pose.pose.position
+        return math.dist(points[-1][:2], (end.x, end.y)) < 0.002 + 1e-9
 
     def recomputable():     # tracking samples whose odometry this test has too
         stamps = {stamp_ns(m.header.stamp) for m in odoms}
@@ -183,9 +198,12 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
     path_pts = np.array([[pt['x'], pt['y']] for pt in floor['planned_path']['lines'][0]['points']])
     np.testing.assert_array_equal(path_pts, [[p.pose.position.x, p.pose.position.y]
                                              for p in planned[-1].poses])
-    trace = [pt for name, e in floor.items() if name.startswith('trace/')
-             for pt in e['lines'][0]['points']]
-    assert len(trace) > 10 and all(pt['z'] == 0.0 for pt in trace)
+    # the trace: contact points on the floor, from the start towards the goal, one kept each
+    # time the contact point moved trace_spacing (2 mm) or more from the last one kept
+    trace = trace_points()
+    assert np.all(trace[:, 2] == 0.0)
+    assert np.all(np.linalg.norm(np.diff(trace[:, :2], axis=0), axis=1) >= 0.002 - 1e-12)
+    assert np.linalg.norm(trace[0, :2] - goal[0]) < np.linalg.norm(trace[-1, :2] - goal[0])
 
     # tracking error against the timed plan: the distance from the odometry's contact point
     # at the message's stamp to the planned pose at that time, recomputed here; the ball on
