@@ -157,21 +157,32 @@ def test_a_ball_that_hardly_turns_gives_no_inertia_estimate(sphere_robot):
 
 
 def test_the_compiled_grid_sums_are_the_predictions_sums():
-    """_rss_by_tau (compiled, all time constants at once) against _predict one by one."""
-    from sphere_control.estimation import _pieces, _predict, _rss_by_tau
+    """_rss_grid (compiled, every delay and time constant at once) against _predict one by one.
+
+    Setpoint changes between samples, on a sample's stamp, two at one time; two samples with
+    one stamp; samples before the first setpoint (NaN, as _predict has them).
+    """
+    from sphere_control.estimation import _pieces, _predict, _rss_grid
     rng = np.random.default_rng(5)
     cmd_t = np.arange(0.0, 2.0, 0.01)
+    cmd_t = np.sort(np.concatenate([cmd_t, [cmd_t[50]]]))
     cmd_u = np.cumsum(rng.normal(0.0, 3.0, (cmd_t.size, 3)), axis=0)
-    t = np.sort(rng.uniform(0.2, 2.0, 90))
+    t = np.sort(np.concatenate([rng.uniform(0.2, 2.0, 90), [0.5, 0.813]]))
     w = rng.normal(0.0, 10.0, (t.size, 3))
     taus = np.array([1e-4, 0.003, 0.02, 0.1, 0.3])
-    for delay in (0.0, 0.013, 0.05):
-        pieces = _pieces(cmd_t, cmd_u, t, delay)
-        want = [float(np.sum((_predict(pieces, w, t, tau) - w[1:]) ** 2)) for tau in taus]
-        np.testing.assert_allclose(_rss_by_tau(pieces, w, t, taus), want, rtol=1e-12)
-    # two samples with one stamp: an interval without a piece, the loop's answer
+    delays = np.array([0.0, 0.013, 0.05])
+
+    def want(t, w):
+        return [[float(np.sum((_predict(_pieces(cmd_t, cmd_u, t, d), w, t, tau) - w[1:]) ** 2))
+                 for tau in taus] for d in delays]
+    np.testing.assert_allclose(_rss_grid(cmd_t, cmd_u, t, w, delays, taus), want(t, w),
+                               rtol=1e-11)
     t2 = np.insert(t, 10, t[10])
     w2 = np.insert(w, 10, w[10], axis=0)
-    pieces = _pieces(cmd_t, cmd_u, t2, 0.01)
-    want = [float(np.sum((_predict(pieces, w2, t2, tau) - w2[1:]) ** 2)) for tau in taus]
-    np.testing.assert_allclose(_rss_by_tau(pieces, w2, t2, taus), want, rtol=1e-12)
+    np.testing.assert_allclose(_rss_grid(cmd_t, cmd_u, t2, w2, delays, taus), want(t2, w2),
+                               rtol=1e-11)
+    early = np.concatenate([[0.001, 0.002], t])
+    we = np.vstack([w[:2], w])
+    got, expected = _rss_grid(cmd_t, cmd_u, early, we, delays, taus), want(early, we)
+    np.testing.assert_allclose(got[0], expected[0], rtol=1e-11)
+    assert np.all(np.isnan(got[1:])) and np.all(np.isnan(expected[1:]))

@@ -154,3 +154,32 @@ def test_the_smallest_positive_root_keeps_its_digits(a, b, c):
     else:
         want = float(min(positive))
         assert got == pytest.approx(want, rel=4e-16), (got, want)
+
+
+def test_the_smoothed_law_sums_runs_of_times_as_the_jumps_one_by_one():
+    """_smoothed against the plain sum over every jump, far (polynomial) or near (Phi).
+
+    Jumps as dense as a short phase's (hundreds within the window), times sorted (one Taylor
+    expansion per run) and shuffled (one by one), before, inside and after the jumps.
+    """
+    from sphere_control.speed_law import _DDPHI, _DPHI, _MU2, _PHI, _smoothed
+    rng = np.random.default_rng(11)
+    h = 0.005
+    jt = np.sort(rng.uniform(0.0, 0.05, 900))
+    jump = rng.normal(0.0, 50.0, jt.size)
+    s0, s1, s2 = (np.concatenate([[0.0], np.cumsum(jump * jt ** k)]) for k in range(3))
+
+    def plain(x):
+        z = (x[:, None] - jt[None, :]) / h
+        far, near = z >= 1.0, np.abs(z) < 1.0
+        out = []
+        for f_far, poly, scale in (
+                (lambda z: (z * z + _MU2) / 2, _PHI, h * h), (lambda z: z, _DPHI, h),
+                (lambda z: np.ones_like(z), _DDPHI, 1.0)):
+            terms = np.where(far, f_far(z), 0.0) + np.where(near, poly(np.clip(z, -1, 1)), 0.0)
+            out.append(scale * (terms * jump).sum(axis=1))
+        return out
+    for x in (np.linspace(-0.01, 0.06, 2000), rng.permutation(np.linspace(-0.01, 0.06, 300))):
+        got = _smoothed(x, jt, jump, s0, s1, s2, h, _MU2, _PHI.coef, _DPHI.coef, _DDPHI.coef)
+        for g, w in zip(got, plain(x)):
+            np.testing.assert_allclose(g, w, rtol=1e-11, atol=1e-11 * np.abs(w).max())

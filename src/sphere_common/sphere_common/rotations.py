@@ -35,8 +35,10 @@ def cross(a: Vec, b: Vec) -> Vec:
     """
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack(np.broadcast_arrays(a1 * b2 - a2 * b1, a2 * b0 - a0 * b2,
-                                        a0 * b1 - a1 * b0), axis=-1)
+    x, y, z = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    out = np.empty(np.broadcast_shapes(x.shape, y.shape, z.shape) + (3,))
+    out[..., 0], out[..., 1], out[..., 2] = x, y, z
+    return out
 
 
 def quat_to_matrix(q: ArrayLike) -> Vec:

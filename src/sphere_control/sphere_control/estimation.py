@@ -132,47 +132,63 @@ def _predict(pieces, w: Vec, t: Vec, tau: float) -> Vec:
     return np.exp(-np.diff(t) / tau)[:, None] * w[:-1] + drive
 
 
-def _rss_by_tau(pieces, w: Vec, t: Vec, taus: Vec) -> Vec:
-    """Return the residual sum of squares of :func:`_predict` for each of ``taus``.
-
-    All at once, compiled (:func:`_rss_kernel`): the pieces are in time order, so each
-    interval's sum is one stretch of them; an interval without a piece (two samples with one
-    stamp) falls back to one prediction per time constant.
-    """
-    k, dur, rest, u = pieces
-    n = len(t) - 1
-    starts = np.searchsorted(k, np.arange(n + 1))
-    if np.any(np.diff(starts) < 1) or not np.all(np.isfinite(u)):
-        return np.array([float(np.sum((_predict(pieces, w, t, tau) - w[1:]) ** 2))
-                         for tau in taus])
-    taus = np.maximum(np.asarray(taus, dtype=float), TAU_FLOOR)
-    return _rss_kernel(starts, np.ascontiguousarray(dur), np.ascontiguousarray(rest),
-                       np.ascontiguousarray(u), np.ascontiguousarray(w), np.diff(t), taus)
-
-
 @njit(cache=True)
-def _rss_kernel(starts: Vec, dur: Vec, rest: Vec, u: Vec, w: Vec, dt: Vec, taus: Vec) -> Vec:
-    """For each tau: sum over intervals and rotors of (e^-dt/tau w_k + drive - w_k+1)^2.
+def _rss_grid(cmd_t: Vec, cmd_u: Vec, t: Vec, w: Vec, delays: Vec, taus: Vec) -> Vec:
+    """Return the residual sum of squares of :func:`_predict` for every (delay, tau) (compiled).
 
-    drive = sum of the interval's pieces (e^-rest/tau - e^-(rest+dur)/tau) u, as _predict.
+    For each delay the intervals are split at the delayed setpoint changes as :func:`_pieces`
+    splits them (a change strictly inside an interval starts a piece; a piece's setpoint is
+    the last one switched in at or before its start, NaN before the first); for each time
+    constant the pieces are then walked from an interval's end backwards, with
+
+        e^{-R_i/tau} - e^{-(R_i + D_i)/tau} = -E_i expm1(-D_i/tau),  E_i = e^{-R_i/tau},
+
+    E_i the product of the later pieces' e^{-D/tau}, and e^{-T_k/tau} the product over all the
+    interval's pieces: one exponential per piece and time constant.
     """
-    out = np.zeros(taus.size)
-    m = w.shape[1]
-    drive = np.zeros(m)
-    for j in range(taus.size):
-        tau = taus[j]
-        total = 0.0
-        for i in range(dt.size):
-            drive[:] = 0.0
-            for p in range(starts[i], starts[i + 1]):
-                gain = math.exp(-rest[p] / tau) - math.exp(-(rest[p] + dur[p]) / tau)
+    n, m, nc = t.size - 1, w.shape[1], cmd_t.size
+    out = np.empty((delays.size, taus.size))
+    first = np.empty(n + 1, np.int64)       # each interval's first piece
+    dur = np.empty(n + nc + 1)
+    setpoint = np.empty(n + nc + 1, np.int64)
+    drive = np.empty(m)
+    for a in range(delays.size):
+        d = delays[a]
+        count, b, s = 0, 0, 0
+        for i in range(n):
+            first[i] = count
+            lo, hi = t[i], t[i + 1]
+            while b < nc and cmd_t[b] + d <= lo:
+                b += 1
+            start = lo
+            while True:
+                inner = b < nc and cmd_t[b] + d < hi
+                end = cmd_t[b] + d if inner else hi
+                while s < nc and cmd_t[s] + d <= start + 1e-12:
+                    s += 1
+                dur[count], setpoint[count] = end - start, s - 1
+                count += 1
+                if not inner:
+                    break
+                b += 1
+                start = end
+        first[n] = count
+        for j in range(taus.size):
+            tau = max(taus[j], TAU_FLOOR)
+            total = 0.0
+            for i in range(n):
+                drive[:] = 0.0
+                decay = 1.0
+                for p in range(first[i + 1] - 1, first[i] - 1, -1):
+                    em = math.expm1(-dur[p] / tau)
+                    k = setpoint[p]
+                    for c in range(m):
+                        drive[c] += -decay * em * cmd_u[k, c] if k >= 0 else math.nan
+                    decay *= 1.0 + em
                 for c in range(m):
-                    drive[c] += gain * u[p, c]
-            decay = math.exp(-dt[i] / tau)
-            for c in range(m):
-                r = decay * w[i, c] + drive[c] - w[i + 1, c]
-                total += r * r
-        out[j] = total
+                    r = decay * w[i, c] + drive[c] - w[i + 1, c]
+                    total += r * r
+            out[a, j] = total
     return out
 
 
@@ -200,8 +216,8 @@ def estimate_rotor_response(cmd_t: Vec, cmd_u: Vec, meas_t: Vec, meas_w: Vec) ->
 
     delays = np.arange(0.0, DELAY_MAX + 1e-12, DELAY_STEP)
     taus = np.concatenate([[TAU_FLOOR], np.geomspace(0.002, TAU_MAX, 30)])
-    # (the pieces depend on the delay only: split once per delay of the grid)
-    rss = np.array([_rss_by_tau(_pieces(cmd_t, cmd_u, t, d), w, t, taus) for d in delays])
+    rss = _rss_grid(np.ascontiguousarray(cmd_t), np.ascontiguousarray(cmd_u),
+                    np.ascontiguousarray(t), np.ascontiguousarray(w), delays, taus)
     i, j = np.unravel_index(np.argmin(rss), rss.shape)
     best = (rss[i, j], taus[j], delays[i])
     fit = least_squares(lambda p: residuals(p[0], p[1]), x0=[best[1], best[2]],

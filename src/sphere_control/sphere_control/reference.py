@@ -20,6 +20,7 @@ continuous) and normalised, with w >= 0 as the exact samples have it.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 import threading
 
@@ -59,8 +60,8 @@ class DenseReference:
 
     def __init__(self, plan: Plan, step: float = STEP, chunk: float = CHUNK) -> None:
         self.plan, self.step, self.chunk = plan, float(step), float(chunk)
-        self.starts = plan.starts
-        self.durations = np.array([p.duration for p in plan.phases])
+        self.starts = [float(v) for v in plan.starts]
+        self.durations = [float(p.duration) for p in plan.phases]
         self._chunks: dict[tuple[int, int], tuple[Vec, Vec, float]] = {}
         self._lock = threading.Lock()
         #: exact plan evaluations made (chunks built, and short phases read exactly)
@@ -73,7 +74,7 @@ class DenseReference:
         times = [min(max(float(x), 0.0), duration) for x in np.atleast_1d(t)]
         out = np.empty((len(times), 12))
         for i, ti in enumerate(times):
-            j = min(max(int(np.searchsorted(starts, ti, side='right')) - 1, 0), last)
+            j = min(max(bisect.bisect_right(starts, ti) - 1, 0), last)
             out[i] = self._row(j, min(max(ti - starts[j], 0.0), durations[j]))
         quat = out[:, 2:6]
         quat /= np.sqrt(np.einsum('ij,ij->i', quat, quat))[:, None]
@@ -86,7 +87,7 @@ class DenseReference:
             self._chunks.clear()
 
     def _row(self, j: int, local: float) -> Vec:
-        dur = float(self.durations[j])
+        dur = self.durations[j]
         if dur < 8 * self.step:        # too short for a grid: exact
             self.evaluations += 1
             return _columns(self.plan.sample_phase(j, np.array([local])))[0]
@@ -97,15 +98,16 @@ class DenseReference:
             if chunk is None:
                 chunk = self._build(j, c, pieces)
         x, coef, h = chunk
-        # the spline's piece (scipy's layout: highest power first), by Horner; the grid is
-        # uniform, so the piece is found by division
-        i = min(max(int((local - x[0]) / h), 0), x.size - 2)
+        # the spline's piece (its coefficients, highest power first, against the powers of
+        # the offset); the grid is uniform, so the piece is found by division
+        last = len(x) - 2
+        i = min(max(int((local - x[0]) / h), 0), last)
         if local < x[i]:
             i = max(i - 1, 0)
-        elif local >= x[i + 1] and i < x.size - 2:
+        elif local >= x[i + 1] and i < last:
             i += 1
         d = local - x[i]
-        return ((coef[0, i] * d + coef[1, i]) * d + coef[2, i]) * d + coef[3, i]
+        return coef[i] @ (d * d * d, d * d, d, 1.0)
 
     def _build(self, j: int, c: int, pieces: int) -> tuple[Vec, Vec, float]:
         dur = self.durations[j]
@@ -116,7 +118,9 @@ class DenseReference:
         q = table[:, 2:6]
         flips = np.cumprod(np.where(np.sum(q[1:] * q[:-1], axis=1) < 0.0, -1.0, 1.0))
         q[1:] *= flips[:, None]
-        chunk = (local, CubicSpline(local, table, axis=0).c, (b - a) / n)
+        # (knots as floats; coefficients (piece, column, power))
+        chunk = (local.tolist(), np.ascontiguousarray(
+            CubicSpline(local, table, axis=0).c.transpose(1, 2, 0)), (b - a) / n)
         self.evaluations += 1
         self._chunks[(j, c)] = chunk
         while len(self._chunks) > KEPT:

@@ -273,41 +273,96 @@ def _kernel_polynomials() -> tuple[Polynomial, Polynomial, Polynomial, float]:
 _PHI, _DPHI, _DDPHI, _MU2 = _kernel_polynomials()
 
 
+#: :func:`_smoothed` sums the jumps that lie within the kernel's reach of every time of a run
+#: of sorted times no longer than BLOCK_SHARE h through one Taylor expansion (the run's own),
+#: when there are at least BLOCK_MIN_JUMPS of them: a short phase has hundreds of jumps within
+#: h of each time (its grid is as fine as a long one's, its window is SMOOTH_MIN).
+BLOCK_SHARE = 0.25
+BLOCK_MIN_JUMPS = 12
+
+
+@njit(cache=True)
+def _horner(c: Vec, z: float) -> float:
+    f = 0.0
+    for i in range(c.size - 1, -1, -1):
+        f = f * z + c[i]
+    return f
+
+
 @njit(cache=True)
 def _smoothed(x: Vec, jt: Vec, jump: Vec, s0: Vec, s1: Vec, s2: Vec, h: float, mu2: float,
               phi: Vec, dphi: Vec, ddphi: Vec) -> tuple[Vec, Vec, Vec]:
     """Return p, p', p'' of the smoothed law at grid-solution times x (see :class:`TimedLaw`).
 
     The jumps more than h behind x through the prefix sums s0, s1, s2; those within h by the
-    kernel polynomials (coefficients lowest first, Horner).
+    kernel polynomials (coefficients lowest first, Horner). Over a run of sorted times x0 ..
+    x1 (x1 - x0 <= BLOCK_SHARE h) the jumps within h of all of them, t_c in (x1 - h, x0 + h),
+    are summed once: Phi((x - t_c) / h) = Phi(z_c + xi) with z_c = (x0 - t_c) / h and xi =
+    (x - x0) / h is a polynomial in xi whose coefficients are Phi's Taylor coefficients at
+    z_c (an exact identity: Phi is a polynomial), so sum_c jump_c Phi(z_c + xi) =
+    sum_j M_j xi^j with M_j = sum_c jump_c Phi^(j)(z_c) / j!; Phi' and Phi'' are the same
+    moments differentiated in xi. The jumps near the run's ends go one by one as before.
     """
     n = x.size
     p, dp, ddp = np.empty(n), np.empty(n), np.empty(n)
     m = jt.size
-    for i in range(n):
-        xi_ = x[i]
-        far = np.searchsorted(jt, xi_ - h, side='right')
-        a0, a1, a2 = s0[far], s1[far], s2[far]
-        vp = 0.5 * (xi_ * xi_ * a0 - 2.0 * xi_ * a1 + a2 + h * h * mu2 * a0)
-        vd = xi_ * a0 - a1
-        vdd = a0
-        k = far
-        while k < m and jt[k] < xi_ + h:
-            z = (xi_ - jt[k]) / h
-            f = 0.0
-            for c in range(phi.size - 1, -1, -1):
-                f = f * z + phi[c]
-            g = 0.0
-            for c in range(dphi.size - 1, -1, -1):
-                g = g * z + dphi[c]
-            e = 0.0
-            for c in range(ddphi.size - 1, -1, -1):
-                e = e * z + ddphi[c]
-            vp += h * h * jump[k] * f
-            vd += h * jump[k] * g
-            vdd += jump[k] * e
-            k += 1
-        p[i], dp[i], ddp[i] = vp, vd, vdd
+    deg = phi.size - 1
+    shifted = np.empty(phi.size)
+    moments = np.zeros(phi.size)
+    i = 0
+    while i < n:
+        # the run of sorted times from x[i] within BLOCK_SHARE h
+        x0 = x[i]
+        end = i + 1
+        while end < n and x[end] >= x[end - 1] and x[end] - x0 <= BLOCK_SHARE * h:
+            end += 1
+        x1 = x[end - 1]
+        lo = np.searchsorted(jt, x1 - h, side='right')     # within h of every time of the run
+        hi = np.searchsorted(jt, x0 + h, side='left')
+        block = end - i > 1 and hi - lo >= BLOCK_MIN_JUMPS
+        if block:
+            moments[:] = 0.0
+            for k in range(lo, hi):
+                z = (x0 - jt[k]) / h
+                shifted[:] = phi            # Taylor shift of Phi to z (repeated Horner)
+                for r in range(deg):
+                    for c in range(deg - 1, r - 1, -1):
+                        shifted[c] += z * shifted[c + 1]
+                for c in range(deg + 1):
+                    moments[c] += jump[k] * shifted[c]
+        else:
+            lo, hi = m, m
+        for q in range(i, end):
+            xi_ = x[q]
+            far = np.searchsorted(jt, xi_ - h, side='right')
+            a0, a1, a2 = s0[far], s1[far], s2[far]
+            vp = 0.5 * (xi_ * xi_ * a0 - 2.0 * xi_ * a1 + a2 + h * h * mu2 * a0)
+            vd = xi_ * a0 - a1
+            vdd = a0
+            if block:
+                u = (xi_ - x0) / h
+                f = g = e = 0.0
+                for c in range(deg, -1, -1):
+                    f = f * u + moments[c]
+                for c in range(deg, 0, -1):
+                    g = g * u + c * moments[c]
+                for c in range(deg, 1, -1):
+                    e = e * u + c * (c - 1) * moments[c]
+                vp += h * h * f
+                vd += h * g
+                vdd += e
+            k = far
+            while k < m and jt[k] < xi_ + h:
+                if k == lo:             # (the run's common jumps, summed above)
+                    k = hi
+                    continue
+                z = (xi_ - jt[k]) / h
+                vp += h * h * jump[k] * _horner(phi, z)
+                vd += h * jump[k] * _horner(dphi, z)
+                vdd += jump[k] * _horner(ddphi, z)
+                k += 1
+            p[q], dp[q], ddp[q] = vp, vd, vdd
+        i = end
     return p, dp, ddp
 
 
@@ -344,16 +399,27 @@ class TimedLaw:
         self.p_end = float(sol.p[-1])
         #: sample times over the phase where the planner checks the limits
         self.t = np.linspace(0.0, self.duration, samples)
+        self._last: tuple[Vec, tuple[Vec, Vec, Vec]] | None = None
 
     def _eval(self, t: Vec) -> tuple[Vec, Vec, Vec]:
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        # the last evaluation again (:func:`loads` reads p at the times the phase's state was
+        # just evaluated at; it lets the entry go): one entry, replaced whole (the plan and
+        # the tracker threads share laws)
+        last = self._last
+        if last is not None and last[0].shape == t.shape and np.array_equal(last[0], t):
+            return last[1]
         inside = (t > 0.0) & (t < self.duration)
         x = np.clip(t, 0.0, self.duration) - self.h          # grid-solution time
         p, dp, ddp = _smoothed(x, self.jump_t, self.jump, self._s0, self._s1, self._s2,
                                self.h, _MU2, _PHI.coef, _DPHI.coef, _DDPHI.coef)
         # exact rest before and after the motion
         p = np.where(inside, p, np.where(t >= self.duration, self.p_end, 0.0))
-        return p, np.where(inside, dp, 0.0), np.where(inside, ddp, 0.0)
+        out = (p, np.where(inside, dp, 0.0), np.where(inside, ddp, 0.0))
+        for a in out:
+            a.flags.writeable = False       # (shared by the callers of the cached entry)
+        self._last = (t.copy(), out)
+        return out
 
     def law(self, t: Vec, duration: float, p_end: float) -> tuple[Vec, Vec, Vec]:
         """Return p(t), p'(t), p''(t) for a phase of ``duration`` (time scaled from its own)."""
@@ -383,7 +449,9 @@ def loads(robot: RobotParams, phase, motor_law: str, law: TimedLaw) -> tuple[Vec
                       / robot.rotor_speed_limit)
     if robot.speed_limit > 0:
         load = np.maximum(load, st.speed / robot.speed_limit)
-    return np.abs(law._eval(t)[0]), load
+    p = np.abs(law._eval(t)[0])         # (the state's evaluation, cached)
+    law._last = None                    # (a law kept in a plan keeps no samples)
+    return p, load
 
 
 def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID

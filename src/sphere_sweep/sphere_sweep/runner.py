@@ -227,7 +227,11 @@ def _client(workers: int | None, scheduler: str | None):
     """Return a Dask client of the given scheduler, or of a new LocalCluster (and it)."""
     import dask
     from distributed import Client, LocalCluster
-    dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES})
+    # (the nanny's default MALLOC_TRIM_THRESHOLD_ fixes glibc's mmap threshold: every array
+    # of 128 KiB or more, the planner's 2,000-sample phase checks among them, was then mapped
+    # and unmapped anew, about 18,000 page faults and a few per cent of a case's time)
+    dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES,
+                     'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None})
     if scheduler is not None:
         return Client(scheduler, timeout='30s'), None
     n = workers if workers is not None else (os.cpu_count() or 1)
