@@ -196,6 +196,10 @@ def test_a_real_scheduler_with_two_workers_survives_a_killed_worker(
             procs.append(_start([str(BIN / 'dask'), 'worker', address, '--nthreads', '1',
                                  '--no-nanny', '--no-dashboard', '--host', '127.0.0.1'], log,
                                 {runner_gate: str(gate)}))
+        # (both workers registered before the study starts: it reports the count it found)
+        from distributed import Client
+        with Client(address, timeout='60s') as probe:
+            probe.wait_for_workers(2, timeout=180)
         s = studies.load(write_study(tmp_path, cases=6))
         result = {}
         thread = threading.Thread(target=lambda: result.setdefault('out', run_study(

@@ -128,9 +128,9 @@ def measured_motion(speed: float, rate: float, speed_sigma: float = 0.0,
 
 def _std(covariance) -> list[float]:
     """Return the six standard deviations of a 6x6 row-major covariance (zeros if unusable)."""
-    cov = [float(c) for c in covariance]
+    cov = list(map(float, covariance))
     if len(cov) == 36 and all(map(math.isfinite, cov)):
-        return [math.sqrt(max(cov[7 * k], 0.0)) for k in range(6)]
+        return [math.sqrt(c) if c > 0.0 else 0.0 for c in cov[::7]]
     return [0.0] * 6
 
 

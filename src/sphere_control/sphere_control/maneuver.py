@@ -25,7 +25,7 @@ from sphere_common.robot import RobotParams
 from sphere_common.rotations import matrix_to_quat, rot_z, wrap_angle
 from sphere_control.control_law import aligned_rotation, roll_angular_velocity
 from sphere_control.control_law import roll_momentum, RollJets, spin_momentum
-from sphere_control.curves.ball import BallCurve
+from sphere_control.curves.ball import BallCurve, NoSpinTrace
 from sphere_control.curves.plane import PlanePath
 from sphere_control.motor import voltage_terms
 from sphere_control.timing import DurationBound, min_duration, Profile
@@ -89,7 +89,9 @@ class RollPhase:
         tau, tau_d, tau_dd = self.profile.law(t, self.duration, self.path.end)
         tau = np.clip(tau, 0.0, self.path.end)
         r = self.path.jet(tau)
-        g = self.ball.jet(tau)
+        # (a trace of this very path evaluates it at tau too: it is given the jet)
+        g = self.ball.jet(tau, r) if isinstance(self.ball, NoSpinTrace) \
+            and self.ball.path is self.path else self.ball.jet(tau)
         jets = RollJets(r, g, robot.radius)
         k, dk = roll_momentum(robot.I, robot.D, jets, tau_d, tau_dd)
         om, dom = roll_angular_velocity(jets, tau_d, tau_dd)

@@ -8,13 +8,13 @@ fields (:func:`sphere_sim.ros_conversions.odometry_to_msg`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import quat_multiply, rotvec_to_quat
-from sphere_sim.dynamics import kinematics, OMEGA, QUAT, rotation, XY
 
 Vec = NDArray[np.float64]
 
@@ -44,11 +44,18 @@ def read_odometry(robot: RobotParams, y: Vec, rng: np.random.Generator | None = 
     With ``rng`` and a non-zero ``std``, noisy (a position offset in the floor plane, a small
     rotation, a twist offset), never touching the state.
     """
-    q = y[QUAT] / np.linalg.norm(y[QUAT])
-    pos = np.array([y[XY][0], y[XY][1], robot.radius])
-    om = np.array(y[OMEGA], dtype=float)
-    dxy, _ = kinematics(robot, y)
-    v_body = rotation(q).T @ np.array([dxy[0], dxy[1], 0.0])
+    x, y_, qw, qx, qy, qz, wx, wy, wz = (float(c) for c in y[0:9])
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw, qx, qy, qz = qw / norm, qx / norm, qy / norm, qz / norm
+    # the centre's velocity without slip (2.1): V = -Omega x r, r = -R gamma, with gamma the
+    # fixed vertical in body axes (the last row of Rq)
+    gx, gy = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx)
+    gz = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r = robot.radius
+    pos = np.array([x, y_, r])
+    q = np.array([qw, qx, qy, qz])
+    v_body = np.array([r * (wy * gz - wz * gy), r * (wz * gx - wx * gz), r * (wx * gy - wy * gx)])
+    om = np.array([wx, wy, wz])
     if rng is not None and any(s > 0 for s in std):
         pos = pos + np.append(rng.normal(0, std[0], 2), 0.0)
         q = quat_multiply(rotvec_to_quat(rng.normal(0, std[1], 3)), q)

@@ -206,10 +206,11 @@ class NoSpinTrace(BallCurve):
         q = quat_multiply(self._step_quats(self.knots[j], tau), self.knot_quats[j])
         return quat_to_matrix(q) @ self.rq0
 
-    def jet(self, tau: ArrayLike) -> Vec:
+    def jet(self, tau: ArrayLike, path_jet: Vec | None = None) -> Vec:
+        """Jet of gamma at tau; ``path_jet``: the path's jet at tau, if the caller has it."""
         tau = np.atleast_1d(np.asarray(tau, dtype=float))
         rq = self.rotation(tau)
-        r = self.path.jet(tau)
+        r = self.path.jet(tau) if path_jet is None else path_jet
         rt = np.swapaxes(rq, 1, 2)
 
         def body(v2: Vec) -> Vec:
@@ -268,10 +269,11 @@ class SpinTrace(NoSpinTrace):
         w[:, 2] += self.spin(tau + self.offset, 0)[0]
         return w
 
-    def jet(self, tau: ArrayLike) -> Vec:
+    def jet(self, tau: ArrayLike, path_jet: Vec | None = None) -> Vec:
+        """Jet of gamma at tau; ``path_jet``: the path's jet at tau, if the caller has it."""
         tau = np.atleast_1d(np.asarray(tau, dtype=float))
         rq = self.rotation(tau)
-        r = self.path.jet(tau)
+        r = self.path.jet(tau) if path_jet is None else path_jet
         rt = np.swapaxes(rq, 1, 2)
         sig = self.spin(tau + self.offset)
 
