@@ -11,9 +11,11 @@ two thousand commands spent most of its computing in a few thousand one-point ev
 of :data:`CHUNK` seconds at a time as the plan's clock gets there, and reads between the
 grid points by a cubic spline through them (not-a-knot, per chunk, each phase on its own:
 the phases join at rest, where Omega' may jump). Between exact samples h apart the spline's
-error is of order h^4 f'''' / 384: for h = 2 ms and this ball's motions (time scales of a
-tenth of a second and more) below 1e-10 of the quantities' scales, far under what the
-odometry resolves (tests/pure/test_reference.py measures it on the planner's plans). The
+error is of order h^4 f'''' / 384: with h = 0.75 ms, on the planner's plans of generated
+paths (tests/pure/test_reference.py measures it), at most 2e-10 m in position, 5e-9 rad in
+orientation, 1e-6 of Omega's and 3e-4 of Omega's rate's largest value, far under what the
+odometry resolves (0.5 ms gave a tenth of that at a third more cost: the exact samples are
+most of the tracker's plan reading; chunks of half a second halve a chunk's fixed cost). The
 quaternion's four components are interpolated on one sign (the samples' signs made
 continuous) and normalised, with w >= 0 as the exact samples have it.
 """
@@ -33,8 +35,8 @@ from sphere_control.maneuver import Plan
 Vec = NDArray[np.float64]
 
 #: Grid step of the exact samples [s] and the length of a chunk of them [s].
-STEP = 0.0005
-CHUNK = 0.25
+STEP = 0.00075
+CHUNK = 0.5
 #: Chunks kept per plan (the clock moves forward; the measurement's time lags it by less
 #: than a chunk): at most this many x 4 coefficients x 12 columns x CHUNK / STEP doubles.
 KEPT = 4

@@ -270,29 +270,30 @@ class RealTimeSim:
             if timeout > 0 and not self.stale and np.isfinite(self.last_command):
                 limit = min(limit, self._steps_to(self.last_command + timeout))
             key = ('u', tuple(u))
-            inputs = self._cached(key, lambda: SplineVoltages([0.0, 1.0], [u, u]))
-            return Model(self.robot, self.floor, 'voltage', voltages=inputs), t, limit
+            return self._cached(key, lambda: Model(
+                self.robot, self.floor, 'voltage',
+                voltages=SplineVoltages([0.0, 1.0], [u, u]))), t, limit
         if self.trajectory is not None:
             t0, spline = self.trajectory
             limit = min(limit, self._steps_to(t0 + spline.t_end))
-            return self._table_model(spline), t0, limit
+            return self._cached(('plan', id(spline)), lambda: self._table_model(spline)), \
+                t0, limit
         if self.stale:
             end = self.stale_since + self.settings.stop_ramp_time
             if not reached(t, end):
                 limit = min(limit, self._steps_to(end))
                 w0, tr = self.stale_from, self.settings.stop_ramp_time
                 key = ('ramp', tuple(w0), self.stale_since, tr)
-                inputs = self._cached(key, lambda: HermiteSpeeds(
-                    [self.stale_since, end], [w0, np.zeros(3)], [-w0 / tr, -w0 / tr]))
-                return self._table_model(inputs), 0.0, limit
+                return self._cached(key, lambda: self._table_model(HermiteSpeeds(
+                    [self.stale_since, end], [w0, np.zeros(3)], [-w0 / tr, -w0 / tr]))), \
+                    0.0, limit
             w = np.zeros(3)
         else:
             w = self.held
             if timeout > 0 and np.isfinite(self.last_command):
                 limit = min(limit, self._steps_to(self.last_command + timeout))
         key = ('w', tuple(w))
-        inputs = self._cached(key, lambda: HermiteSpeeds.held(w))
-        return self._table_model(inputs), t, limit
+        return self._cached(key, lambda: self._table_model(HermiteSpeeds.held(w))), t, limit
 
     def _table_model(self, speeds: HermiteSpeeds) -> Model:
         """Return the speed table as prescribed speeds, or as the servo's setpoints."""
@@ -302,6 +303,11 @@ class RealTimeSim:
         return Model(self.robot, self.floor, 'speed', speeds=speeds)
 
     def _cached(self, key, build):
+        """Return the model of the input ``key``, made by ``build`` when the input changed.
+
+        The last one is kept: held speeds stay for many steps, and a model packs the robot's
+        parameters when it is made.
+        """
         if getattr(self, '_input_key', None) != key:
             self._input_key, self._input = key, build()
         return self._input
