@@ -139,6 +139,6 @@ def spin_momentum(inertia: Vec, gamma0: Vec, mu: Vec, mu_dot: Vec) -> tuple[Vec,
 def contact_matrix(inertia: Vec, d_mass: float, gamma: Vec) -> Vec:
     """A(gamma) = I + D (E - gamma gamma^T) (2.6), for gamma (3,) or (n, 3)."""
     gamma = np.asarray(gamma, dtype=float)
-    outer = np.outer(gamma, gamma) if gamma.ndim == 1 else \
+    outer = gamma[:, None] * gamma[None, :] if gamma.ndim == 1 else \
         np.einsum('...i,...j->...ij', gamma, gamma)
     return inertia + d_mass * (EYE3 - outer)

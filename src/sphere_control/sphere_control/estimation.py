@@ -144,10 +144,19 @@ def _rss_grid(cmd_t: Vec, cmd_u: Vec, t: Vec, w: Vec, delays: Vec, taus: Vec) ->
         e^{-R_i/tau} - e^{-(R_i + D_i)/tau} = -E_i expm1(-D_i/tau),  E_i = e^{-R_i/tau},
 
     E_i the product of the later pieces' e^{-D/tau}, and e^{-T_k/tau} the product over all the
-    interval's pieces: one exponential per piece and time constant.
+    interval's pieces. The interval's own expm1(-T_k/tau) does not depend on the delay: it is
+    computed once per time constant, and the first piece's factor is e^{-T_k/tau} over the
+    later pieces' product: one exponential per setpoint change inside an interval, per delay
+    and time constant.
     """
     n, m, nc = t.size - 1, w.shape[1], cmd_t.size
     out = np.empty((delays.size, taus.size))
+    # per time constant: expm1(-T_k/tau) of every interval (delay-independent)
+    whole = np.empty((taus.size, n))
+    for j in range(taus.size):
+        tau = max(taus[j], TAU_FLOOR)
+        for i in range(n):
+            whole[j, i] = math.expm1(-(t[i + 1] - t[i]) / tau)
     first = np.empty(n + 1, np.int64)       # each interval's first piece
     dur = np.empty(n + nc + 1)
     setpoint = np.empty(n + nc + 1, np.int64)
@@ -179,8 +188,14 @@ def _rss_grid(cmd_t: Vec, cmd_u: Vec, t: Vec, w: Vec, delays: Vec, taus: Vec) ->
             for i in range(n):
                 drive[:] = 0.0
                 decay = 1.0
-                for p in range(first[i + 1] - 1, first[i] - 1, -1):
-                    em = math.expm1(-dur[p] / tau)
+                p0 = first[i]
+                for p in range(first[i + 1] - 1, p0 - 1, -1):
+                    if p0 + 1 == first[i + 1]:
+                        em = whole[j, i]        # one piece: the whole interval
+                    elif p > p0 or decay < 1e-300:
+                        em = math.expm1(-dur[p] / tau)
+                    else:                       # the first piece: what the others leave
+                        em = (1.0 + whole[j, i]) / decay - 1.0
                     k = setpoint[p]
                     for c in range(m):
                         drive[c] += -decay * em * cmd_u[k, c] if k >= 0 else math.nan

@@ -572,10 +572,10 @@ class Tracker:
         # feedback only (Gains.hold_noise_gain)
         # (far off the goal, farther than the noise explains, the full gains act)
         noisy_hold = self.ended_at is not None and self.noisy \
-            and float(np.hypot(*err)) <= HOLD_NOISE_SIGMAS * m.position_sigma
+            and math.hypot(err[0], err[1]) <= HOLD_NOISE_SIGMAS * m.position_sigma
         k_p = min(g.position, g.hold_noise_gain) if noisy_hold else g.position
         v_c = k_p * err + (0.0 if noisy_hold else g.integral) * self.integral
-        speed = float(np.hypot(*v_c))
+        speed = math.hypot(v_c[0], v_c[1])
         limited = speed > g.max_correction
         if limited:
             v_c *= g.max_correction / speed

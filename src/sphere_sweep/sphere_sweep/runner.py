@@ -231,10 +231,12 @@ def _client(workers: int | None, scheduler: str | None):
     # of 128 KiB or more, the planner's 2,000-sample phase checks among them, was then mapped
     # and unmapped anew, about 18,000 page faults and a few per cent of a case's time; the
     # workers' statistical profiler, for a dashboard there is none of, took the GIL from the
-    # case 100 times a second)
+    # case 100 times a second; the cases are alike and queued on the scheduler, which need
+    # not rebalance them every 100 ms on the cores they run on)
     dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES,
                      'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None,
-                     'distributed.worker.profile.enabled': False})
+                     'distributed.worker.profile.enabled': False,
+                     'distributed.scheduler.work-stealing': False})
     if scheduler is not None:
         return Client(scheduler, timeout='30s'), None
     n = workers if workers is not None else (os.cpu_count() or 1)
