@@ -544,6 +544,27 @@ def test_a_corrective_loop_being_planned_can_be_canceled_preempted_or_rejected(s
             assert rec.state == GoalState.REJECTED
 
 
+def test_a_goal_re_sent_during_its_corrective_loops_goes_on_with_them(sphere_robot):
+    """The same end and orientation while a loop is planned or run: the loop goes on.
+
+    (A navigation stack keeps re-sending its path until the goal ends; restarting the goal
+    each time would never let a loop finish.)
+    """
+    h, rec, q_req = _required_goal(sphere_robot)
+    assert h.run_until(lambda: rec.phase == Phase.CORRECTION, xy=LINE[-1],
+                       quat=_off(q_req, 2.0))
+    again = h.goal([[0.1, 0.0], LINE[-1]], quat=q_req)
+    assert rec.state == GoalState.PREEMPTED and 'corrective loop' in rec.message
+    assert (again.state, again.phase) == (GoalState.PLANNING, Phase.CORRECTION)
+    h.plan()
+    assert (again.state, again.phase) == (GoalState.EXECUTING, Phase.PLAN)
+    h.odom(xy=LINE[-1], quat=_off(q_req, 2.0))
+    h.tick()
+    third = h.goal([[0.15, 0.0], LINE[-1]], quat=q_req)
+    assert again.state == GoalState.PREEMPTED and third.run is again.run
+    assert third.corrections == 1 and h.ex.progress(third, h.now) == 1.0
+
+
 def test_a_goal_that_starts_away_from_the_ball_says_it_rolls_there_first(sphere_robot):
     """The detour to the path's first point is in the plan's notes, the status and the log."""
     h = Harness(sphere_robot)
@@ -666,6 +687,106 @@ def test_a_goal_in_another_frame_waits_for_its_transform(sphere_robot):
     assert goal.state == GoalState.PLANNING
 
 
+#: A path as dense as a navigation stack's (5 cm between poses), smooth (no corners).
+_X = np.linspace(0.0, 1.0, 21)
+DENSE = np.column_stack([_X, 0.1 * np.sin(np.pi * _X)])
+
+
+def _ride(h, ticks):
+    """Report the ball where the executing plan has it for ``ticks`` periods; the commands."""
+    ex = h.ex.execution
+    commands = []
+    for _ in range(ticks):
+        plan = ex.run.plan
+        tab = plan.sample(np.array([ex.plan_time(h.now)]))
+        h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0]))
+        commands.append(h.tick())
+    return commands, tab.position[0].copy()
+
+
+def _update(points, xy):
+    """Return the path a navigation stack re-sends: from the ball, the poses ahead of it."""
+    ahead = points[1 + int(np.argmin(np.hypot(*(points - xy).T))):]
+    return np.vstack([xy, ahead])
+
+
+def test_a_path_re_sent_along_the_running_plan_continues_it(sphere_robot):
+    """Nav2-style updates: the same end, the path from where the ball is: the plan goes on.
+
+    The old goal ends preempted ('continued by goal N'), the new one executes the same plan at
+    once (no stop ramp): the commands are those of the goal never re-sent, to the last bit,
+    and it ends as that goal does. Also while the reached goal is judged.
+    """
+    feedback = Feedback(Gains(), 0.01, settle_time=1.0)
+
+    def started():
+        h = Harness(sphere_robot, feedback=feedback)
+        h.odom()
+        record = h.goal(DENSE)
+        h.plan()
+        return h, record
+    h, old = started()
+    twin, alone = started()
+    _, xy = _ride(h, 60)
+    _ride(twin, 60)
+    new = h.goal(_update(DENSE, xy))
+    assert old.state == GoalState.PREEMPTED and f'continued by goal {new.goal_id}' in old.message
+    assert (new.state, new.phase) == (GoalState.EXECUTING, Phase.PLAN)
+    assert f'continuing the plan of goal {old.goal_id}' in new.message, new.message
+    assert new.run is old.run and h.ex.execution.ramp is None and h.ex.reported is new
+    ours, _ = _ride(h, 80)
+    theirs, _ = _ride(twin, 80)
+    assert all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+               for a, b in zip(ours, theirs))
+    # re-sent again at the end of the plan, while the reached goal is judged
+    left = int((new.run.duration - h.ex.execution.plan_time(h.now)) / 0.01) + 3
+    _, xy = _ride(h, left)
+    _ride(twin, left)
+    assert new.active and h.ex.execution.plan_time(h.now) == new.run.duration
+    last = h.goal([xy - [0.01, 0.0], xy])
+    assert new.state == GoalState.PREEMPTED and last.run is old.run
+    h.run_until(lambda: not last.active, xy=tuple(xy))
+    twin.run_until(lambda: not alone.active, xy=tuple(xy))
+    assert last.state == alone.state == GoalState.SUCCEEDED
+
+
+def test_a_path_that_cannot_continue_the_plan_stops_the_ball_first(sphere_robot):
+    """Another end, a path that strays, another orientation, or goal_update stop: rest first.
+
+    The waiting goal's status says why it could not continue the running plan.
+    """
+    feedback = Feedback(Gains(), 0.01, settle_time=1.0)
+    bent = DENSE.copy()
+    bent[12:15, 1] += 0.05
+    moved = DENSE.copy()
+    moved[-1] += [0.0, 0.03]
+    turned = quat_multiply(rotvec_to_quat([0.0, 0.0, 0.3]), Q0)
+    for case, why in (('end', "it ends 30.0 mm from the running plan's end"),
+                      ('bent', 'its path strays'), ('orientation', 'final orientation'),
+                      ('stop', '')):
+        h = Harness(sphere_robot, feedback=feedback,
+                    goal_update='stop' if case == 'stop' else 'blend')
+        h.odom()
+        old = h.goal(DENSE)
+        h.plan()
+        _, xy = _ride(h, 60)
+        points = {'end': moved, 'bent': bent}.get(case, DENSE)
+        new = h.goal(_update(points, xy), quat=turned if case == 'orientation' else Q0,
+                     required=True if case == 'orientation' else None)
+        assert old.state == GoalState.PREEMPTED and 'continued' not in old.message
+        assert (new.state, new.phase) == (GoalState.WAITING, Phase.RAMP), case
+        assert h.ex.execution.ramp is not None
+        assert why in new.message and ('cannot continue' in new.message) == bool(why), \
+            new.message
+    # a path that strays less than goal_update_tolerance continues
+    h = Harness(sphere_robot, feedback=feedback, update_tolerance=0.08)
+    h.odom()
+    h.goal(DENSE)
+    h.plan()
+    _, xy = _ride(h, 60)
+    assert h.goal(_update(bent, xy)).phase == Phase.PLAN
+
+
 def test_every_transition_of_the_table_is_taken(sphere_robot):
     """Run this module's scenarios: the (state, phase) changes they make are exactly the table.
 
@@ -683,7 +804,11 @@ def test_every_transition_of_the_table_is_taken(sphere_robot):
     missing = sorted(f'{a[0]}/{a[1]} -> {b[0]}/{b[1]}' for a, b in TRANSITIONS - TAKEN)
     assert not missing, missing
     assert TAKEN <= TRANSITIONS
-    assert all(a != NEW or b[0] != GoalState.EXECUTING for a, b in TAKEN)
+    # a new goal executes (or plans a correction) at once only by continuing the running one
+    assert {b for a, b in TAKEN if a == NEW and b[0] != GoalState.WAITING
+            and b[1] != Phase.GOAL} == {(GoalState.EXECUTING, Phase.PLAN),
+                                        (GoalState.PLANNING, Phase.CORRECTION),
+                                        (GoalState.REJECTED, Phase.NONE)}
 
 
 def test_what_the_executor_keeps_does_not_grow_with_the_goals(sphere_robot):

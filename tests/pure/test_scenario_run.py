@@ -112,3 +112,28 @@ def test_the_planner_estimates_the_balls_inertia_online_and_says_it_differs():
     told = [line for line in result.log if 'ball inertia estimated' in line]
     assert told and "The plans keep the config's" in told[0], result.log
     assert result.state == 'succeeded', result.log
+
+
+@pytest.mark.parametrize('index', [3, 4])
+def test_a_path_re_sent_every_second_ends_as_if_sent_once(index):
+    """A navigation stack's updates: a dense 3 m S-path, re-sent every second from the ball.
+
+    The generated robot, lag, delays, floor and noise of the case (no push: a pushed ball is
+    off its plan, and its path update rightly stops it first); each update continues the
+    running plan: the goal ends as the one sent once does, within 1 mm and 0.5 degree, in no
+    more time (the issue's bound is 1.05 of it).
+    """
+    from dataclasses import replace
+    u = np.linspace(0.0, 1.0, 61)
+    s_path = np.column_stack([3.0 * u, 0.4 * np.sin(2 * np.pi * u)])      # 5 cm apart
+    scenario = replace(generate(NOMINAL, 5, index), path=tuple(map(tuple, s_path)),
+                       push_impulse=(0.0, 0.0), corners=False)
+    once = run_scenario(scenario, NOMINAL)
+    updated = run_scenario(scenario, NOMINAL, resend=1.0)
+    assert once.passed, once
+    assert updated.updates >= 4 and updated.continued == updated.updates, updated
+    assert updated.state == 'succeeded', updated.log
+    assert updated.position_error <= POSITION_PASS, updated
+    assert updated.orientation_error_deg <= math.degrees(ORIENTATION_PASS), updated
+    assert updated.time_to_end <= 1.05 * once.time_to_end, (updated.time_to_end,
+                                                            once.time_to_end)

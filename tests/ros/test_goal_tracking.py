@@ -114,6 +114,63 @@ def test_back_to_back_goals_are_followed_by_id(context, executor, processes):
         node.destroy_node()
 
 
+def test_a_path_re_sent_every_second_continues_the_plan(context, executor, processes):
+    """Nav2-style path updates over ROS: a dense S-path re-sent every second of sim time.
+
+    Each update (the path from the ball's odometry on) continues the running plan: the goals
+    it replaces end preempted and no update ever waits or plans (its reports are executing,
+    then preempted or succeeded); the ball never stops on the way; the last goal succeeds
+    within 1 mm of the end. The simulator in lockstep: what the ball does does not depend on
+    the machine's load.
+    """
+    from sphere_harness.scenario_run import path_ahead
+    u = np.linspace(0.0, 1.0, 31)
+    path = np.column_stack([1.5 * u, 0.2 * np.sin(2 * np.pi * u)])      # 5 cm apart
+    node, pub, odoms, reports, procs = _start(context, executor, processes, goal=path,
+                                              lockstep=True)
+    try:
+        seen = []
+        followers = [StatusFollower((0, 0), 'odom')]
+
+        def read():
+            while reports:
+                r = reports.pop(0)
+                seen.append(r)
+                for f in followers:
+                    f.update(r)
+            return followers[-1].end is not None
+        assert spin_until(executor, lambda: read() or followers[0].goal_id, timeout=60)
+        due = stamp_s(odoms[-1]) + 1.0
+        while not read():
+            assert spin_until(executor, lambda: read() or stamp_s(odoms[-1]) >= due,
+                              timeout=60), seen[-3:]
+            if read():
+                break
+            msg = make_path(path_ahead(path, _xy(odoms)), 'odom')
+            msg.header.stamp.sec = 1000 + len(followers)
+            followers.append(StatusFollower((1000 + len(followers), 0), 'odom'))
+            pub.publish(msg)
+            due += 1.0
+        assert len(followers) >= 4, len(followers)
+        assert followers[-1].end.state == 'succeeded', followers[-1].end
+        assert all(f.goal_id for f in followers)
+        for f in followers[1:]:
+            states = {r.state for r in seen if r.goal_id == f.goal_id}
+            assert states <= {'executing', 'preempted', 'succeeded'}, (f.goal_id, states)
+        assert spin_until(executor, lambda: len(odoms) > 0)
+        assert np.linalg.norm(_xy(odoms) - path[-1]) < 1e-3
+        # the ball never stopped between its start and its last 0.3 m
+        speeds = [(np.linalg.norm([o.twist.twist.linear.x, o.twist.twist.linear.y,
+                                   o.twist.twist.linear.z]),
+                   np.linalg.norm([o.pose.pose.position.x, o.pose.pose.position.y] - path[-1]))
+                  for o in odoms]
+        moving = [v for v, left in speeds if left > 0.3]
+        start = next(i for i, v in enumerate(moving) if v > 0.05)
+        assert min(moving[start:]) > 0.02, min(moving[start:])
+    finally:
+        node.destroy_node()
+
+
 def _commander(node, executor, feedback=None):
     """Return a client of the planner's action (sphere_control.client), ready."""
     commander = SphereCommander(node, executor=executor, on_feedback=feedback)

@@ -154,6 +154,25 @@ def _inertia_off_is_quiet(node):
                    for e in goals.events())
 
 
+def _update_continues(node, shift=0.0):
+    """Say whether CORNERED re-sent after 0.3 s of its plan continues it.
+
+    From where the plan has the ball, its last leg moved sideways by ``shift`` [m].
+    """
+    from sphere_control.goal_executor import GoalPath
+    goals, record, _ = _executor(node)
+    t = 0.3
+    tab = record.run.plan.sample(np.array([t]))
+    goals.on_odometry(Measurement(t, tab.position[0], tab.quat[0], tab.omega[0], None, 1.0,
+                                  0.0, 0.0, t))
+    goals.tick(t, t, 0.0)
+    points = np.vstack([tab.position[0], CORNERED[1:]]) + [[0.0, 0.0], [shift, 0.0],
+                                                           [shift, 0.0]]
+    points[-1] = CORNERED[-1]
+    new = goals.on_goal(GoalPath('odom', points, Q0), t, 'action', False)
+    return new.state == 'executing'
+
+
 PLANNER_CHECKS = {
     'final_orientation': ('path', lambda n: _topic_goal_requires_orientation(n)),
     'duration': (30.0, lambda n: abs(_plan(n)[0] - 30.0) < 1e-9),
@@ -182,6 +201,12 @@ PLANNER_CHECKS = {
     'odom_timeout': (0.25, lambda n: _odometry_loss_message(n, 0.25)),
     'follow_odometry_clock': (False, lambda n: _clock_refused(n)),
     'clock_tolerance': (1e10, lambda n: _clock_accepted(n)),
+    # (a re-sent path continues the running plan by default; stop, and it stops the ball)
+    'goal_update': ('stop', lambda n: not _update_continues(n)
+                    and _update_continues(_baseline(n))),
+    # (its corner moved 1 cm: continued within 2 cm, not within 5 mm)
+    'goal_update_tolerance': (0.005, lambda n: not _update_continues(n, 0.01)
+                              and _update_continues(_baseline(n), 0.01)),
 }
 
 

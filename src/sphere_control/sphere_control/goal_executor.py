@@ -59,7 +59,7 @@ from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion
 from sphere_control.correction import MAX_CORRECTIONS
 from sphere_control.correction import orientation_error, orientation_reached
-from sphere_control.curves.waypoints import clean_points
+from sphere_control.curves.waypoints import clean_points, polyline_gaps, resample, trace
 from sphere_control.estimation import BALL_MIN_EXCITATION, BALL_MIN_SAMPLES, BallInertia
 from sphere_control.estimation import DELAY_MAX, estimate_ball_inertia
 from sphere_control.estimation import estimate_rotor_response, NotIdentifiable, RotorResponse
@@ -115,6 +115,13 @@ ESTIMATE_MIN_MOVE = 5.0
 #: Shortest reorientation maneuver [s]: slower than the time-optimal law (about 1.4 s for a
 #: few degrees), so that lag of the rotors the planner does not know matters less.
 CORRECTION_MIN_DURATION = 4.0
+#: A path that continues the running plan (:meth:`GoalExecutor.on_goal`) is compared with the
+#: plan from UPDATE_LOOKBACK [s] of plan time before the plan's clock (a path computed from
+#: where the ball was a moment ago starts behind it) to its end, read at UPDATE_SAMPLES times;
+#: both are resampled every UPDATE_SPACING of the tolerance for the distances.
+UPDATE_LOOKBACK = 1.0
+UPDATE_SAMPLES = 400
+UPDATE_SPACING = 0.1
 
 
 @dataclass(frozen=True)
@@ -192,7 +199,9 @@ TRANSITIONS: frozenset[tuple[tuple[GoalState, Phase], tuple[GoalState, Phase]]] 
     + [((_E, Phase.PLAN), to) for to in (_ENDS[GoalState.SUCCEEDED], _ENDS[GoalState.ABORTED],
                                          _ENDS[GoalState.PREEMPTED], (_P, Phase.CORRECTION),
                                          (_E, Phase.CANCELING))]
-    + [((_E, Phase.CANCELING), _ENDS[GoalState.CANCELED])])
+    + [((_E, Phase.CANCELING), _ENDS[GoalState.CANCELED])]
+    # a path update that continues the running goal's plan (or its corrective loop)
+    + [(NEW, (_E, Phase.PLAN)), (NEW, (_P, Phase.CORRECTION))])
 
 
 class IllegalTransition(RuntimeError):
@@ -246,6 +255,12 @@ class GoalSettings:
     max_waypoints: int
     orientation_required: bool      # for topic goals (parameter final_orientation == 'path')
     trajectory_rate: float          # [Hz] of the timed plan published in open loop
+    #: what a goal arriving while a plan runs does (parameters goal_update and
+    #: goal_update_tolerance): 'blend', a path that keeps to the running plan within
+    #: ``update_tolerance`` [m] and ends where it does continues it; 'stop' (and 'blend' for
+    #: any other path): the ball is brought to rest and the goal planned from there
+    goal_update: str = 'blend'
+    update_tolerance: float = 0.02
 
 
 @dataclass
@@ -708,7 +723,12 @@ class GoalExecutor:
             self._end(record, GoalState.REJECTED, str(exc))
             return record
         if active is not None:
-            self._preempt(active, record, now)
+            kept = self._keeps_to_plan(active, record, now)
+            if isinstance(kept, float):
+                self.current = record
+                self._continue(active, record, kept)
+                return record
+            self._preempt(active, record, now, kept)
         self.current = record
         given = record.path.given_frame
         moved = f', transformed from {given!r} to {record.path.frame_id!r}' if given else ''
@@ -1031,7 +1051,81 @@ class GoalExecutor:
                        f'{settings.frame_id!r}'))
         return True
 
-    def _preempt(self, active: GoalRecord, new: GoalRecord, now: float) -> None:
+    def _keeps_to_plan(self, active: GoalRecord, new: GoalRecord, now: float) -> float | str:
+        """Return how far ``new``'s path strays from the running plan [m], or why it cannot go on.
+
+        The reason is '' where the question does not arise (no plan runs, or goal_update is
+        stop). A path may continue the plan (goal_update blend) when ``active`` executes it,
+        ``new`` is in the odometry frame, wants the same final orientation (or none), ends
+        within the goal tolerance of the plan's end, every point of its path lies within
+        goal_update_tolerance of the plan from UPDATE_LOOKBACK before the plan's clock to the
+        end, and every point of the plan from where the path starts (the plan's clock, if the
+        path starts behind the ball) lies within it of the path.
+        """
+        settings = self.settings()
+        ex = self.execution
+        at = (active.state, active.phase)
+        # (in its corrective loops a goal's route is the planner's: any path to its end goes on)
+        correcting = active.corrections > 0 and at in (
+            (GoalState.PLANNING, Phase.CORRECTION), (GoalState.EXECUTING, Phase.PLAN))
+        if settings.goal_update != 'blend' or active.run is None or not correcting and (
+                at != (GoalState.EXECUTING, Phase.PLAN) or ex.run is not active.run):
+            return ''
+        tolerance = settings.update_tolerance
+        if self._foreign(new.path, settings):
+            return 'its frame waits for a transform'
+        if (new.quat is None) != (active.quat is None) or (
+                new.quat is not None and orientation_error(new.quat, active.quat) > 1e-9):
+            return "its final orientation is not the running goal's"
+        end_gap = float(np.linalg.norm(new.path.points[-1] - active.run.point))
+        end_tolerance = ex.feedback.tolerance if ex.feedback is not None else tolerance
+        if end_gap > end_tolerance:
+            return f"it ends {end_gap * 1e3:.1f} mm from the running plan's end"
+        if correcting:
+            return 0.0
+        plan = active.run.plan
+        tau = ex.plan_time(now)
+        times = np.linspace(max(0.0, tau - UPDATE_LOOKBACK), plan.duration, UPDATE_SAMPLES)
+        planned = plan.sample(times).position
+        spacing = UPDATE_SPACING * tolerance
+        # the new path as the planner makes it (a spline through dense waypoints is their
+        # polyline; through sparse ones it is not)
+        options = settings.options
+        try:
+            points = trace(new.path.points, options.path_mode, options.corner_angle, spacing)
+        except PlanningError as exc:
+            return str(exc)
+        strays = float(polyline_gaps(points, planned, spacing).max())
+        # the plan from its clock, or from where the path starts if that is ahead, must keep
+        # to the path
+        start = max(int(np.searchsorted(times, tau)),
+                    int(np.argmin(np.hypot(*(planned - points[0]).T))))
+        rest = resample(planned[min(start, len(planned) - 1):], spacing)
+        strays = max(strays, float(polyline_gaps(rest, points, spacing).max()))
+        if strays > tolerance:
+            return (f'its path strays {strays * 1e3:.1f} mm from the running plan (more than '
+                    f'goal_update_tolerance, {tolerance * 1e3:g} mm)')
+        return strays
+
+    def _continue(self, active: GoalRecord, new: GoalRecord, strays: float) -> None:
+        """Let ``new`` take over ``active``'s running plan: ``active`` ends preempted."""
+        new.run, new.notes, new.corrections = active.run, active.notes, active.corrections
+        new.token = active.token            # (a corrective loop being planned is its own now)
+        if active.corrections:
+            self._go(new, active.state, active.phase, f'continuing goal {active.goal_id} (its '
+                     f'corrective loop {active.corrections}): {active.message}')
+            self._end(active, GoalState.PREEMPTED, f'continued by goal {new.goal_id}: the '
+                      'same end and orientation, during a corrective loop', level='info')
+        else:
+            self._go(new, GoalState.EXECUTING, Phase.PLAN,
+                     f'continuing the plan of goal {active.goal_id}: the path keeps to it '
+                     f'within {strays * 1e3:.1f} mm and ends where it does')
+            self._end(active, GoalState.PREEMPTED, f'continued by goal {new.goal_id}: its '
+                      f'path keeps to the plan within {strays * 1e3:.1f} mm', level='info')
+        self._emit(Log('info', f'goal {new.goal_id} received ({new.source}, {new.path.size} '
+                       f'poses): {new.message}'))
+
+    def _preempt(self, active: GoalRecord, new: GoalRecord, now: float, why: str = '') -> None:
         if active.phase == Phase.CANCELING:
             self._end(active, GoalState.CANCELED, f'{active.cancel_reason}: superseded by goal '
                       f'{new.goal_id} during the stop', level='info')
@@ -1044,7 +1138,8 @@ class GoalExecutor:
             self.execution.stop(now)
         if self.execution.source == Source.RAMP:
             self._wait(new, Phase.RAMP, f'goal {active.goal_id} preempted: bringing the ball '
-                       'to rest before planning')
+                       'to rest before planning' + (f' ({why}: it cannot continue the '
+                                                    'running plan)' if why else ''))
 
     def _try_plan(self, record: GoalRecord, now: float) -> None:
         """Plan ``record`` if the ball is known and at rest.

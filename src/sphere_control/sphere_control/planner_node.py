@@ -246,7 +246,8 @@ class PlannerNode(Node):
                             feedback_from(values), values['frame_id'],
                             int(values['max_waypoints']),
                             values['final_orientation'] == 'path',
-                            float(values['trajectory_rate_hz']))
+                            float(values['trajectory_rate_hz']), values['goal_update'],
+                            float(values['goal_update_tolerance']))
 
     # -- inputs -------------------------------------------------------------------------------
     def on_odom(self, data: bytes) -> None:

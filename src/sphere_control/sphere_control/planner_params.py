@@ -97,6 +97,13 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               'tolerance [s]', low=0.0),
     ParamSpec('goal_tolerance', 0.005, 'closed loop: distance to the goal that counts as '
               'reached [m]', low=1e-6),
+    ParamSpec('goal_update', 'blend', 'a goal that arrives while a plan runs: blend (a path '
+              'that keeps to the running plan within goal_update_tolerance and ends where it '
+              'does continues it without slowing, as a controller re-sent its path expects; '
+              'any other is planned from rest, the ball stopped first) or stop (every goal '
+              'stops the ball first) [-]', kind='string', choices=('blend', 'stop')),
+    ParamSpec('goal_update_tolerance', 0.02, 'goal_update blend: how far a re-sent path may '
+              'stray from the running plan and continue it [m]', low=1e-6),
 )
 
 

@@ -88,6 +88,9 @@ class ScenarioResult:
     cpu_simulation: float = 0.0
     cpu_estimation: float = 0.0
     cpu_total: float = 0.0
+    #: goals sent after the first (``resend``), and how many continued the running plan
+    updates: int = 0
+    continued: int = 0
 
     @property
     def passed(self) -> bool:
@@ -117,7 +120,8 @@ def planner_values(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]
 def run_scenario(scenario: Scenario, nominal: RobotParams,
                  planner: Mapping[str, Any] | None = None,
                  trace: list | None = None, known_ball: Any = None,
-                 observer: Callable[[str, float, Any], None] | None = None) -> ScenarioResult:
+                 observer: Callable[[str, float, Any], None] | None = None,
+                 resend: float = 0.0) -> ScenarioResult:
     """Run ``scenario`` (goal sent at t = 0 to a ball at rest at the origin).
 
     :param nominal: the planner's robot (the config's; the scenario's robot is the truth).
@@ -131,6 +135,9 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
         ``joint_states`` (rotor speeds), ``command`` ((speeds, voltages) sent at t),
         ``plan`` (a :class:`sphere_control.goal_executor.PlanStarted`), ``status`` (the goal
         record, when its state or phase changes) and ``log`` (a planner log line).
+    :param resend: if > 0, the goal is sent again every ``resend`` seconds while it is active,
+        as a navigation stack re-sends its path: from the ball's measured position, the poses
+        still ahead of it (:func:`path_ahead`); the latest goal is the one judged.
     """
     started = time.perf_counter()
     cpu = dict.fromkeys(('planning', 'ticks', 'simulation', 'estimation'), 0.0)
@@ -163,6 +170,7 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     qf = np.array(scenario.orientation, dtype=float)
     goal = np.array(scenario.path[-1], dtype=float)
     record = None
+    sent, updates, continued = 0.0, 0, 0
     k, t, ended = 0, 0.0, None
     watch: list[np.ndarray] = []
     log: list[str] = []
@@ -181,6 +189,15 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                 goals.on_rotor_speeds(w)
         if record is None and goals.odom is not None:
             record = goals.on_goal(GoalPath('odom', scenario.path_array, qf), t)
+            sent = t
+        elif resend > 0 and record is not None and record.active and t >= sent + resend \
+                and goals.odom is not None:
+            previous = record
+            ahead = path_ahead(scenario.path_array, goals.odom.xy)
+            record = goals.on_goal(GoalPath('odom', ahead, qf), t)
+            sent = t
+            updates += 1
+            continued += 'continued' in previous.message
         if worker.jobs:
             clock = time.perf_counter()
             done = worker.run()
@@ -255,7 +272,19 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                             else ((), math.nan)),
                           float(np.linalg.norm(truth.momentum(y[12:15]))),
                           *(cpu[k] for k in ('planning', 'ticks', 'simulation', 'estimation')),
-                          time.perf_counter() - started)
+                          time.perf_counter() - started, updates, continued)
+
+
+def path_ahead(path: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Return ``xy`` and the poses of ``path`` after the segment nearest to it.
+
+    What a navigation stack re-sends: its path from where the robot is now.
+    """
+    a, b = path[:-1], path[1:]
+    d = b - a
+    u = np.clip(np.einsum('ij,ij->i', xy - a, d) / np.einsum('ij,ij->i', d, d), 0.0, 1.0)
+    nearest = int(np.argmin(np.hypot(*(a + u[:, None] * d - xy).T)))
+    return np.vstack([xy, path[nearest + 1:]])
 
 
 def summarise(results: list[ScenarioResult]) -> dict[str, Any]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
 
 from sphere_common.errors import PlanningError
 from sphere_control.curves.plane import PlanePath, SplinePath, StraightPath
@@ -90,3 +91,39 @@ def split_pieces(points: ArrayLike, mode: str = 'auto',
         else:
             pieces.append(SplinePath(run))
     return pieces
+
+
+def resample(polyline: ArrayLike, spacing: float) -> Vec:
+    """Return the polyline's vertices and points between them at most ``spacing`` apart (m, 2)."""
+    pts = np.asarray(polyline, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return pts.copy()
+    seg = np.diff(pts, axis=0)
+    count = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / spacing).astype(int))
+    # each segment's own points (its start included, its end the next one's start)
+    start = np.repeat(np.arange(len(seg)), count)
+    first = np.repeat(np.cumsum(count) - count, count)
+    frac = (np.arange(start.size) - first) / count[start]
+    return np.vstack([pts[start] + frac[:, None] * seg[start], pts[-1:]])
+
+
+def trace(points: ArrayLike, mode: str, corner_angle: float, spacing: float) -> Vec:
+    """Return the contact path the planner makes of the waypoints, at most ``spacing`` apart.
+
+    The pieces of :func:`split_pieces` (corners, splines, segments) sampled by arc length.
+    """
+    out = []
+    for piece in split_pieces(points, mode, corner_angle):
+        n = max(1, int(np.ceil(piece.end / spacing)))
+        out.append(piece.point(np.linspace(0.0, piece.end, n + 1)))
+    return np.vstack(out)
+
+
+def polyline_gaps(points: ArrayLike, polyline: ArrayLike, spacing: float) -> Vec:
+    """Return each point's distance to the polyline [m], to within ``spacing`` / 2 (above).
+
+    The polyline is resampled at ``spacing`` (:func:`resample`) and each point's nearest
+    sample found by a k-d tree: any number of points and vertices at one tree's cost.
+    """
+    dense = resample(polyline, spacing)
+    return cKDTree(dense).query(np.asarray(points, dtype=float).reshape(-1, 2))[0]
