@@ -750,6 +750,26 @@ def test_a_path_re_sent_along_the_running_plan_continues_it(sphere_robot):
     assert last.state == alone.state == GoalState.SUCCEEDED
 
 
+def test_a_path_re_sent_while_its_goal_is_planned_takes_over_the_planning(sphere_robot):
+    """The plan being made is the one the update would get: it is not started again."""
+    h = Harness(sphere_robot, feedback=Feedback(Gains(), 0.01, settle_time=1.0))
+    h.odom()
+    old = h.goal(DENSE)
+    token = old.token
+    new = h.goal(DENSE)
+    assert old.state == GoalState.PREEMPTED and 'while being planned' in old.message
+    assert (new.state, new.phase) == (GoalState.PLANNING, Phase.GOAL) and new.token == token
+    h.plan()
+    assert (new.state, new.phase) == (GoalState.EXECUTING, Phase.PLAN)
+    # another path while it is planned: planned anew, the first job superseded
+    h = Harness(sphere_robot, feedback=Feedback(Gains(), 0.01, settle_time=1.0))
+    h.odom()
+    old = h.goal(DENSE)
+    new = h.goal(DENSE[:12])
+    assert old.state == GoalState.PREEMPTED and 'continued' not in old.message
+    assert new.state == GoalState.PLANNING and new.token != old.token
+
+
 def test_a_path_that_cannot_continue_the_plan_stops_the_ball_first(sphere_robot):
     """Another end, a path that strays, another orientation, or goal_update stop: rest first.
 

@@ -1055,7 +1055,8 @@ class GoalExecutor:
         """Return how far ``new``'s path strays from the running plan [m], or why it cannot go on.
 
         The reason is '' where the question does not arise (no plan runs, or goal_update is
-        stop). A path may continue the plan (goal_update blend) when ``active`` executes it,
+        stop). A path may continue the plan (goal_update blend) when ``active`` executes it
+        (or is being planned: then its path, as the planner makes it, stands for the plan),
         ``new`` is in the odometry frame, wants the same final orientation (or none), ends
         within the goal tolerance of the plan's end, every point of its path lies within
         goal_update_tolerance of the plan from UPDATE_LOOKBACK before the plan's clock to the
@@ -1068,8 +1069,11 @@ class GoalExecutor:
         # (in its corrective loops a goal's route is the planner's: any path to its end goes on)
         correcting = active.corrections > 0 and at in (
             (GoalState.PLANNING, Phase.CORRECTION), (GoalState.EXECUTING, Phase.PLAN))
-        if settings.goal_update != 'blend' or active.run is None or not correcting and (
-                at != (GoalState.EXECUTING, Phase.PLAN) or ex.run is not active.run):
+        # (a goal still being planned: the path it is planned along stands for its plan)
+        planning = at == (GoalState.PLANNING, Phase.GOAL)
+        executing = at == (GoalState.EXECUTING, Phase.PLAN) and active.run is not None \
+            and ex.run is active.run
+        if settings.goal_update != 'blend' or not (correcting or planning or executing):
             return ''
         tolerance = settings.update_tolerance
         if self._foreign(new.path, settings):
@@ -1077,29 +1081,35 @@ class GoalExecutor:
         if (new.quat is None) != (active.quat is None) or (
                 new.quat is not None and orientation_error(new.quat, active.quat) > 1e-9):
             return "its final orientation is not the running goal's"
-        end_gap = float(np.linalg.norm(new.path.points[-1] - active.run.point))
-        end_tolerance = ex.feedback.tolerance if ex.feedback is not None else tolerance
+        end_gap = float(np.linalg.norm(new.path.points[-1] - active.point))
+        end_tolerance = settings.feedback.tolerance if settings.feedback is not None \
+            else tolerance
         if end_gap > end_tolerance:
             return f"it ends {end_gap * 1e3:.1f} mm from the running plan's end"
         if correcting:
             return 0.0
-        plan = active.run.plan
-        tau = ex.plan_time(now)
-        times = np.linspace(max(0.0, tau - UPDATE_LOOKBACK), plan.duration, UPDATE_SAMPLES)
-        planned = plan.sample(times).position
         spacing = UPDATE_SPACING * tolerance
         # the new path as the planner makes it (a spline through dense waypoints is their
         # polyline; through sparse ones it is not)
         options = settings.options
         try:
             points = trace(new.path.points, options.path_mode, options.corner_angle, spacing)
+            if planning:
+                planned = trace(active.path.points, options.path_mode, options.corner_angle,
+                                spacing)
         except PlanningError as exc:
             return str(exc)
+        clock = 0
+        if not planning:
+            plan = active.run.plan
+            tau = ex.plan_time(now)
+            times = np.linspace(max(0.0, tau - UPDATE_LOOKBACK), plan.duration, UPDATE_SAMPLES)
+            planned = plan.sample(times).position
+            clock = int(np.searchsorted(times, tau))
         strays = float(polyline_gaps(points, planned, spacing).max())
         # the plan from its clock, or from where the path starts if that is ahead, must keep
         # to the path
-        start = max(int(np.searchsorted(times, tau)),
-                    int(np.argmin(np.hypot(*(planned - points[0]).T))))
+        start = max(clock, int(np.argmin(np.hypot(*(planned - points[0]).T))))
         rest = resample(planned[min(start, len(planned) - 1):], spacing)
         strays = max(strays, float(polyline_gaps(rest, points, spacing).max()))
         if strays > tolerance:
@@ -1116,6 +1126,13 @@ class GoalExecutor:
                      f'corrective loop {active.corrections}): {active.message}')
             self._end(active, GoalState.PREEMPTED, f'continued by goal {new.goal_id}: the '
                       'same end and orientation, during a corrective loop', level='info')
+        elif active.state == GoalState.PLANNING:
+            self._go(new, GoalState.PLANNING, Phase.GOAL, f'continuing the planning of goal '
+                     f'{active.goal_id}: the path keeps to its path within '
+                     f'{strays * 1e3:.1f} mm and ends where it does')
+            self._end(active, GoalState.PREEMPTED, f'continued by goal {new.goal_id} while '
+                      f'being planned: its path keeps to this one within {strays * 1e3:.1f} '
+                      'mm', level='info')
         else:
             self._go(new, GoalState.EXECUTING, Phase.PLAN,
                      f'continuing the plan of goal {active.goal_id}: the path keeps to it '
