@@ -1090,13 +1090,18 @@ class GoalExecutor:
             return 0.0
         spacing = UPDATE_SPACING * tolerance
         # the new path as the planner makes it (a spline through dense waypoints is their
-        # polyline; through sparse ones it is not)
+        # polyline; through sparse ones it is not), at most UPDATE_SAMPLES points of it (a
+        # long path's trace by the tolerance's share would cost the tick it is read in)
         options = settings.options
+
+        def made(points: Vec) -> Vec:
+            length = float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+            return trace(points, options.path_mode, options.corner_angle,
+                         max(spacing, length / UPDATE_SAMPLES))
         try:
-            points = trace(new.path.points, options.path_mode, options.corner_angle, spacing)
+            points = made(new.path.points)
             if planning:
-                planned = trace(active.path.points, options.path_mode, options.corner_angle,
-                                spacing)
+                planned = made(active.path.points)
         except PlanningError as exc:
             return str(exc)
         clock = 0
