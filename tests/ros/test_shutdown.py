@@ -96,3 +96,41 @@ def test_a_second_sigint_breaks_out_of_a_callback_that_hangs(tmp_path):
     assert proc.returncode == 0, out
     assert 'callback finished' not in out, out
     assert 'on_shutdown ran' in out, out
+
+
+BUILDING = textwrap.dedent("""
+    import os, signal, sys, threading
+    from rclpy.node import Node
+    from sphere_common.node_main import run_node
+
+    class Building(Node):
+        # a signal arrives while the node is built, after it started a thread of its own
+        def __init__(self):
+            super().__init__('building')
+            self.stop = threading.Event()
+            self.worker = threading.Thread(target=self.stop.wait, daemon=True)
+            self.worker.start()
+            os.kill(os.getpid(), signal.SIGINT)
+            print('built', flush=True)
+
+        def on_shutdown(self):
+            self.stop.set()
+            self.worker.join()
+            print('threads stopped', flush=True)
+
+    sys.exit(run_node(Building, 'building', 'a node hit by a signal while it is built'))
+""")
+
+
+def test_a_signal_while_the_node_is_built_shuts_it_down_cleanly(tmp_path):
+    """The node is finished, then shut down as from the spin: its own threads are stopped.
+
+    (Raised inside its constructor, the signal left a half-built node whose reader thread
+    was still waiting in the middleware at exit: the recorder aborted, seen under load.)
+    """
+    script = tmp_path / 'building.py'
+    script.write_text(BUILDING)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=120, cwd=ROOT)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.split() == ['built', 'threads', 'stopped'], done.stdout + done.stderr

@@ -85,7 +85,8 @@ _stop_requested = threading.Event()
 #: Longest time [s] the spin loop leaves to the executor before it looks at the stop flag,
 #: the node's ``finished`` and the context.
 SPIN_SLICE = 0.1
-#: What a signal does now: 'raise' (start-up), 'flag' (spinning), 'ignore' (shutting down).
+#: What a signal does now: 'raise' (before run_node), 'flag' (starting and spinning: a
+#: second signal raises), 'ignore' (shutting down).
 _signal_mode = 'raise'
 
 
@@ -127,7 +128,12 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
     global _signal_mode, _stop_future
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     _stop_requested.clear()
-    _signal_mode = 'raise'
+    # a first signal while the node is built only flags the stop: the node is finished, then
+    # shut down as from the spin (its on_shutdown stops the threads it started). Raised in
+    # the middle of its constructor, it left a half-built recorder whose reader thread was
+    # still waiting in the middleware at exit: the process aborted ("terminate called
+    # without an active exception"), seen under load. A second signal still interrupts.
+    _signal_mode = 'flag'
     signal.signal(signal.SIGTERM, _on_signal)
     # explicitly, too: a process started in the background by a non-interactive shell
     # inherits SIGINT ignored, and Python then installs no handler of its own
@@ -138,8 +144,7 @@ def run_node(factory: Callable[[], Node], prog: str, description: str,
         node = factory()
         executor = EventsExecutor()
         executor.add_node(node)
-        _signal_mode = 'flag'
-        if _stop_requested.is_set():    # a signal swallowed during start-up
+        if _stop_requested.is_set():    # a signal during start-up (or swallowed by a library)
             raise KeyboardInterrupt
         # The executor runs callbacks until a signal completes the stop future (it returns
         # after the callback that was running) or for SPIN_SLICE: then the loop looks at the
