@@ -164,15 +164,6 @@ def test_floor_updates_send_only_what_grew_and_delete_what_fell_out():
     assert len(deleted) >= 8 and all(d.startswith('trace/') for d in deleted)
 
 
-def test_polyline_distance_closed_forms():
-    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
-    assert scene.polyline_distance(np.array([0.5, -0.2]), square) == pytest.approx(0.2)
-    assert scene.polyline_distance(np.array([1.3, 0.5]), square) == pytest.approx(0.3)
-    assert scene.polyline_distance(np.array([-3.0, -4.0]), square) == pytest.approx(5.0)
-    assert scene.polyline_distance(np.array([1.0, 2.0]), square[:1]) == pytest.approx(
-        np.sqrt(5.0))
-
-
 @pytest.mark.parametrize('sec, nsec', [(0, 0), (12, 999_999_999), (2**31 - 1, 5)])
 def test_clock_from_cdr_both_byte_orders(sec, nsec):
     little = b'\x00\x01\x00\x00' + struct.pack('<iI', sec, nsec)

@@ -19,6 +19,21 @@ from sphere_common.param_table import flatten, ParamSpec, validate_values
 WILDCARD = '/**'
 
 
+def read_yaml(path: str | Path, what: str) -> Any:
+    """Return the YAML document in ``path``.
+
+    :param what: what the file is, for the messages ("parameter file", "study").
+    :raises ParameterError: when the file cannot be read or is not YAML.
+    """
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ParameterError(f'cannot read {what} {path}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f'{what} {path} is not valid YAML: {exc}') from None
+
+
 def read_sections(path: str | Path) -> dict[str, dict[str, Any]]:
     """Return pattern -> flat parameters for every section of a parameter file.
 
@@ -26,12 +41,7 @@ def read_sections(path: str | Path) -> dict[str, dict[str, Any]]:
         form.
     """
     path = Path(path)
-    try:
-        tree = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ParameterError(f'cannot read parameter file {path}: {exc.strerror}') from exc
-    except yaml.YAMLError as exc:
-        raise ParameterError(f'{path} is not valid YAML: {exc}') from exc
+    tree = read_yaml(path, 'parameter file')
     if not isinstance(tree, dict):
         raise ParameterError(f'{path}: expected a mapping of node names to ros__parameters')
     sections: dict[str, dict[str, Any]] = {}

@@ -59,6 +59,7 @@ from scipy.optimize import least_squares
 
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import quat_to_matrix
+from sphere_control.numerics import TINY
 
 Vec = NDArray[np.float64]
 
@@ -192,7 +193,7 @@ def _rss_grid(cmd_t: Vec, cmd_u: Vec, t: Vec, w: Vec, delays: Vec, taus: Vec) ->
                 for p in range(first[i + 1] - 1, p0 - 1, -1):
                     if p0 + 1 == first[i + 1]:
                         em = whole[j, i]        # one piece: the whole interval
-                    elif p > p0 or decay < 1e-300:
+                    elif p > p0 or decay < TINY:
                         em = math.expm1(-dur[p] / tau)
                     else:                       # the first piece: what the others leave
                         em = (1.0 + whole[j, i]) / decay - 1.0

@@ -382,7 +382,6 @@ class Tracker:
         self.ended_at: float | None = None
         self._end = None
         self._end_rq: Vec | None = None
-        self._end_q: Vec | None = None
         self.ticks = 0
         #: the odometry is noisy against the goal's tolerances (set by the execution from the
         #: measurements' covariance, :func:`samples_needed`): hold slowly after the plan
@@ -437,9 +436,8 @@ class Tracker:
         if self._end_rq is None:
             end = self.plan.sample(np.array([self.plan.duration])).quat[0]
             self._end_rq = quat_to_matrix(end)
-            self._end_q = matrix_to_quat(self._end_rq)
         u = self._end_rq @ quat_to_matrix(ref_q).T
-        e = rotation_error(self._end_q, matrix_to_quat(u @ rq))
+        e = quat_to_rotvec(matrix_to_quat(self._end_rq @ (u @ rq).T))
         spin = self.gains.orientation * float(u[:, 2] @ e)
         return min(max(spin, -self.gains.max_spin), self.gains.max_spin)
 

@@ -26,6 +26,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from sphere_common.param_table import defaults
+from sphere_common.polyline import nearest_segments
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import angle_between
 from sphere_control.goal_executor import GoalExecutor, GoalPath, GoalSettings, Log, PlanStarted
@@ -280,10 +281,7 @@ def path_ahead(path: np.ndarray, xy: np.ndarray) -> np.ndarray:
 
     What a navigation stack re-sends: its path from where the robot is now.
     """
-    a, b = path[:-1], path[1:]
-    d = b - a
-    u = np.clip(np.einsum('ij,ij->i', xy - a, d) / np.einsum('ij,ij->i', d, d), 0.0, 1.0)
-    nearest = int(np.argmin(np.hypot(*(a + u[:, None] * d - xy).T)))
+    nearest = int(nearest_segments(xy, path)[0][0])
     return np.vstack([xy, path[nearest + 1:]])
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sphere_common.errors import SphereError
+from sphere_common.polyline import nearest_segments
 
 Arr = NDArray[np.float64]
 
@@ -336,17 +337,7 @@ def _crop(s: Series, start: float, end: float) -> None:
 
 def cross_track(xy: Arr, path: Arr) -> Arr:
     """Distance of each point of xy (m, 2) to the polyline ``path`` (n, 2)."""
-    if path.shape[0] == 1:
-        return np.hypot(*(xy - path[0]).T)
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    length2 = np.maximum((ab ** 2).sum(1), 1e-300)
-    out = np.empty(xy.shape[0])
-    for i, p in enumerate(xy):
-        u = np.clip(((p - a) * ab).sum(1) / length2, 0.0, 1.0)
-        d = a + u[:, None] * ab - p
-        out[i] = np.sqrt((d ** 2).sum(1).min())
-    return out
+    return nearest_segments(xy, path)[1]
 
 
 def contact_trace(quat: Arr, radius: float) -> Arr:

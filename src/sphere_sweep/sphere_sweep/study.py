@@ -62,10 +62,10 @@ import traceback
 from typing import Any, Callable
 
 import numpy as np
-import yaml
 
 from sphere_common.errors import ParameterError
 from sphere_common.param_table import validate_values
+from sphere_common.params_file import read_yaml
 from sphere_common.robot import RobotParams
 from sphere_harness.robots import load_robot_file
 from sphere_harness.scenarios import generate, Ranges, Scenario
@@ -237,13 +237,7 @@ def parse(raw: Any, base: Path = Path('.')) -> Study:
 def load(path: str | Path) -> Study:
     """Read a study file (relative paths in it start at its folder)."""
     path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ParameterError(f'cannot read study {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise ParameterError(f'{path}: not YAML: {exc}') from None
-    return parse(raw, path.parent)
+    return parse(read_yaml(path, 'study'), path.parent)
 
 
 # -- one case ---------------------------------------------------------------------------------

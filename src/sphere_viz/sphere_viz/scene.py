@@ -33,6 +33,8 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from sphere_common import polyline
+
 Vec = NDArray[np.float64]
 
 #: Topics of the derived channels.
@@ -131,19 +133,6 @@ def line_strip(points: Vec, rgba: Sequence[float], thickness: float) -> dict[str
     return {'type': 0, 'pose': pose(), 'thickness': thickness, 'scale_invariant': False,
             'points': [{'x': float(x), 'y': float(y), 'z': float(z)} for x, y, z in points],
             'color': colour(rgba), 'colors': [], 'indices': []}
-
-
-def polyline_distance(point: Vec, xy: Vec) -> float:
-    """Distance from a point to a polyline (n >= 1 vertices) in the plane [m]."""
-    if len(xy) == 1:
-        return float(np.linalg.norm(point - xy[0]))
-    a, b = xy[:-1], xy[1:]
-    d = b - a
-    length2 = np.einsum('ij,ij->i', d, d)
-    s = np.clip(np.einsum('ij,ij->i', point - a, d) / np.where(length2 > 0, length2, 1.0),
-                0.0, 1.0)
-    nearest = a + s[:, None] * d
-    return float(np.min(np.linalg.norm(point - nearest, axis=1)))
 
 
 class LiveScene:
@@ -323,7 +312,7 @@ class LiveScene:
         if self.plan_xy is None or not len(self.plan_xy):
             return out
         p = self.centre[:2]
-        out['cross_track'] = polyline_distance(p, self.plan_xy)
+        out['cross_track'] = polyline.distance(p, self.plan_xy)
         out['distance_to_goal'] = float(np.linalg.norm(p - self.plan_xy[-1]))
         if self.plan_t is not None:
             t = self.t_ns * 1e-9
