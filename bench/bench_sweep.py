@@ -7,7 +7,8 @@ processes; each writes its own results folder. Wall time includes the cluster's 
 the Dask overhead per case is (1-worker wall - serial wall) / cases, and the start is given
 alone too. Where a case's time goes is the mean of the serial rows' CPU parts (planning, the
 executor's ticks, the simulation, the estimation, and the rest: sensors, events, the row).
-The three give the same rows (timings aside), which is checked.
+The three give the same rows (timings aside), which is checked. The serial and 2-worker runs
+are made twice, interleaved (:data:`ORDER`), and their mean wall times compared.
 
 ``--full`` also runs the whole shipped study with the default command (``sphere_sweep run
 config/studies/robustness.yaml``, one worker per core) and records its wall time, size and
@@ -32,6 +33,10 @@ ROOT = Path(__file__).resolve().parent.parent
 STUDY = ROOT / 'config/studies/robustness.yaml'
 CASES = 80
 PARTS = ('cpu_planning', 'cpu_ticks', 'cpu_simulation', 'cpu_estimation')
+#: The runs, interleaved: this machine's speed drifts by 10-30 % over minutes, so the serial
+#: baseline and the 2-worker cluster run twice each, one after the other, and each figure is
+#: the mean of its runs.
+ORDER = (('serial', 0), ('dask2', 2), ('dask1', 1), ('serial', 0), ('dask2', 2))
 
 
 def _timed_run(study, out: Path, workers: int) -> tuple[float, list[dict]]:
@@ -63,18 +68,29 @@ def measure() -> dict:
     try:
         out = {}
         rows = {}
-        for name, workers in (('serial', 0), ('dask1', 1), ('dask2', 2)):
-            wall, rows[name] = _timed_run(study, base / name, workers)
+        walls: dict[str, list[float]] = {}
+        for run, (name, workers) in enumerate(ORDER):
+            wall, got = _timed_run(study, base / f'{name}-{run}', workers)
+            walls.setdefault(name, []).append(wall)
+            rows.setdefault(name, got)
+            same_run = [{k: r[k] for k in studies.OUTCOME if not k.startswith('cpu')}
+                        for r in got]
+            rows.setdefault(f'{name}-check', [])
+            rows[f'{name}-check'].append(same_run)
+            print(f'{name}: {wall:.1f} s, {CASES / wall:.2f} cases/s', flush=True)
+        for name, workers in dict(ORDER).items():
+            wall = sum(walls[name]) / len(walls[name])
             inside = sum(r['wall'] for r in rows[name])
-            out[name] = {'workers': workers, 'wall_s': wall, 'cases_per_s': CASES / wall,
+            out[name] = {'workers': workers, 'wall_s': wall, 'runs_s': walls[name],
+                         'cases_per_s': CASES / wall,
                          'passed': sum(bool(r['passed']) for r in rows[name]),
                          # time the workers were not inside a case (start, scheduling,
-                         # results, idle at the end), per case
-                         'outside_per_case_s': (max(1, workers) * wall - inside) / CASES}
-            print(f'{name}: {wall:.1f} s, {CASES / wall:.2f} cases/s', flush=True)
-        keep = [k for k in studies.OUTCOME if not k.startswith('cpu')]
-        same = all([{k: r[k] for k in keep} for r in rows['serial']]
-                   == [{k: r[k] for k in keep} for r in rows[name]] for name in ('dask1', 'dask2'))
+                         # results, idle at the end), per case (the first run's)
+                         'outside_per_case_s': (max(1, workers) * walls[name][0] - inside)
+                         / CASES}
+        first = rows['serial-check'][0]
+        same = all(run == first for name in ('serial', 'dask1', 'dask2')
+                   for run in rows[f'{name}-check'])
         serial = rows['serial']
         parts = {k[4:]: sum(r[k] for r in serial) / CASES for k in PARTS}
         total = sum(r['cpu_total'] for r in serial) / CASES
@@ -114,18 +130,26 @@ def full() -> dict:
         shutil.rmtree(base, ignore_errors=True)
 
 
+def _runs(mode: dict) -> str:
+    return ', '.join(f'{w:.1f}' for w in mode.get('runs_s', [mode['wall_s']]))
+
+
 def markdown(data: dict) -> str:
     s, d1, d2 = data['serial'], data['dask1'], data['dask2']
     parts = data['case_cpu_parts_s']
     lines = [
         f'{data["cases"]} cases of `{data["study"]}`, the same three ways '
         f'(rows identical: {"yes" if data["same_rows"] else "NO"}):', '',
-        '| run | workers | wall [s] | cases/s | against serial |', '|---|---|---|---|---|',
-        f'| serial, one process | - | {s["wall_s"]:.1f} | {s["cases_per_s"]:.2f} | 1.00x |',
-        f'| Dask LocalCluster | 1 | {d1["wall_s"]:.1f} | {d1["cases_per_s"]:.2f} | '
-        f'{data["speedup_1"]:.2f}x |',
-        f'| Dask LocalCluster | 2 | {d2["wall_s"]:.1f} | {d2["cases_per_s"]:.2f} | '
-        f'**{data["speedup_2"]:.2f}x** (target 1.8x) |', '',
+        '| run | workers | wall [s] (each run) | cases/s | against serial |',
+        '|---|---|---|---|---|',
+        f'| serial, one process | - | {s["wall_s"]:.1f} ({_runs(s)}) | '
+        f'{s["cases_per_s"]:.2f} | 1.00x |',
+        f'| Dask LocalCluster | 1 | {d1["wall_s"]:.1f} ({_runs(d1)}) | '
+        f'{d1["cases_per_s"]:.2f} | {data["speedup_1"]:.2f}x |',
+        f'| Dask LocalCluster | 2 | {d2["wall_s"]:.1f} ({_runs(d2)}) | '
+        f'{d2["cases_per_s"]:.2f} | **{data["speedup_2"]:.2f}x** (target 1.8x) |', '',
+        'Runs in this order: ' + ', '.join(n for n, _ in ORDER) + ' (the machine drifts; '
+        'each figure is the mean of its runs).', '',
         "Dask overhead per case (worker time outside the cases: the cluster's start, "
         f'scheduling, results, the idle tail): {1e3 * d1["outside_per_case_s"]:.0f} ms with 1 '
         f'worker, {1e3 * d2["outside_per_case_s"]:.0f} ms with 2 (serial, the same outside the '
