@@ -82,6 +82,19 @@ def _changes_plan(node, quat=None, points=CORNERED):
     return d1 != d0 or w1.shape != w0.shape or not np.array_equal(w1, w0)
 
 
+def _changes_rounding(node):
+    """Return whether the node's rounded plan differs from a rounded one at the defaults.
+
+    (corner_tolerance acts in path mode rounded only: both planners are put in it.)
+    """
+    if not hasattr(node, 'test_rounded'):
+        node.test_rounded = PlannerNode(context=node.context, parameter_overrides=[
+            Parameter('path_mode', value='rounded')])
+    set_ok(node, 'path_mode', 'rounded')
+    (d1, w1), (d0, w0) = _plan(node), _plan(node.test_rounded)
+    return d1 != d0 or w1.shape != w0.shape or not np.array_equal(w1, w0)
+
+
 def _commands(node, quat=None, offset=(0.0, 0.01), turn=0.2, ticks=5):
     """Return the closed loop's commands for a ball beside and turned off its plan.
 
@@ -179,6 +192,7 @@ PLANNER_CHECKS = {
     'ball_curve': ('great_circle', _changes_plan),
     'path_mode': ('corners', lambda n: _changes_plan(n, points=BENT)),
     'corner_angle_deg': (120.0, _changes_plan),
+    'corner_tolerance': (0.05, _changes_rounding),
     'profile': ('sin2', _changes_plan),
     'orientation_method': ('wound', lambda n: _changes_plan(n, Q_REQUIRED)),
     'motor_law': ('paper', _changes_commands),
@@ -462,6 +476,7 @@ def test_set_is_refused_or_takes_effect(node_name, param, context, tmp_path):
     finally:
         if node_name in ('replay', 'recorder'):
             node.on_shutdown()
-        if hasattr(node, 'test_baseline'):
-            node.test_baseline.destroy_node()
+        for other in ('test_baseline', 'test_rounded'):
+            if hasattr(node, other):
+                getattr(node, other).destroy_node()
         node.destroy_node()

@@ -1097,7 +1097,7 @@ class GoalExecutor:
         def made(points: Vec) -> Vec:
             length = float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
             return trace(points, options.path_mode, options.corner_angle,
-                         max(spacing, length / UPDATE_SAMPLES))
+                         max(spacing, length / UPDATE_SAMPLES), options.corner_tolerance)
         try:
             points = made(new.path.points)
             if planning:

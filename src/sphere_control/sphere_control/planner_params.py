@@ -13,7 +13,7 @@ import numpy as np
 from sphere_common.errors import ParameterError
 from sphere_common.param_table import ParamSpec
 from sphere_common.robot import robot_from_flat, ROBOT_TABLE
-from sphere_control.curves.waypoints import PATH_MODES
+from sphere_control.curves.waypoints import CORNER_TOLERANCE, PATH_MODES
 from sphere_control.motor import MOTOR_LAWS
 from sphere_control.planning import BALL_CURVES, ORIENTATION_METHODS, PlanOptions
 from sphere_control.timing import PROFILES
@@ -28,10 +28,14 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('ball_curve', 'no_spin',
               'ball curve for a free final orientation: no_spin (k_b = k_p) or great_circle '
               '[-]', kind='string', choices=BALL_CURVES),
-    ParamSpec('path_mode', 'auto', 'auto: corners by angle; smooth: one spline; corners: '
-              'polyline [-]', kind='string', choices=PATH_MODES),
-    ParamSpec('corner_angle_deg', 30.0, 'turning angle that makes a corner in auto mode [deg]',
-              low=1e-6, high=180.0),
+    ParamSpec('path_mode', 'auto', 'auto: corners by angle (the ball stops and turns there); '
+              'smooth: one spline; corners: polyline; rounded: the corners of auto cut within '
+              'corner_tolerance, passed without stopping [-]', kind='string',
+              choices=PATH_MODES),
+    ParamSpec('corner_angle_deg', 30.0, 'turning angle that makes a corner in auto and rounded '
+              'modes [deg]', low=1e-6, high=180.0),
+    ParamSpec('corner_tolerance', CORNER_TOLERANCE, 'path mode rounded: how far the path may '
+              'pass from a corner waypoint [m]', low=1e-6, high=10.0),
     ParamSpec('profile', 'topp', 'law of motion of each phase: topp (time-optimal under the '
               'limits) or a fixed shape, cycloidal or sin2 (the paper) [-]', kind='string',
               choices=PROFILES),
@@ -134,6 +138,8 @@ def options_from(values: Mapping[str, Any]) -> PlanOptions:
     return PlanOptions(ball_curve=values.get('ball_curve', 'no_spin'),
                        path_mode=values.get('path_mode', 'auto'),
                        corner_angle=float(np.radians(values.get('corner_angle_deg', 30.0))),
+                       corner_tolerance=float(values.get('corner_tolerance',
+                                                         CORNER_TOLERANCE)),
                        profile=values.get('profile', 'topp'),
                        orientation_method=values.get('orientation_method', 'spread'),
                        motor_law=values.get('motor_law', 'exact'),

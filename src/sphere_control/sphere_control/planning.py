@@ -31,7 +31,7 @@ from sphere_control.curves.connect import connecting_curves
 from sphere_control.curves.orientation import CachedPath, corner_turns, NoConvergence
 from sphere_control.curves.orientation import polish, spin_solutions, spin_traces
 from sphere_control.curves.plane import CirclePath, PlanePath, SlalomPath
-from sphere_control.curves.waypoints import PATH_MODES, split_pieces
+from sphere_control.curves.waypoints import CORNER_TOLERANCE, PATH_MODES, split_pieces
 from sphere_control.maneuver import BallPiece, chain, Phase, Plan, RollPhase
 from sphere_control.maneuver import schedule, SpinPhase
 from sphere_control.motor import MOTOR_LAWS
@@ -49,8 +49,11 @@ class PlanOptions:
     """How to plan.
 
     :param ball_curve: for a free final orientation, one of :data:`BALL_CURVES`.
-    :param path_mode: one of ``auto``, ``smooth``, ``corners``.
-    :param corner_angle: turning angle that makes a corner in ``auto`` mode [rad].
+    :param path_mode: one of ``auto``, ``smooth``, ``corners``, ``rounded``.
+    :param corner_angle: turning angle that makes a corner in ``auto`` and ``rounded`` modes
+        [rad].
+    :param corner_tolerance: ``rounded`` mode: how far the path may pass from a corner
+        waypoint [m].
     :param profile: law of motion, one of :data:`PROFILES`: ``topp`` (time-optimal under the
         limits, :mod:`sphere_control.speed_law`) or a fixed shape scaled to the worst point.
     :param motor_law: ``exact`` or ``paper`` voltages.
@@ -63,6 +66,7 @@ class PlanOptions:
     ball_curve: str = 'no_spin'
     path_mode: str = 'auto'
     corner_angle: float = field(default=float(np.radians(30.0)))
+    corner_tolerance: float = CORNER_TOLERANCE
     profile: str = 'topp'
     motor_law: str = 'exact'
     duration: float | None = None
@@ -79,6 +83,8 @@ class PlanOptions:
                 raise PlanningError(f'{name} {value!r} is not one of {", ".join(allowed)}')
         if not (0 < self.corner_angle <= np.pi):
             raise PlanningError('corner_angle must be in (0, pi] rad')
+        if not self.corner_tolerance > 0:
+            raise PlanningError('corner_tolerance must be positive [m]')
 
 
 def _tangent3(path: PlanePath, tau: float) -> Vec:
@@ -217,7 +223,8 @@ def plan_waypoints(points: ArrayLike, robot: RobotParams,
     :param options: see :class:`PlanOptions`.
     :raises PlanningError: with a one-line reason for every input that cannot be planned.
     """
-    pieces = split_pieces(points, options.path_mode, options.corner_angle)
+    pieces = split_pieces(points, options.path_mode, options.corner_angle,
+                          options.corner_tolerance)
     return plan_pieces(pieces, robot, q0, qf, options)
 
 

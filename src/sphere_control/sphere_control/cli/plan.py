@@ -14,6 +14,7 @@ from sphere_common.cli import run_tool
 from sphere_common.errors import SphereError
 from sphere_common.params_file import load_table_values
 from sphere_common.robot import robot_from_flat
+from sphere_control.curves.waypoints import PATH_MODES
 from sphere_control.maneuver import Plan
 from sphere_control.plan_io import write_plan_csv
 from sphere_control.planner_params import NODE_NAME, options_from, PLANNER_TABLE
@@ -80,7 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--dt', type=float, required=True, help='sample step [s]')
     parser.add_argument('--out', required=True, help='output CSV ("-" for stdout)')
     parser.add_argument('--ball-curve', choices=('no_spin', 'great_circle'))
-    parser.add_argument('--path-mode', choices=('auto', 'smooth', 'corners'))
+    parser.add_argument('--path-mode', choices=PATH_MODES)
+    parser.add_argument('--corner-tolerance', type=float, metavar='M',
+                        help='path mode rounded: how far a corner may be cut [m]')
     parser.add_argument('--motor-law', choices=('exact', 'paper'))
     parser.add_argument('--profile', choices=PROFILES,
                         help='law of motion (default: from the parameter file, topp)')
@@ -97,6 +100,8 @@ def make_plan(args: argparse.Namespace) -> Plan:
     options = PlanOptions(ball_curve=args.ball_curve or base.ball_curve,
                           path_mode=args.path_mode or base.path_mode,
                           corner_angle=base.corner_angle,
+                          corner_tolerance=args.corner_tolerance
+                          if args.corner_tolerance is not None else base.corner_tolerance,
                           profile=args.profile or base.profile,
                           orientation_method=base.orientation_method,
                           motor_law=args.motor_law or base.motor_law,

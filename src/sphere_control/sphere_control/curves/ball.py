@@ -162,7 +162,8 @@ class NoSpinTrace(BallCurve):
     :param path: the plane path.
     :param rq0: initial rotation body -> fixed (3, 3).
     :param radius: ball radius R [m].
-    :param step: largest Magnus step in tau (default R / 100).
+    :param step: largest Magnus step in tau (default R / 100); the path's ``breaks`` (if it
+        has them) are knots too.
     """
 
     _G = np.sqrt(3.0) / 6.0
@@ -176,6 +177,11 @@ class NoSpinTrace(BallCurve):
         h_max = step if step is not None else radius / 100.0
         n = max(1, int(np.ceil(path.end / h_max)))
         self.knots = np.linspace(0.0, path.end, n + 1)
+        # no Magnus step across a point where the path is less smooth (a rounded corner's
+        # joins: r_sss jumps there, and a step across it would lose the method's order)
+        joins = np.asarray(getattr(path, 'breaks', ()), dtype=float)
+        if joins.size:
+            self.knots = np.union1d(self.knots, joins[(joins > 0.0) & (joins < path.end)])
         q = self._step_quats(self.knots[:-1], self.knots[1:])
         prefix = np.concatenate([[[1.0, 0.0, 0.0, 0.0]], q])
         d = 1

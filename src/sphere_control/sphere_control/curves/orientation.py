@@ -281,6 +281,7 @@ class CachedPath(PlanePath):
     def __init__(self, path: PlanePath, size: int = 16) -> None:
         self.path, self.end, self._memo, self._size = path, path.end, {}, size
         self.by_arc_length = path.by_arc_length
+        self.breaks = getattr(path, 'breaks', ())      # (the traces step to them)
 
     def jet(self, tau):
         tau = np.atleast_1d(np.asarray(tau, dtype=float))

@@ -8,7 +8,10 @@
   straight segment.
 
 ``mode``: ``auto`` (corners by angle), ``smooth`` (no corners: one spline through all points),
-``corners`` (every vertex that turns is a corner: a pure polyline).
+``corners`` (every vertex that turns is a corner: a pure polyline), ``rounded`` (the corners
+of ``auto`` cut within a tolerance by curvature-continuous blends, so that the ball passes
+them without stopping: :mod:`sphere_control.curves.rounding`; a corner that turns nearly back
+on itself still stops the ball).
 """
 
 from __future__ import annotations
@@ -19,9 +22,12 @@ from scipy.spatial import cKDTree
 
 from sphere_common.errors import PlanningError
 from sphere_control.curves.plane import PlanePath, SplinePath, StraightPath
+from sphere_control.curves.rounding import join_rounded, MAX_TURN
 
 Vec = NDArray[np.float64]
-PATH_MODES = ('auto', 'smooth', 'corners')
+PATH_MODES = ('auto', 'smooth', 'corners', 'rounded')
+#: How far a rounded corner may pass from its waypoint, by default [m].
+CORNER_TOLERANCE = 0.01
 
 #: Turning angles below this [rad] count as straight (collinear points).
 STRAIGHT_ANGLE = 1e-9
@@ -61,12 +67,16 @@ def turning_angles(pts: Vec) -> Vec:
 
 
 def split_pieces(points: ArrayLike, mode: str = 'auto',
-                 corner_angle: float = np.radians(30.0)) -> list[PlanePath]:
+                 corner_angle: float = np.radians(30.0),
+                 corner_tolerance: float = CORNER_TOLERANCE) -> list[PlanePath]:
     """Plane path pieces between the corners of a waypoint list.
 
     :param points: (n, 2) waypoints [m].
     :param mode: one of :data:`PATH_MODES`.
-    :param corner_angle: smallest turning angle that makes a corner in ``auto`` mode [rad].
+    :param corner_angle: smallest turning angle that makes a corner in ``auto`` and ``rounded``
+        modes [rad].
+    :param corner_tolerance: in ``rounded`` mode, how far the path may pass from a corner
+        waypoint [m].
     :raises PlanningError: on invalid points or mode.
     """
     if mode not in PATH_MODES:
@@ -82,6 +92,8 @@ def split_pieces(points: ArrayLike, mode: str = 'auto',
         corner = turn > STRAIGHT_ANGLE
     else:
         corner = turn > corner_angle
+    if mode == 'rounded' and not corner_tolerance > 0.0:
+        raise PlanningError(f'corner_tolerance must be positive, got {corner_tolerance!r}')
     cut = np.concatenate([[0], np.flatnonzero(corner) + 1, [pts.shape[0] - 1]])
     pieces: list[PlanePath] = []
     for a, b in zip(cut[:-1], cut[1:]):
@@ -90,7 +102,15 @@ def split_pieces(points: ArrayLike, mode: str = 'auto',
             pieces.append(StraightPath(tuple(run[0]), tuple(run[-1])))
         else:
             pieces.append(SplinePath(run))
-    return pieces
+    if mode != 'rounded' or len(pieces) == 1:
+        return pieces
+    # join the pieces between the corners that are too sharp to round
+    at = np.flatnonzero(corner) + 1                      # the corners' waypoint indices
+    hard = [k for k, i in enumerate(at) if turn[i - 1] > MAX_TURN]
+    out: list[PlanePath] = []
+    for lo, hi in zip([0] + [k + 1 for k in hard], hard + [len(pieces) - 1]):
+        out.append(join_rounded(pieces[lo:hi + 1], pts[at[lo:hi]], corner_tolerance))
+    return out
 
 
 def resample(polyline: ArrayLike, spacing: float) -> Vec:
@@ -107,13 +127,14 @@ def resample(polyline: ArrayLike, spacing: float) -> Vec:
     return np.vstack([pts[start] + frac[:, None] * seg[start], pts[-1:]])
 
 
-def trace(points: ArrayLike, mode: str, corner_angle: float, spacing: float) -> Vec:
+def trace(points: ArrayLike, mode: str, corner_angle: float, spacing: float,
+          corner_tolerance: float = CORNER_TOLERANCE) -> Vec:
     """Return the contact path the planner makes of the waypoints, at most ``spacing`` apart.
 
     The pieces of :func:`split_pieces` (corners, splines, segments) sampled by arc length.
     """
     out = []
-    for piece in split_pieces(points, mode, corner_angle):
+    for piece in split_pieces(points, mode, corner_angle, corner_tolerance):
         n = max(1, int(np.ceil(piece.end / spacing)))
         out.append(piece.point(np.linspace(0.0, piece.end, n + 1)))
     return np.vstack(out)
