@@ -144,7 +144,7 @@ def test_an_invalid_goal_is_rejected_without_disturbing_the_active_one(sphere_ro
 
 
 def test_preemption_stops_first_then_plans_from_rest(sphere_robot):
-    h = Harness(sphere_robot)
+    h = Harness(sphere_robot, goal_update='stop')     # (blend: taken over at speed)
     old = h.executing([[0.0, 0.0], [1.0, 0.0]], 50)
     assert np.any(h.ex.execution.last != 0)
     new = h.goal([[0.0, 0.0], [0.0, 0.3]])
@@ -164,7 +164,7 @@ def test_preemption_stops_first_then_plans_from_rest(sphere_robot):
 
 
 def test_a_ball_that_does_not_settle_rejects_the_preempting_goal(sphere_robot):
-    h = Harness(sphere_robot)
+    h = Harness(sphere_robot, goal_update='stop')     # (blend: taken over at speed)
     h.executing([[0.0, 0.0], [1.0, 0.0]], 30)
     new = h.goal(LINE)
     assert h.run_until(lambda: not new.active, dt=0.1, limit=PREEMPT_REST_TIMEOUT + 5,
@@ -481,7 +481,7 @@ def test_waiting_goals_can_be_canceled_or_preempted(sphere_robot):
     assert h.ex.cancel(second.goal_id, h.now) and second.state == GoalState.CANCELED
     # waiting for the ramp: canceled; waiting for the ramp: preempted
     for end in ('cancel', 'preempt'):
-        h = Harness(sphere_robot)
+        h = Harness(sphere_robot, goal_update='stop')
         h.executing([[0.0, 0.0], [1.0, 0.0]], 40)
         waiting = h.goal(LINE)
         assert waiting.phase == Phase.RAMP
@@ -496,7 +496,7 @@ def test_waiting_goals_can_be_canceled_or_preempted(sphere_robot):
             assert newer.state == GoalState.PLANNING
     # waiting for rest after the ramp: canceled, preempted, or rejected by the clock
     for end in ('cancel', 'preempt', 'clock'):
-        h = Harness(sphere_robot)
+        h = Harness(sphere_robot, goal_update='stop')
         h.executing([[0.0, 0.0], [1.0, 0.0]], 40)
         waiting = h.goal(LINE)
         assert h.run_until(lambda: h.ex.execution.ramp is None, motion=0.01)
@@ -515,7 +515,7 @@ def test_waiting_goals_can_be_canceled_or_preempted(sphere_robot):
 
 def test_a_ramp_that_ends_without_odometry_or_with_a_clock_problem_rejects(sphere_robot):
     for problem in ('clock', 'late'):
-        h = Harness(sphere_robot)
+        h = Harness(sphere_robot, goal_update='stop')
         h.executing([[0.0, 0.0], [1.0, 0.0]], 40)
         waiting = h.goal(LINE)
         if problem == 'clock':
@@ -770,10 +770,14 @@ def test_a_path_re_sent_while_its_goal_is_planned_takes_over_the_planning(sphere
     assert new.state == GoalState.PLANNING and new.token != old.token
 
 
-def test_a_path_that_cannot_continue_the_plan_stops_the_ball_first(sphere_robot):
-    """Another end, a path that strays, another orientation, or goal_update stop: rest first.
+def test_a_path_that_cannot_continue_the_plan_is_taken_over_at_speed(sphere_robot):
+    """Another end, a path that strays, another orientation: planned from the rolling ball.
 
-    The waiting goal's status says why it could not continue the running plan.
+    The old goal ends preempted ('takes over the rolling ball at speed') while its plan goes
+    on; the new goal's status says why it could not continue the plan; its plan, from where
+    the running plan has the ball SWITCH_LEAD later, takes over there without a stop ramp,
+    and the commands change across the switch no more than from one command to the next
+    before it. With goal_update stop the ball is stopped first.
     """
     feedback = Feedback(Gains(), 0.01, settle_time=1.0)
     bent = DENSE.copy()
@@ -789,15 +793,36 @@ def test_a_path_that_cannot_continue_the_plan_stops_the_ball_first(sphere_robot)
         h.odom()
         old = h.goal(DENSE)
         h.plan()
-        _, xy = _ride(h, 60)
+        before, xy = _ride(h, 60)
         points = {'end': moved, 'bent': bent}.get(case, DENSE)
         new = h.goal(_update(points, xy), quat=turned if case == 'orientation' else Q0,
                      required=True if case == 'orientation' else None)
         assert old.state == GoalState.PREEMPTED and 'continued' not in old.message
-        assert (new.state, new.phase) == (GoalState.WAITING, Phase.RAMP), case
-        assert h.ex.execution.ramp is not None
         assert why in new.message and ('cannot continue' in new.message) == bool(why), \
             new.message
+        if case == 'stop':
+            assert (new.state, new.phase) == (GoalState.WAITING, Phase.RAMP)
+            assert h.ex.execution.ramp is not None
+            continue
+        assert 'takes over the rolling ball at speed' in old.message, old.message
+        assert (new.state, new.phase) == (GoalState.PLANNING, Phase.GOAL), case
+        assert h.ex.execution.source == Source.PLAN and h.ex.execution.ramp is None
+        running = h.ex.execution.run
+        h.plan()
+        assert (new.state, new.phase) == (GoalState.EXECUTING, Phase.PLAN), new.message
+        assert 'taking over the rolling ball at speed' in new.message
+        after, _ = _ride(h, 60)
+        assert h.ex.execution.run is new.run and new.run is not running
+        # no jump: no command changes by more than both its neighbours do plus 2 % of the
+        # rotor speed limit (the planned speeds are continuous to round-off, test_takeover.py;
+        # the commands add the feedback, which near the limits differs between the plans; a
+        # required orientation's spin starts at the switch: the rotors accelerate harder
+        # from there, smoothly)
+        speeds = np.array([c[0] for c in before[-10:] + after])
+        steps = np.abs(np.diff(speeds, axis=0)).max(axis=1)
+        spike = steps[1:-1] - np.maximum(steps[:-2], steps[2:])
+        assert spike.max() <= 0.02 * sphere_robot.rotor_speed_limit, (case, steps)
+        assert new.run.plan.sample(np.array([0.0])).speed[0] > 0.05       # (a moving start)
     # a path that strays less than goal_update_tolerance continues
     h = Harness(sphere_robot, feedback=feedback, update_tolerance=0.08)
     h.odom()
@@ -805,6 +830,36 @@ def test_a_path_that_cannot_continue_the_plan_stops_the_ball_first(sphere_robot)
     h.plan()
     _, xy = _ride(h, 60)
     assert h.goal(_update(bent, xy)).phase == Phase.PLAN
+
+
+def test_a_goal_that_cannot_take_over_at_speed_stops_the_ball_first(sphere_robot):
+    """A path that leaves against the ball's motion, or a plan ready after the switch.
+
+    The goal waits for the stop ramp, its status saying that it is planned by stopping first
+    and why.
+    """
+    feedback = Feedback(Gains(), 0.01, settle_time=1.0)
+    for case in ('back', 'late'):
+        h = Harness(sphere_robot, feedback=feedback)
+        h.odom()
+        h.goal(DENSE)
+        h.plan()
+        _, xy = _ride(h, 60)
+        back = np.vstack([xy, DENSE[:5][::-1]])
+        new = h.goal(back if case == 'back' else _update(DENSE + [0.0, 0.02], xy))
+        assert (new.state, new.phase) == (GoalState.PLANNING, Phase.GOAL), new.message
+        # (the lead: twice the longest of the last planning times, 0.3-1.5 s)
+        lead = int(new.message.split('at speed in ')[1].split(' ms')[0])
+        assert 300 <= lead <= 1500, new.message
+        if case == 'late':
+            for _ in range(lead // 10 + 1):     # (the plan is ready after the switch)
+                _ride(h, 1)
+        h.plan()
+        assert (new.state, new.phase) == (GoalState.WAITING, Phase.RAMP), new.message
+        assert 'planned by stopping first' in new.message
+        assert ('from the ball' in new.message) == (case == 'back'), new.message
+        assert (f'later than the {lead} ms' in new.message) == (case == 'late'), new.message
+        assert h.ex.execution.ramp is not None
 
 
 def test_every_transition_of_the_table_is_taken(sphere_robot):

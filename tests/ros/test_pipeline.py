@@ -122,7 +122,8 @@ def test_streamed_open_loop_polyline(context, executor, processes):
 def test_streamed_polyline_and_preemption(context, executor, processes):
     """Streamed 100 Hz speeds on a square with corners.
 
-    A second goal preempts the first: the ball stops smoothly and the second goal is reached.
+    A second goal preempts the first: it takes over the rolling ball at speed (or stops it
+    first) and is reached.
     """
     square = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.3], [0.0, 0.3]])
     node, pub, diags, odoms, procs = run_goal(context, executor, processes, square, rtf=1.0)
@@ -141,8 +142,9 @@ def test_streamed_polyline_and_preemption(context, executor, processes):
         pub.publish(make_path(np.array([odoms[-1].pose.pose.position.x,
                                         odoms[-1].pose.pose.position.y])[None].repeat(1, 0)
                               .tolist() + [target.tolist()], 'odom'))
-        assert spin_until(executor, lambda: 'preempted' in planner_state(diags)[1],
-                          timeout=30), planner_state(diags)
+        # (the new goal takes over the rolling ball at speed, or stops it first: 'preempted')
+        assert spin_until(executor, lambda: any(w in planner_state(diags)[1] for w in (
+            'preempted', 'take over at speed')), timeout=30), planner_state(diags)
         assert spin_until(executor, lambda: planner_state(diags)[0] == 'succeeded',
                           timeout=60), (planner_state(diags), procs[1].output()[-3000:])
         xy2, _ = final_pose(executor, odoms)

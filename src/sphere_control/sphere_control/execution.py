@@ -41,9 +41,9 @@ from sphere_control.correction import ORIENTATION_TOLERANCE
 from sphere_control.curves.waypoints import clean_points
 from sphere_control.feedback import at_rest, Gains, Measurement, REST_MOTION, RestAverage
 from sphere_control.feedback import HOLD_NOISE_SIGMAS, samples_needed, Tracker
-from sphere_control.maneuver import Plan
+from sphere_control.maneuver import MotionStart, Plan
 from sphere_control.motor import voltages
-from sphere_control.planning import plan_waypoints, PlanOptions
+from sphere_control.planning import plan_from_motion, plan_waypoints, PlanOptions
 from sphere_control.timing import Profile
 
 Vec = NDArray[np.float64]
@@ -53,6 +53,9 @@ Vec = NDArray[np.float64]
 START_SNAP = 1e-3
 #: Relative slack on limits for round-off in the sampled commands.
 LIMIT_SLACK = 1e-9
+#: A plan to begin at t0 (:meth:`Execution.begin_at`) begins at a command this close before
+#: it [s] (float sums of the command clock).
+SWITCH_SLACK = 1e-9
 #: Shortest stop ramp [s].
 MIN_STOP = 0.2
 #: Factor on the shortest stop ramp for the coupling term the ramp's voltages neglect.
@@ -219,6 +222,22 @@ def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotPar
     return plan, pts[-1].copy()
 
 
+def prepare_from_motion(points: ArrayLike, start: MotionStart, qf: Vec | None,
+                        robot: RobotParams, options: PlanOptions,
+                        feedback: Feedback | None = None) -> tuple[Plan, Vec]:
+    """Plan a goal from a rolling ball, to take over from it at speed (like :func:`prepare`).
+
+    :func:`sphere_control.planning.plan_from_motion` with the closed loop's reserve.
+    :raises PlanningError: when the ball cannot be taken over at speed (it must stop first).
+    """
+    pts = clean_points(points)
+    planner = planning_robot(robot, feedback)
+    plan = plan_from_motion(pts, planner, start, qf, options)
+    if planner is not robot:
+        plan = replace(plan, robot=robot)
+    return plan, pts[-1].copy()
+
+
 class Execution:
     """The source of the rotor commands and the plan it runs (see the module's docstring)."""
 
@@ -229,6 +248,8 @@ class Execution:
         self.last = np.zeros(3)
         self.feedback: Feedback | None = None
         self.tracker: Tracker | None = None
+        #: a plan to begin at its t0 (:meth:`begin_at`) and its feedback, or None
+        self.pending: tuple[Run, Feedback | None] | None = None
         #: the pose averaged while the ball is at rest after a closed-loop plan
         self.rest = RestAverage()
         #: when the held ball was last set still, and when the feedback took over after a
@@ -267,13 +288,20 @@ class Execution:
         self.begin(Run(plan, goal, now), feedback)
         return plan
 
+    def begin_at(self, run: Run, feedback: Feedback | None = None) -> None:
+        """Start ``run`` at its ``t0``, a moment ahead: until then the running plan goes on.
+
+        (A plan that takes over a rolling ball starts where that plan has it at ``t0``.)
+        """
+        self.pending = (run, feedback)
+
     def begin(self, run: Run, feedback: Feedback | None = None) -> None:
         """Start executing a prepared plan at ``run.t0``.
 
         The time the plan is ready, so the first command samples the plan at its start however
         long planning took.
         """
-        self.run, self.ramp, self.feedback = run, None, feedback
+        self.run, self.ramp, self.feedback, self.pending = run, None, feedback, None
         self.tracker = Tracker(run.plan, run.t0, feedback.dt, feedback.gains) if feedback \
             else None
         self.rest = RestAverage()
@@ -284,13 +312,19 @@ class Execution:
         """What the execution does, for a goal's status."""
         if self.source != Source.PLAN or self.run is None:
             return str(self.source)
-        plan = self.run.plan
-        loop = 'closed loop' if self.feedback else 'open loop'
-        return f'executing a {plan.path_length:.3f} m plan of {plan.duration:.3f} s ({loop})'
+        return self.message_of(self.run)
+
+    def message_of(self, run: Run) -> str:
+        """Return what the execution does with ``run`` (the running or the pending one)."""
+        pending = self.pending is not None and self.pending[0] is run
+        feedback = self.pending[1] if pending and self.pending is not None else self.feedback
+        loop = 'closed loop' if feedback else 'open loop'
+        return (f'executing a {run.plan.path_length:.3f} m plan of {run.plan.duration:.3f} s '
+                f'({loop})')
 
     def stop(self, now: float) -> None:
         """Ramp the rotors to zero from the last command (a ramp already running goes on)."""
-        self.tracker = None
+        self.tracker, self.pending = None, None
         if self.ramp is None and self.robot is not None and np.any(self.last != 0):
             self.ramp = Ramp(now, self.last.copy(), stop_duration(self.robot, self.last))
         self.source = Source.RAMP if self.ramp is not None else Source.NONE
@@ -307,6 +341,11 @@ class Execution:
         Closed loop needs ``measurement``; without one (no odometry yet) the last command is
         held.
         """
+        if self.pending is not None and now >= self.pending[0].t0 - SWITCH_SLACK:
+            replaced = self.tracker
+            self.begin(*self.pending)
+            if replaced is not None and self.tracker is not None:
+                self.tracker.carry_from(replaced)
         if self.source == Source.RAMP:
             return self._ramp_command(now), None
         if self.source == Source.NONE or self.run is None:

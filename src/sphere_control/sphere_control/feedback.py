@@ -394,6 +394,16 @@ class Tracker:
         self._still_t, self._still_now = -np.inf, -np.inf
         self._still_last: tuple[Vec, Vec, bool] = (np.zeros(3), np.zeros(3), False)
 
+    def carry_from(self, other: 'Tracker') -> None:
+        """Take over the state of the tracker of the plan this one replaces at speed.
+
+        The integral correction, the last command and the clock's rate go on (the new plan
+        starts where the old one had the ball, so its reference continues the old one's).
+        """
+        self.integral = other.integral.copy()
+        self.last_w = other.last_w.copy()
+        self.rate = other.rate
+
     def plan_time(self, now: float) -> float:
         """Return the plan's clock tau at node time ``now`` (in [0, duration])."""
         if self._last_now is None:

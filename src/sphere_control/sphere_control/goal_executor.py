@@ -64,11 +64,12 @@ from sphere_control.estimation import BALL_MIN_EXCITATION, BALL_MIN_SAMPLES, Bal
 from sphere_control.estimation import DELAY_MAX, estimate_ball_inertia
 from sphere_control.estimation import estimate_rotor_response, NotIdentifiable, RotorResponse
 from sphere_control.execution import Execution, Feedback, Outcome, planning_robot, prepare
+from sphere_control.execution import prepare_from_motion
 from sphere_control.execution import Run, Source
 from sphere_control.feedback import at_rest, Measurement
 from sphere_control.frames import MissingTransform, TransformTree
-from sphere_control.maneuver import Plan
-from sphere_control.planning import PlanOptions
+from sphere_control.maneuver import MotionStart, Plan
+from sphere_control.planning import MAX_TAKEOVER_SPIN, MIN_MOVING_SPEED, PlanOptions
 from sphere_control.reorientation import plan_reorientation
 from sphere_control.reserve import feedback_reserve, model_share, rolling_drain
 from sphere_control.reserve import rotor_capacity
@@ -122,6 +123,20 @@ CORRECTION_MIN_DURATION = 4.0
 UPDATE_LOOKBACK = 1.0
 UPDATE_SAMPLES = 400
 UPDATE_SPACING = 0.1
+#: Any other goal (goal_update blend) takes over the rolling ball at speed
+#: (:func:`sphere_control.planning.plan_from_motion`): planned from where the running plan
+#: has the ball a lead after the goal came, and started there if planned by SWITCH_MARGIN
+#: [s] before. The lead is SWITCH_LEAD_FACTOR times the longest of the last
+#: PLANNING_TIMES planning times (a loaded machine plans slower), within SWITCH_LEAD and
+#: SWITCH_LEAD_MAX [s]. The running plan must still roll TAKEOVER_REMAINING [s] after the
+#: switch, its clock (path-velocity control) running at TAKEOVER_RATE at least.
+SWITCH_LEAD = 0.3
+SWITCH_LEAD_MAX = 1.5
+SWITCH_LEAD_FACTOR = 2.0
+PLANNING_TIMES = 3
+SWITCH_MARGIN = 0.02
+TAKEOVER_REMAINING = 0.05
+TAKEOVER_RATE = 0.5
 
 
 @dataclass(frozen=True)
@@ -201,7 +216,9 @@ TRANSITIONS: frozenset[tuple[tuple[GoalState, Phase], tuple[GoalState, Phase]]] 
                                          (_E, Phase.CANCELING))]
     + [((_E, Phase.CANCELING), _ENDS[GoalState.CANCELED])]
     # a path update that continues the running goal's plan (or its corrective loop)
-    + [(NEW, (_E, Phase.PLAN)), (NEW, (_P, Phase.CORRECTION))])
+    + [(NEW, (_E, Phase.PLAN)), (NEW, (_P, Phase.CORRECTION))]
+    # a goal planned to take over the rolling ball at speed that cannot: it stops it first
+    + [((_P, Phase.GOAL), (_W, Phase.RAMP))])
 
 
 class IllegalTransition(RuntimeError):
@@ -257,8 +274,9 @@ class GoalSettings:
     trajectory_rate: float          # [Hz] of the timed plan published in open loop
     #: what a goal arriving while a plan runs does (parameters goal_update and
     #: goal_update_tolerance): 'blend', a path that keeps to the running plan within
-    #: ``update_tolerance`` [m] and ends where it does continues it; 'stop' (and 'blend' for
-    #: any other path): the ball is brought to rest and the goal planned from there
+    #: ``update_tolerance`` [m] and ends where it does continues it, any other takes over the
+    #: rolling ball at speed (where it can); 'stop': the ball is brought to rest and the goal
+    #: planned from there
     goal_update: str = 'blend'
     update_tolerance: float = 0.02
 
@@ -388,6 +406,10 @@ class GoalExecutor:
         #: the transforms goals in other frames are taken through (None: only odom goals)
         self.frames: TransformTree | None = None
         self._plan_started_steady = 0.0     # steady-clock time the current plan started
+        #: planning jobs of goals that take over the rolling ball: token -> (switch time,
+        #: lead) [s]; the latest planning times [s] (the lead follows them)
+        self._switch: dict[int, tuple[float, float]] = {}
+        self._planning_times: deque[float] = deque(maxlen=PLANNING_TIMES)
         #: steady-clock times of the last watchdog call and of the end of the caller's last
         #: stall (odometry that arrived meanwhile may not be read yet)
         self._watchdog_last: float | None = None
@@ -728,6 +750,11 @@ class GoalExecutor:
                 self.current = record
                 self._continue(active, record, kept)
                 return record
+            takeover = self._takeover_start(active, record, now) if kept else None
+            if takeover is not None:
+                self.current = record
+                self._take_over(active, record, now, *takeover, kept)
+                return record
             self._preempt(active, record, now, kept)
         self.current = record
         given = record.path.given_frame
@@ -763,6 +790,8 @@ class GoalExecutor:
             return True
         if record.state == GoalState.PLANNING:
             self.worker.cancel()
+        if self.execution.source == Source.PLAN:     # (planned to take over at speed)
+            self.execution.stop(now)
         self._end(record, GoalState.CANCELED, f'{reason} before it started', level='info')
         return True
 
@@ -776,6 +805,22 @@ class GoalExecutor:
         if record is None or record.state != GoalState.PLANNING or token != record.token \
                 or not self.worker.is_current(token):
             return
+        if isinstance(result, tuple):
+            self._planning_times.append(float(result[2]))
+        switch, lead = self._switch.pop(token, (None, 0.0))
+        if switch is not None:
+            late = now > switch - SWITCH_MARGIN
+            if late or isinstance(result, Exception) or self.execution.source != Source.PLAN:
+                why = (f'planned {(now - switch + lead) * 1e3:.0f} ms after it came, '
+                       f'later than the {lead * 1e3:.0f} ms it had' if late
+                       else str(result) if isinstance(result, Exception)
+                       else 'the running plan ended first')
+                self.execution.stop(now)
+                self._go(record, GoalState.WAITING, Phase.RAMP, 'planned by stopping first: '
+                         f'it cannot take over the rolling ball ({why}); bringing the ball '
+                         'to rest')
+                self._emit(Log('info', f'goal {record.goal_id}: {record.message}'))
+                return
         if isinstance(result, (SphereError, ValueError)):
             self._end(record, GoalState.REJECTED, str(result))
             return
@@ -787,11 +832,16 @@ class GoalExecutor:
             self._end(record, GoalState.REJECTED, self.clock_problem)
             return
         (plan, point), settings, planning_time = result
-        run = Run(plan, point, now)
-        self.execution.begin(run, self._with_estimate(settings.feedback))
+        run = Run(plan, point, now if switch is None else switch)
+        if switch is None:
+            self.execution.begin(run, self._with_estimate(settings.feedback))
+        else:       # the running plan goes on until the switch, where this one has the ball
+            self.execution.begin_at(run, self._with_estimate(settings.feedback))
         self._plan_started_steady = steady
         record.run, record.notes = run, plan.notes
-        message = '; '.join((self.execution.message,) + plan.notes)
+        message = '; '.join(((f'taking over the rolling ball at speed in '
+                              f'{(switch - now) * 1e3:.0f} ms: ' if switch is not None else '')
+                             + self.execution.message_of(run),) + plan.notes)
         self._emit(Log('info', f'goal {record.goal_id} executing: {len(plan.phases)} phases, '
                                f'{plan.path_length:.3f} m in {plan.duration:.3f} s (planned '
                                f'in {planning_time * 1e3:.0f} ms)'))
@@ -1162,6 +1212,65 @@ class GoalExecutor:
             self._wait(new, Phase.RAMP, f'goal {active.goal_id} preempted: bringing the ball '
                        'to rest before planning' + (f' ({why}: it cannot continue the '
                                                     'running plan)' if why else ''))
+
+    def _takeover_start(self, active: GoalRecord, new: GoalRecord, now: float
+                        ) -> tuple[MotionStart, float] | None:
+        """Return where ``new`` would take over the rolling ball (and when), or None.
+
+        Only from a running plan (no corrective loop) whose clock is not slowed, that still
+        rolls :data:`TAKEOVER_REMAINING` after the switch, for a goal in the odometry frame.
+        """
+        ex = self.execution
+        settings = self.settings()
+        if (active.state, active.phase) != (GoalState.EXECUTING, Phase.PLAN) \
+                or active.corrections or ex.run is not active.run or ex.source != Source.PLAN \
+                or self._foreign(new.path, settings) or self.clock_problem:
+            return None
+        rate = ex.tracker.rate if ex.tracker is not None else 1.0
+        if rate < TAKEOVER_RATE:
+            return None
+        lead = self._switch_lead()
+        at = ex.plan_time(now) + rate * lead      # (the clock's rate held till then)
+        if at + TAKEOVER_REMAINING > ex.run.plan.duration:
+            return None
+        start = ex.run.plan.motion_at(at)
+        if start is None or float(np.hypot(*start.velocity)) < MIN_MOVING_SPEED \
+                or abs(start.spin) > MAX_TAKEOVER_SPIN:
+            return None
+        return start, now + lead
+
+    def _switch_lead(self) -> float:
+        """Return how far ahead a takeover at speed is planned for [s] (see SWITCH_LEAD)."""
+        longest = max(self._planning_times, default=0.0)
+        return min(SWITCH_LEAD_MAX, max(SWITCH_LEAD, SWITCH_LEAD_FACTOR * longest))
+
+    def _take_over(self, active: GoalRecord, new: GoalRecord, now: float,
+                   start: MotionStart, switch: float, why: str) -> None:
+        """Plan ``new`` from the rolling ball, to take over at ``switch``; ``active`` ends.
+
+        The running plan goes on meanwhile (:meth:`on_plan_ready` starts the new one at the
+        switch, or stops the ball first when it cannot).
+        """
+        self._end(active, GoalState.PREEMPTED, f'preempted by goal {new.goal_id}, which takes '
+                  'over the rolling ball at speed', level='info')
+        settings = self.settings()
+        length = float(np.linalg.norm(np.diff(np.vstack([start.position, new.path.points]),
+                                              axis=0), axis=1).sum())
+        feedback = self._with_reserve(new, settings.feedback, settings.robot, length)
+        args = (new.path.points, start, new.quat, settings.robot, settings.options, feedback)
+
+        def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
+            clock = time.perf_counter()
+            prepared = prepare_from_motion(*args)
+            return prepared, settings, time.perf_counter() - clock
+
+        new.token = self.worker.submit(job)
+        self._switch = {new.token: (switch, switch - now)}
+        self._go(new, GoalState.PLANNING, Phase.GOAL, f'planning from the rolling ball ({why}: '
+                 f'it cannot continue the running plan), to take over at speed in '
+                 f'{(switch - now) * 1e3:.0f} ms')
+        self._emit(Log('info', f'goal {new.goal_id} received ({new.source}, {new.path.size} '
+                       f'poses): {new.message}'))
 
     def _try_plan(self, record: GoalRecord, now: float) -> None:
         """Plan ``record`` if the ball is known and at rest.

@@ -1,6 +1,7 @@
 """The rest-to-rest maneuver of Sec. 4.2 (problem (3.2)): phases, timing and sampling.
 
-A plan is a sequence of phases, each starting and ending at rest:
+A plan is a sequence of phases, each starting and ending at rest (but the first, when the plan
+takes over from a moving ball: :func:`sphere_control.planning.plan_from_motion`):
 
 - ``spin_start``: spin in place (4.6) about the vertical so that the tangent of the ball curve
   and of the plane path agree (Remark after (4.5)); also used at the corners of a polyline.
@@ -26,7 +27,7 @@ from sphere_common.rotations import matrix_to_quat, rot_z, wrap_angle
 from sphere_control.control_law import aligned_rotation, roll_angular_velocity
 from sphere_control.control_law import roll_momentum, RollJets, spin_momentum
 from sphere_control.curves.ball import BallCurve, NoSpinTrace
-from sphere_control.curves.plane import PlanePath
+from sphere_control.curves.plane import PlanePath, SubPath
 from sphere_control.motor import voltage_terms
 from sphere_control.timing import DurationBound, min_duration, Profile
 
@@ -42,6 +43,31 @@ LIMIT_SAMPLES = 801
 REFINE_LOAD = 0.5
 #: Subdivisions of each refined sample interval.
 REFINE_FACTOR = 16
+#: A phase from a moving start keeps its own duration; its limit check may find it short by
+#: this share (its start may be 1 % over the limits: speed_law.START_TOLERANCE) [-].
+MOVING_START_SLACK = 0.01
+
+
+@dataclass(frozen=True)
+class MotionStart:
+    """A rolling ball's state where a new plan takes over from it (fixed frame).
+
+    :param position: contact point (x, y) [m]; :param rotation: Rq, body -> fixed (3, 3).
+    :param velocity: the contact point's velocity (2,) [m/s] (its direction the path's
+        tangent there).
+    :param curvature: r_ss (2,) of the path it rolls along there [1/m] (the new path starts
+        with it, so that the curvature is continuous).
+    :param spin: angular velocity about the vertical [rad/s] (0 for a rubber-ball roll).
+    :param ahead: the rest of the path the ball rolls along (from its contact point, by arc
+        length), or None: the new plan may roll on along it before it turns off.
+    """
+
+    position: Vec
+    rotation: Vec
+    velocity: Vec
+    curvature: Vec
+    spin: float = 0.0
+    ahead: PlanePath | None = None
 
 
 @dataclass(frozen=True)
@@ -225,6 +251,26 @@ class Plan:
         a, b = voltage_terms(self.robot, k, dk, dom, self.motor_law)
         return PlanTable(t, names, pos, quat, om, k, dk, w, a + b, dom, speed)
 
+    def motion_at(self, t: float) -> 'MotionStart | None':
+        """Return the planned motion at time t as a start for another plan, or None.
+
+        None where the ball does not roll along a path then (a spin in place, the end, rest).
+        """
+        t = float(np.clip(t, 0.0, self.duration))
+        j = int(np.clip(np.searchsorted(self.starts, t, side='right') - 1, 0,
+                        len(self.phases) - 1))
+        phase = self.phases[j]
+        if not isinstance(phase, RollPhase):
+            return None
+        local = np.array([t - self.starts[j]])
+        tau, tau_d, _ = phase.profile.law(local, phase.duration, phase.path.end)
+        jet = phase.path.jet(np.clip(tau, 0.0, phase.path.end))
+        st = phase.state(self.robot, local)
+        left = float(phase.path.end - tau[0])
+        ahead = SubPath(phase.path, float(tau[0]), left) if left > 1e-9 else None
+        return MotionStart(jet[0, 0].copy(), st.rotation[0].copy(), jet[1, 0] * tau_d[0],
+                           jet[2, 0].copy(), float(st.omega[0] @ st.rotation[0][2, :]), ahead)
+
     def times(self, dt: float) -> Vec:
         """T = 0, dt, 2 dt, ... and the final time."""
         if not (dt > 0 and np.isfinite(dt)):
@@ -303,8 +349,27 @@ def schedule(robot: RobotParams, phases: Sequence[Phase], law: str,
         scale = duration / total if total > 0 else 1.0
     if total <= 0:
         raise PlanningError('the plan has no motion')
-    timed = tuple(replace(p, duration=b.duration * scale) for p, b in zip(phases, bounds))
-    return Plan(robot, timed, law)
+    timed = []
+    for p, b in zip(phases, bounds):
+        if _moving_start(p):
+            # its time is not scaled (that would change the speed it starts at): it keeps its
+            # law's duration, which must hold the limits
+            if b.duration > p.duration * (1.0 + MOVING_START_SLACK):
+                raise PlanningError(f'from the speed it starts at, the plan would exceed the '
+                                    f'{b.limit} (it needs {b.duration / p.duration - 1:.2%} '
+                                    'more time)')
+            if duration is not None:
+                raise PlanningError('a plan from a moving start takes its shortest duration; '
+                                    'a requested duration cannot be kept')
+            timed.append(p)
+        else:
+            timed.append(replace(p, duration=b.duration * scale))
+    return Plan(robot, tuple(timed), law)
+
+
+def _moving_start(phase: Phase) -> bool:
+    """Return whether a phase starts moving (a time-optimal law from a non-zero speed)."""
+    return getattr(phase.profile, 'start_speed', 0.0) > 0.0
 
 
 def spin_to(kind: str, position: Vec, rq_from: Vec, rq_to: Vec,

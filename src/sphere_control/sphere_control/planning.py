@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.errors import PlanningError
+from sphere_common.polyline import nearest_segments
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion, quat_to_matrix, rot_z
 from sphere_control.control_law import aligned_rotation
@@ -31,11 +32,14 @@ from sphere_control.curves.connect import connecting_curves
 from sphere_control.curves.orientation import CachedPath, corner_turns, NoConvergence
 from sphere_control.curves.orientation import polish, spin_solutions, spin_traces
 from sphere_control.curves.plane import CirclePath, PlanePath, SlalomPath
-from sphere_control.curves.waypoints import CORNER_TOLERANCE, PATH_MODES, split_pieces
-from sphere_control.maneuver import BallPiece, chain, Phase, Plan, RollPhase
+from sphere_control.curves.plane import SubPath
+from sphere_control.curves.rounding import CompositePath, HermiteBlend
+from sphere_control.curves.waypoints import clean_points, CORNER_TOLERANCE, PATH_MODES
+from sphere_control.curves.waypoints import split_pieces
+from sphere_control.maneuver import BallPiece, chain, MotionStart, Phase, Plan, RollPhase
 from sphere_control.maneuver import schedule, SpinPhase
 from sphere_control.motor import MOTOR_LAWS
-from sphere_control.speed_law import raw_duration, time_optimal
+from sphere_control.speed_law import InfeasibleStart, raw_duration, time_optimal
 from sphere_control.timing import Profile, PROFILES
 
 Vec = NDArray[np.float64]
@@ -226,6 +230,134 @@ def plan_waypoints(points: ArrayLike, robot: RobotParams,
     pieces = split_pieces(points, options.path_mode, options.corner_angle,
                           options.corner_tolerance)
     return plan_pieces(pieces, robot, q0, qf, options)
+
+
+#: A ball slower than this [m/s] is planned for from rest (nothing to keep moving).
+MIN_MOVING_SPEED = 1e-3
+#: A spin about the vertical above this [rad/s] cannot be taken over: the new plan's roll
+#: starts without one, so the rotor speeds would jump.
+MAX_TAKEOVER_SPIN = 0.05
+#: Where the connecting curve from the moving ball joins the new path: this far along it past
+#: the ball's nearest point (at least JOIN_MIN [m], JOIN_TIME [s] at the ball's speed, and
+#: twice the ball's distance from the path), at most JOIN_SHARE of the path's first piece.
+JOIN_MIN = 0.05
+JOIN_TIME = 0.5
+JOIN_SHARE = 0.5
+#: Joins tried, as multiples of the first (until the limits can be kept from the ball's speed).
+JOIN_FACTORS = (1.0, 2.0, 4.0, 8.0)
+#: Before turning onto the new path the ball may first roll on along its own for these
+#: times [s] at its speed (where it can brake within the limits it already keeps), at most
+#: LEAD_SHARE of what is left of that path.
+LEAD_TIMES = (0.25, 0.5, 1.0)
+LEAD_SHARE = 0.8
+#: The new path may leave in a direction at most this far from the ball's motion [rad].
+MAX_JOIN_TURN = float(np.radians(90.0))
+
+
+def plan_from_motion(points: ArrayLike, robot: RobotParams, start: MotionStart,
+                     qf: ArrayLike | None = None, options: PlanOptions = PlanOptions()) -> Plan:
+    """Plan from a rolling ball to rest at the last waypoint, without stopping it first.
+
+    The momentum about the contact point is zero in every plan (M = 0), so a ball rolling
+    along a plan is the same inverse problem as a resting one with a non-zero Omega, and the
+    law (4.7) gives the rotors' momentum K = -A(gamma) Omega from the new motion as from any
+    other. The new contact path starts at the ball's contact point, tangent to its velocity and
+    with its path's curvature: a connecting curve (the corner blend of
+    :mod:`sphere_control.curves.rounding`: quintic Hermite, matching position, tangent and
+    curvature at both ends) joins the waypoints' path a little ahead of the ball's nearest
+    point on it (:data:`JOIN_MIN`, :data:`JOIN_TIME`), and the rest is planned as usual (corners,
+    a required final orientation). The first roll's time-optimal law starts at the ball's
+    speed (:func:`sphere_control.speed_law.time_optimal`), so Omega, and with it the rotor
+    speeds, continue those of the motion the ball has.
+
+    :param start: the ball's state where the new plan takes over (no spin about the vertical:
+        at most :data:`MAX_TAKEOVER_SPIN`).
+    :raises PlanningError: when the ball cannot be taken over at speed: it is not moving, it
+        spins, the path ends behind it or turns back from its motion, or the limits cannot be
+        kept from its speed; the caller then stops the ball first.
+    """
+    if options.profile != 'topp':
+        raise PlanningError(f'only the time-optimal law starts at speed (profile is '
+                            f'{options.profile!r})')
+    if qf is None and options.ball_curve != 'no_spin':
+        raise PlanningError('only the no_spin ball curve is taken over at speed')
+    velocity = np.asarray(start.velocity, dtype=float)
+    speed = float(np.hypot(*velocity))
+    if speed < MIN_MOVING_SPEED:
+        raise PlanningError(f'the ball is not moving ({speed:.2g} m/s)')
+    if abs(start.spin) > MAX_TAKEOVER_SPIN:
+        raise PlanningError(f'the ball spins at {start.spin:.3g} rad/s about the vertical')
+    tangent = velocity / speed
+    pts = clean_points(points)
+    ahead = start.ahead
+    leads = [0.0] + [t * speed for t in LEAD_TIMES if ahead is not None
+                     and t * speed <= LEAD_SHARE * ahead.end]
+    why = ''
+    for lead in leads:
+        if lead > 0.0:
+            prefix = SubPath(ahead, 0.0, lead)
+            here, tan, curv = ahead.jet(np.array([lead]))[:3, 0]
+        else:
+            prefix, here = None, np.asarray(start.position, dtype=float)
+            tan, curv = tangent, np.asarray(start.curvature, dtype=float)
+        index, gap = nearest_segments(here, pts)
+        i, gap = int(index[0]), float(gap[0])
+        a, b = pts[i], pts[i + 1]
+        d = b - a
+        u = float(np.clip((here - a) @ d / (d @ d), 0.0, 1.0))
+        rest = np.vstack([a + u * d, pts[i + 1:]]) if u < 1.0 else pts[i + 1:]
+        if len(rest) < 2 or np.hypot(*(rest[-1] - here)) < JOIN_MIN:
+            raise PlanningError('the path ends at or behind the ball')
+        pieces = split_pieces(rest, options.path_mode, options.corner_angle,
+                              options.corner_tolerance)
+        base = max(JOIN_MIN, JOIN_TIME * speed, 2.0 * gap)
+        for factor in JOIN_FACTORS:     # a longer connecting curve bends less
+            join = min(factor * base, JOIN_SHARE * pieces[0].end)
+            try:
+                return _plan_joined(pieces, join, prefix, (here, tan, curv), start.rotation,
+                                    robot, speed, qf, options)
+            except InfeasibleStart as exc:
+                why = str(exc)
+            if join >= JOIN_SHARE * pieces[0].end:
+                break
+    raise PlanningError(f'{why}: the ball would have to stop first')
+
+
+def _plan_joined(pieces: list[PlanePath], join: float, prefix: PlanePath | None,
+                 start_jet: tuple[Vec, Vec, Vec], rotation: Vec, robot: RobotParams,
+                 speed: float, qf: ArrayLike | None, options: PlanOptions) -> Plan:
+    """Return the plan of :func:`plan_from_motion` for one way of joining the new path.
+
+    :param join: the join's distance along the new path's first piece [m].
+    :param prefix: the stretch of the ball's own path rolled first, or None.
+    :param start_jet: position, unit tangent and r_ss where the connecting curve starts.
+    :raises InfeasibleStart: when the limits cannot be kept from the ball's speed.
+    """
+    first = pieces[0]
+    at = first.jet(np.array([join]))[:3, 0]
+    turn = float(np.arccos(np.clip(start_jet[1] @ at[1], -1.0, 1.0)))
+    if turn > MAX_JOIN_TURN:
+        raise PlanningError(f'the new path leaves {np.degrees(turn):.0f} degrees from the '
+                            "ball's motion")
+    connector = HermiteBlend(np.array(start_jet), at)
+    parts = ([prefix] if prefix is not None else []) + [
+        connector, SubPath(first, join, first.end - join)]
+    pieces = [CompositePath(parts)] + pieces[1:]
+    rq0 = np.asarray(rotation, dtype=float)
+    profile = Profile('cycloidal')
+    notes: tuple[str, ...] = ()
+    if qf is None:
+        phases = chain(_free_pieces(pieces, rq0, robot, 'no_spin'), rq0, profile)
+    else:
+        rqf = quat_to_matrix(parse_quaternion(qf, 'final orientation'))
+        phases, notes = _required_phases(pieces, rq0, rqf, robot, profile, options)
+    if not isinstance(phases[0], RollPhase):
+        raise PlanningError('the plan from the moving ball would start by spinning in place')
+    first_phase, note = time_optimal(robot, phases[0], options.motor_law, start_speed=speed)
+    timed = [first_phase] + [time_optimal(robot, p, options.motor_law)[0] for p in phases[1:]]
+    notes += (note,) if note else ()
+    plan = schedule(robot, timed, options.motor_law)
+    return replace(plan, notes=notes, required_orientation=qf is not None)
 
 
 def example_phase(name: str, radius: float) -> tuple[RollPhase, Vec]:

@@ -42,6 +42,8 @@ from numpy.typing import NDArray
 from scipy.ndimage import maximum_filter1d
 
 from sphere_common.robot import RobotParams
+from sphere_control.curves.plane import SubPath
+from sphere_control.maneuver import BallPiece
 from sphere_control.motor import voltage_terms
 from sphere_control.numerics import smallest_positive_root, smallest_positive_roots, TINY
 
@@ -59,6 +61,17 @@ SMOOTH_MIN = 0.01
 LOAD_SAMPLES = 2000
 #: The smoothing kernel is (1 - u^2)^KERNEL_POWER.
 KERNEL_POWER = 2
+#: A start speed may exceed the largest feasible one by this share of p'^2 [-] (1 % of the
+#: speed: a plan that takes over a rolling ball starts where the running plan's smoothed law
+#: has it, which may be that far over the new path's grid limits; the closed loop plans with
+#: a reserve of the real limits, and its path-velocity control slows what is left over).
+START_TOLERANCE = 0.02
+
+
+class InfeasibleStart(ValueError):
+    """A phase that starts moving cannot keep its limits from that speed (see :func:`solve`)."""
+
+
 #: Rounds of local derating (see :func:`time_optimal`) and the load they aim at.
 DERATE_ROUNDS = 4
 DERATE_TOL = 2e-4
@@ -194,8 +207,12 @@ class Parametrisation:
 
 
 @njit(cache=True)
-def _passes(dpi: Vec, a: Vec, b: Vec, c: Vec, volt: Vec, ymax: Vec) -> Vec:
-    """Return x = p'^2 on the grid: the backward pass, then the forward pass (module doc)."""
+def _passes(dpi: Vec, a: Vec, b: Vec, c: Vec, volt: Vec, ymax: Vec, x0: float
+            ) -> tuple[Vec, float]:
+    """Return x = p'^2 on the grid and the largest feasible x at the start.
+
+    The backward pass, then the forward pass from x[0] = x0 (module doc).
+    """
     n = ymax.size
     kx = np.zeros(n)
     # backward: the largest x at i from which x + 2 dp lo(x) <= k[i+1] (it can still stop)
@@ -213,6 +230,7 @@ def _passes(dpi: Vec, a: Vec, b: Vec, c: Vec, volt: Vec, ymax: Vec) -> Vec:
         kx[i] = y * y
     # forward: as fast as the voltages allow, under the backward bound
     x = np.zeros(n)
+    x[0] = x0
     for i in range(n - 1):
         y = np.sqrt(x[i])
         hi = np.inf
@@ -225,24 +243,35 @@ def _passes(dpi: Vec, a: Vec, b: Vec, c: Vec, volt: Vec, ymax: Vec) -> Vec:
             if u < hi:
                 hi = u
         x[i + 1] = max(0.0, min(kx[i + 1], x[i] + 2.0 * dpi[i] * hi))
-    return x
+    return x, kx[0]
 
 
-def solve(co: Coefficients, lim: Limits, derate: Vec | None = None) -> Parametrisation:
-    """Return the time-optimal rest-to-rest parametrisation on the coefficients' grid.
+def solve(co: Coefficients, lim: Limits, derate: Vec | None = None,
+          start_speed: float = 0.0) -> Parametrisation:
+    """Return the time-optimal parametrisation to rest on the coefficients' grid.
 
     :param derate: optional factors (<= 1) per grid point on every limit (see
         :func:`time_optimal`).
+    :param start_speed: p' at the start (0: from rest).
+    :raises InfeasibleStart: when the phase cannot stop at its end from ``start_speed`` (or
+        the start speed is itself beyond a limit).
     """
     p = co.p
     scale = np.ones(p.size) if derate is None else np.asarray(derate, dtype=float)
     ymax = velocity_limit(co, replace(lim, rotor_speed=lim.rotor_speed * scale,
                                       voltage=lim.voltage * scale,
                                       ball_speed=lim.ball_speed * scale))
-    ymax[0] = ymax[-1] = 0.0
+    if start_speed == 0.0:
+        ymax[0] = 0.0
+    ymax[-1] = 0.0
     c = co.c if lim.back_emf else np.zeros_like(co.c)
-    xa = _passes(np.diff(p), np.ascontiguousarray(co.a), np.ascontiguousarray(co.b),
-                 np.ascontiguousarray(c), lim.voltage * scale, ymax)
+    x0 = float(start_speed) ** 2
+    xa, start_max = _passes(np.diff(p), np.ascontiguousarray(co.a), np.ascontiguousarray(co.b),
+                            np.ascontiguousarray(c), lim.voltage * scale, ymax, x0)
+    if x0 > start_max * (1.0 + START_TOLERANCE):
+        raise InfeasibleStart(f'from {start_speed:.3g} (parameter per second) the phase '
+                              f'cannot keep its limits and stop at its end (at most '
+                              f'{np.sqrt(start_max):.3g})')
     y = np.sqrt(xa)
     ddp = np.diff(xa) / (2.0 * np.diff(p))
     with np.errstate(divide='ignore'):
@@ -386,8 +415,14 @@ class TimedLaw:
 
     name = 'topp'
 
-    def __init__(self, sol: Parametrisation, width: float, samples: int = LOAD_SAMPLES) -> None:
+    def __init__(self, sol: Parametrisation, width: float, samples: int = LOAD_SAMPLES,
+                 offset: float = 0.0) -> None:
         h = 0.5 * width
+        #: a law from a moving start (sol.dp[0] > 0): the grid solution is extended back at
+        #: that speed, and ``offset`` (= start speed x h) added to p, so that p(0) = 0,
+        #: p'(0) = the start speed and p''(0) = 0 (the module doc)
+        self.start_speed = float(sol.dp[0])
+        self.offset = float(offset)
         a = np.asarray(sol.ddp, dtype=float)
         self.jump_t = np.asarray(sol.t, dtype=float)                  # cell starts and the end
         self.jump = np.diff(np.concatenate([[0.0], a, [0.0]]))
@@ -396,7 +431,7 @@ class TimedLaw:
         self._s2 = np.concatenate([[0.0], np.cumsum(self.jump * self.jump_t ** 2)])
         self.h, self.window = h, 2.0 * h
         self.duration = float(sol.duration + 2.0 * h)
-        self.p_end = float(sol.p[-1])
+        self.p_end = float(sol.p[-1]) + self.offset
         #: sample times over the phase where the planner checks the limits
         self.t = np.linspace(0.0, self.duration, samples)
         self._last: tuple[Vec, tuple[Vec, Vec, Vec]] | None = None
@@ -413,25 +448,36 @@ class TimedLaw:
         x = np.clip(t, 0.0, self.duration) - self.h          # grid-solution time
         p, dp, ddp = _smoothed(x, self.jump_t, self.jump, self._s0, self._s1, self._s2,
                                self.h, _MU2, _PHI.coef, _DPHI.coef, _DDPHI.coef)
-        # exact rest before and after the motion
+        v0 = self.start_speed
+        if v0:
+            p, dp = p + v0 * x + self.offset, dp + v0
+        # exact rest after the motion (and before it, or the start speed at its start)
         p = np.where(inside, p, np.where(t >= self.duration, self.p_end, 0.0))
-        out = (p, np.where(inside, dp, 0.0), np.where(inside, ddp, 0.0))
+        out = (p, np.where(inside, dp, np.where(t >= self.duration, 0.0, v0)),
+               np.where(inside, ddp, 0.0))
         for a in out:
             a.flags.writeable = False       # (shared by the callers of the cached entry)
         self._last = (t.copy(), out)
         return out
 
     def law(self, t: Vec, duration: float, p_end: float) -> tuple[Vec, Vec, Vec]:
-        """Return p(t), p'(t), p''(t) for a phase of ``duration`` (time scaled from its own)."""
+        """Return p(t), p'(t), p''(t) for a phase of ``duration`` (time scaled from its own).
+
+        A law from a moving start is scaled too (by the limit checks' unit-duration phases);
+        a plan keeps its own duration (:func:`sphere_control.maneuver.schedule`).
+        """
         k = self.duration / duration
         p, dp, ddp = self._eval(np.asarray(t, dtype=float) * k)
         scale = p_end / self.p_end
         return p * scale, dp * k * scale, ddp * k * k * scale
 
 
-def smooth_law(sol: Parametrisation) -> TimedLaw:
+def smooth_law(sol: Parametrisation, width: float | None = None, offset: float = 0.0
+               ) -> TimedLaw:
     """Return the time-optimal law with p' averaged over the smoothing window (module doc)."""
-    return TimedLaw(sol, max(SMOOTH_MIN, SMOOTH_FRACTION * sol.duration))
+    if width is None:
+        width = max(SMOOTH_MIN, SMOOTH_FRACTION * sol.duration)
+    return TimedLaw(sol, width, offset=offset)
 
 
 def loads(robot: RobotParams, phase, motor_law: str, law: TimedLaw) -> tuple[Vec, Vec]:
@@ -454,8 +500,8 @@ def loads(robot: RobotParams, phase, motor_law: str, law: TimedLaw) -> tuple[Vec
     return p, load
 
 
-def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID
-                 ) -> tuple[Any, str]:
+def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID,
+                 start_speed: float = 0.0) -> tuple[Any, str]:
     """Return ``phase`` with the smoothed time-optimal law under the robot's limits, and a note.
 
     Smoothing and the grid let the limits be exceeded slightly here and there (by up to a few
@@ -466,11 +512,30 @@ def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID
     what is left (a few parts in 10^4). The note is '' or, when the rounds run out with the
     limits still exceeded by more than DERATE_TOL, says by how much (the whole phase is then
     slowed by the schedule's scaling).
+
+    :param start_speed: a roll from a moving start: the path parameter's rate at t = 0 (the
+        speed [m/s] on an arc-length path). The smoothing window is then fixed by the phase's
+        time-optimal duration first, and the grid solution starts the window's half-width h
+        into the path (at v0 h: :class:`TimedLaw` extends it back at v0), so that the law
+        starts at p = 0 with p' = v0 and p'' = 0; the derating never lowers that start.
+    :raises InfeasibleStart: from a start speed the limits cannot stop the phase from.
     """
-    co = coefficients(robot, phase, motor_law, grid)
     lim = Limits(robot.rotor_speed_limit, robot.voltage_limit, robot.speed_limit)
+    width, offset, grid_phase = None, 0.0, phase
+    if start_speed > 0.0:
+        end = phase_end(phase)
+        rough = solve(coefficients(robot, phase, motor_law, max(8, grid // 4)), lim,
+                      start_speed=start_speed)
+        width = max(SMOOTH_MIN, SMOOTH_FRACTION * rough.duration)
+        offset = 0.5 * width * start_speed
+        if offset >= 0.5 * end:
+            raise InfeasibleStart(f'a {end:.3g} long roll is too short to start at '
+                                  f'{start_speed:.3g} per second')
+        grid_phase = replace(phase, path=SubPath(phase.path, offset, end - offset),
+                             ball=BallPiece(phase.ball, offset, end - offset))
+    co = coefficients(robot, grid_phase, motor_law, grid)
     derate = np.ones(co.p.size)
-    law = smooth_law(solve(co, lim))
+    law = smooth_law(solve(co, lim, start_speed=start_speed), width, offset)
     for rounds in range(DERATE_ROUNDS + 1):
         p, load = loads(robot, phase, motor_law, law)
         if load.max(initial=0.0) <= 1.0 + DERATE_TOL:
@@ -480,11 +545,12 @@ def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID
         half = max(1, int(round(law.window / (law.t[1] - law.t[0]))))
         spread = maximum_filter1d(load, size=4 * half + 1, mode='nearest')
         # the largest load in each grid cell (set by the cell's start point), or interpolated
-        cell = np.interp(co.p, p, spread)
-        idx = np.clip(np.searchsorted(co.p, p, side='right') - 1, 0, co.p.size - 1)
+        q = p - offset
+        cell = np.interp(co.p, q, spread)
+        idx = np.clip(np.searchsorted(co.p, q, side='right') - 1, 0, co.p.size - 1)
         np.maximum.at(cell, idx, spread)
         derate = derate / np.maximum(1.0, cell) * (1.0 - DERATE_TOL)
-        law = smooth_law(solve(co, lim, derate))
+        law = smooth_law(solve(co, lim, derate, start_speed), width, offset)
     excess = float(load.max()) - 1.0
     return replace(phase, profile=law, duration=law.duration), (
         f'time-optimal law {excess:.2%} beyond the limits after {DERATE_ROUNDS} local '

@@ -122,7 +122,8 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                  planner: Mapping[str, Any] | None = None,
                  trace: list | None = None, known_ball: Any = None,
                  observer: Callable[[str, float, Any], None] | None = None,
-                 resend: float = 0.0) -> ScenarioResult:
+                 resend: float = 0.0,
+                 new_goal: tuple[float, np.ndarray] | None = None) -> ScenarioResult:
     """Run ``scenario`` (goal sent at t = 0 to a ball at rest at the origin).
 
     :param nominal: the planner's robot (the config's; the scenario's robot is the truth).
@@ -139,14 +140,18 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     :param resend: if > 0, the goal is sent again every ``resend`` seconds while it is active,
         as a navigation stack re-sends its path: from the ball's measured position, the poses
         still ahead of it (:func:`path_ahead`); the latest goal is the one judged.
+    :param new_goal: ``(after, points)``: another goal (the same orientation) sent ``after``
+        seconds after the first, while the ball moves; it is the one judged.
     """
     started = time.perf_counter()
     cpu = dict.fromkeys(('planning', 'ticks', 'simulation', 'estimation'), 0.0)
     values = planner_values(planner)
     feedback = feedback_from(values)
     dt = 1.0 / float(values['command_rate_hz'])
-    settings = GoalSettings(nominal, options_from(values), feedback, 'odom', 10 ** 6, True,
-                            1000.0)
+    # (the scenario's orientation is required unless the overrides make it free)
+    required = (planner or {}).get('final_orientation', 'path') == 'path'
+    settings = GoalSettings(nominal, options_from(values), feedback, 'odom', 10 ** 6, required,
+                            1000.0, values['goal_update'], values['goal_update_tolerance'])
     truth = scenario.robot
     servo = scenario.servo_time_constant
     sim = RealTimeSim(truth, Floor(scenario.rolling_resistance, scenario.spin_resistance),
@@ -169,7 +174,7 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     stamped = 'stamp' in inspect.signature(goals.on_rotor_speeds).parameters
     estimating = hasattr(goals, 'estimation_job') and bool(values.get('rotor_estimation', True))
     qf = np.array(scenario.orientation, dtype=float)
-    goal = np.array(scenario.path[-1], dtype=float)
+    goal = np.array(scenario.path[-1] if new_goal is None else new_goal[1][-1], dtype=float)
     record = None
     sent, updates, continued = 0.0, 0, 0
     k, t, ended = 0, 0.0, None
@@ -199,6 +204,10 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
             sent = t
             updates += 1
             continued += 'continued' in previous.message
+        elif new_goal is not None and updates == 0 and record is not None \
+                and t >= sent + new_goal[0]:
+            record = goals.on_goal(GoalPath('odom', np.asarray(new_goal[1], dtype=float), qf), t)
+            updates += 1
         if worker.jobs:
             clock = time.perf_counter()
             done = worker.run()

@@ -39,6 +39,16 @@ class PlanePath:
         return self.end
 
 
+class SubPath(PlanePath):
+    """The part [offset, offset + end] of an arc-length path, re-based to start at 0."""
+
+    def __init__(self, path: PlanePath, offset: float, end: float) -> None:
+        self.path, self.offset, self.end = path, float(offset), float(end)
+
+    def jet(self, tau: ArrayLike) -> Vec:
+        return self.path.jet(np.atleast_1d(np.asarray(tau, dtype=float)) + self.offset)
+
+
 @dataclass(frozen=True)
 class StraightPath(PlanePath):
     """Segment from p0 to p1 by arc length."""

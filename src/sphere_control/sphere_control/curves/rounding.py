@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from sphere_common.errors import PlanningError
 from sphere_common.polyline import nearest_segments
 from sphere_control.curves.jets import ArcLength
-from sphere_control.curves.plane import PlanePath, SplinePath
+from sphere_control.curves.plane import PlanePath, SplinePath, SubPath
 
 Vec = NDArray[np.float64]
 
@@ -48,16 +48,6 @@ BISECTIONS = 30
 DISTANCE_SAMPLES = 1001
 #: Arc-length intervals of a blend (its speed is smooth; 8 Gauss points each).
 BLEND_INTERVALS = 16
-
-
-class SubPath(PlanePath):
-    """The part [offset, offset + end] of an arc-length path, re-based to start at 0."""
-
-    def __init__(self, path: PlanePath, offset: float, end: float) -> None:
-        self.path, self.offset, self.end = path, float(offset), float(end)
-
-    def jet(self, tau: ArrayLike) -> Vec:
-        return self.path.jet(np.atleast_1d(np.asarray(tau, dtype=float)) + self.offset)
 
 
 def hermite_coefficients(start: ArrayLike, end_jet: ArrayLike) -> Vec:
