@@ -17,7 +17,7 @@ from sphere_control.execution import Source
 from sphere_control.feedback import Gains, Measurement
 from sphere_control.goal_executor import ESTIMATE_PERIOD, GoalEnded, GoalExecutor, GoalPath
 from sphere_control.goal_executor import GoalSettings, GoalState, NEW, Phase, PlanStarted
-from sphere_control.goal_executor import PREEMPT_REST_TIMEOUT, TRANSITIONS
+from sphere_control.goal_executor import PREEMPT_REST_TIMEOUT, TAKEOVER_TRIES, TRANSITIONS
 from sphere_control.planning import PlanOptions
 from sphere_harness.workers import FakeWorker
 
@@ -793,7 +793,9 @@ def test_a_path_that_cannot_continue_the_plan_is_taken_over_at_speed(sphere_robo
         h.odom()
         old = h.goal(DENSE)
         h.plan()
-        before, xy = _ride(h, 60)
+        # (the switch comes a lead of 0.5 s or more later: mid-plan; in a time-optimal plan's
+        # final braking no other path can stop in time, and the ball is stopped first)
+        before, xy = _ride(h, 40)
         points = {'end': moved, 'bent': bent}.get(case, DENSE)
         new = h.goal(_update(points, xy), quat=turned if case == 'orientation' else Q0,
                      required=True if case == 'orientation' else None)
@@ -833,32 +835,48 @@ def test_a_path_that_cannot_continue_the_plan_is_taken_over_at_speed(sphere_robo
 
 
 def test_a_goal_that_cannot_take_over_at_speed_stops_the_ball_first(sphere_robot):
-    """A path that leaves against the ball's motion, or a plan ready after the switch.
+    """A path that leaves against the ball's motion, or plans ready after their switch.
 
-    The goal waits for the stop ramp, its status saying that it is planned by stopping first
-    and why.
+    A late plan is planned again (with a lead its planning time asks for) and taken over on
+    time; one that is late every time (TAKEOVER_TRIES), like a path against the motion, stops
+    the ball first: the goal waits for the stop ramp, its status saying why.
     """
     feedback = Feedback(Gains(), 0.01, settle_time=1.0)
-    for case in ('back', 'late'):
+
+    def lead_of(record):
+        # (twice the longest of the last planning times, 0.5-2 s)
+        lead = int(record.message.split('at speed in ')[1].split(' ms')[0])
+        assert 500 <= lead <= 2000, record.message
+        return lead
+
+    for case in ('back', 'late', 'late once'):
         h = Harness(sphere_robot, feedback=feedback)
         h.odom()
         h.goal(DENSE)
         h.plan()
-        _, xy = _ride(h, 60)
+        _, xy = _ride(h, 40)
         back = np.vstack([xy, DENSE[:5][::-1]])
         new = h.goal(back if case == 'back' else _update(DENSE + [0.0, 0.02], xy))
         assert (new.state, new.phase) == (GoalState.PLANNING, Phase.GOAL), new.message
-        # (the lead: twice the longest of the last planning times, 0.3-1.5 s)
-        lead = int(new.message.split('at speed in ')[1].split(' ms')[0])
-        assert 300 <= lead <= 1500, new.message
-        if case == 'late':
-            for _ in range(lead // 10 + 1):     # (the plan is ready after the switch)
-                _ride(h, 1)
-        h.plan()
+        for attempt in range(TAKEOVER_TRIES if case == 'late' else 1):
+            if case != 'back':
+                lead = lead_of(new)
+                for _ in range(lead // 10 + 1):     # (the plan is ready after its switch)
+                    _ride(h, 1)
+            h.plan()
+            if new.state != GoalState.PLANNING:
+                break
+            assert 'planning again from the rolling ball' in new.message, new.message
+        if case == 'late once':
+            assert new.state == GoalState.PLANNING and 'later than' in new.message
+            h.plan()                                # on time now
+            assert (new.state, new.phase) == (GoalState.EXECUTING, Phase.PLAN), new.message
+            assert 'taking over the rolling ball at speed' in new.message
+            continue
         assert (new.state, new.phase) == (GoalState.WAITING, Phase.RAMP), new.message
         assert 'planned by stopping first' in new.message
         assert ('from the ball' in new.message) == (case == 'back'), new.message
-        assert (f'later than the {lead} ms' in new.message) == (case == 'late'), new.message
+        assert ('later than' in new.message) == (case == 'late'), new.message
         assert h.ex.execution.ramp is not None
 
 

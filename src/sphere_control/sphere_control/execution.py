@@ -248,8 +248,9 @@ class Execution:
         self.last = np.zeros(3)
         self.feedback: Feedback | None = None
         self.tracker: Tracker | None = None
-        #: a plan to begin at its t0 (:meth:`begin_at`) and its feedback, or None
-        self.pending: tuple[Run, Feedback | None] | None = None
+        #: a plan to begin a moment ahead (:meth:`begin_at`): it, its feedback and the
+        #: running plan's time to begin at (None: at its t0); or None
+        self.pending: tuple[Run, Feedback | None, float | None] | None = None
         #: the pose averaged while the ball is at rest after a closed-loop plan
         self.rest = RestAverage()
         #: when the held ball was last set still, and when the feedback took over after a
@@ -288,12 +289,16 @@ class Execution:
         self.begin(Run(plan, goal, now), feedback)
         return plan
 
-    def begin_at(self, run: Run, feedback: Feedback | None = None) -> None:
-        """Start ``run`` at its ``t0``, a moment ahead: until then the running plan goes on.
+    def begin_at(self, run: Run, feedback: Feedback | None = None,
+                 at: float | None = None) -> None:
+        """Start ``run`` a moment ahead: until then the running plan goes on.
 
-        (A plan that takes over a rolling ball starts where that plan has it at ``t0``.)
+        A plan that takes over a rolling ball starts where the running plan has it at its plan
+        time ``at``: in closed loop it begins when the running tracker's clock (which path-
+        velocity control may slow) gets there, its own clock starting at 0 then; in open loop
+        (or with ``at`` None) at ``run.t0``.
         """
-        self.pending = (run, feedback)
+        self.pending = (run, feedback, at)
 
     def begin(self, run: Run, feedback: Feedback | None = None) -> None:
         """Start executing a prepared plan at ``run.t0``.
@@ -341,11 +346,17 @@ class Execution:
         Closed loop needs ``measurement``; without one (no odometry yet) the last command is
         held.
         """
-        if self.pending is not None and now >= self.pending[0].t0 - SWITCH_SLACK:
-            replaced = self.tracker
-            self.begin(*self.pending)
-            if replaced is not None and self.tracker is not None:
-                self.tracker.carry_from(replaced)
+        if self.pending is not None:
+            run, feedback, at = self.pending
+            if self.tracker is not None and at is not None:
+                due = self.tracker.plan_time(now) >= at - SWITCH_SLACK
+            else:
+                due = now >= run.t0 - SWITCH_SLACK
+            if due:
+                replaced = self.tracker
+                self.begin(run, feedback)
+                if replaced is not None and self.tracker is not None:
+                    self.tracker.carry_from(replaced, now)
         if self.source == Source.RAMP:
             return self._ramp_command(now), None
         if self.source == Source.NONE or self.run is None:

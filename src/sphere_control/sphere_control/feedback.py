@@ -394,15 +394,19 @@ class Tracker:
         self._still_t, self._still_now = -np.inf, -np.inf
         self._still_last: tuple[Vec, Vec, bool] = (np.zeros(3), np.zeros(3), False)
 
-    def carry_from(self, other: 'Tracker') -> None:
-        """Take over the state of the tracker of the plan this one replaces at speed.
+    def carry_from(self, other: 'Tracker', now: float) -> None:
+        """Take over the state of the tracker of the plan this one replaces at speed, at ``now``.
 
-        The integral correction, the last command and the clock's rate go on (the new plan
-        starts where the old one had the ball, so its reference continues the old one's).
+        The integral correction, the last command and the clock's rate go on, and this plan's
+        clock starts at 0 now (it starts where the old plan's clock has the ball now, so its
+        reference continues the old one's).
         """
         self.integral = other.integral.copy()
         self.last_w = other.last_w.copy()
         self.rate = other.rate
+        self.tau, self._last_now = 0.0, now
+        self.ticks = other.ticks        # (the rotor acceleration of the first command: from
+        #                                 the last one's)
 
     def plan_time(self, now: float) -> float:
         """Return the plan's clock tau at node time ``now`` (in [0, duration])."""

@@ -126,14 +126,17 @@ UPDATE_SPACING = 0.1
 #: Any other goal (goal_update blend) takes over the rolling ball at speed
 #: (:func:`sphere_control.planning.plan_from_motion`): planned from where the running plan
 #: has the ball a lead after the goal came, and started there if planned by SWITCH_MARGIN
-#: [s] before. The lead is SWITCH_LEAD_FACTOR times the longest of the last
-#: PLANNING_TIMES planning times (a loaded machine plans slower), within SWITCH_LEAD and
-#: SWITCH_LEAD_MAX [s]. The running plan must still roll TAKEOVER_REMAINING [s] after the
-#: switch, its clock (path-velocity control) running at TAKEOVER_RATE at least.
-SWITCH_LEAD = 0.3
-SWITCH_LEAD_MAX = 1.5
+#: [s] before (else planned again, TAKEOVER_TRIES). The lead is SWITCH_LEAD_FACTOR times the
+#: longest of the last PLANNING_TIMES planning times (a loaded machine plans slower), within
+#: SWITCH_LEAD and SWITCH_LEAD_MAX [s]. The running plan must still roll TAKEOVER_REMAINING
+#: [s] after the switch, its clock (path-velocity control) running at TAKEOVER_RATE at least.
+SWITCH_LEAD = 0.5
+SWITCH_LEAD_MAX = 2.0
 SWITCH_LEAD_FACTOR = 2.0
 PLANNING_TIMES = 3
+#: A takeover planned too late is planned again (with the lead its planning time asks for)
+#: up to TAKEOVER_TRIES times in all, then the ball is stopped first.
+TAKEOVER_TRIES = 3
 SWITCH_MARGIN = 0.02
 TAKEOVER_REMAINING = 0.05
 TAKEOVER_RATE = 0.5
@@ -407,8 +410,9 @@ class GoalExecutor:
         self.frames: TransformTree | None = None
         self._plan_started_steady = 0.0     # steady-clock time the current plan started
         #: planning jobs of goals that take over the rolling ball: token -> (switch time,
-        #: lead) [s]; the latest planning times [s] (the lead follows them)
-        self._switch: dict[int, tuple[float, float]] = {}
+        #: lead [s], try, the running plan's time at the switch); the latest planning times [s]
+        #: (the lead follows them)
+        self._switch: dict[int, tuple[float, float, int, float]] = {}
         self._planning_times: deque[float] = deque(maxlen=PLANNING_TIMES)
         #: steady-clock times of the last watchdog call and of the end of the caller's last
         #: stall (odometry that arrived meanwhile may not be read yet)
@@ -807,9 +811,17 @@ class GoalExecutor:
             return
         if isinstance(result, tuple):
             self._planning_times.append(float(result[2]))
-        switch, lead = self._switch.pop(token, (None, 0.0))
+        switch, lead, tries, at = self._switch.pop(token, (None, 0.0, 0, None))
         if switch is not None:
             late = now > switch - SWITCH_MARGIN
+            again = self._motion_ahead(record, now) if late and tries < TAKEOVER_TRIES \
+                else None
+            if again is not None:   # (the lead follows the planning time just measured)
+                self._submit_takeover(record, now, *again, tries + 1,
+                                      f'planning again from the rolling ball (planned '
+                                      f'{(now - switch + lead) * 1e3:.0f} ms after the last '
+                                      f'try, later than its {lead * 1e3:.0f} ms)')
+                return
             if late or isinstance(result, Exception) or self.execution.source != Source.PLAN:
                 why = (f'planned {(now - switch + lead) * 1e3:.0f} ms after it came, '
                        f'later than the {lead * 1e3:.0f} ms it had' if late
@@ -836,7 +848,7 @@ class GoalExecutor:
         if switch is None:
             self.execution.begin(run, self._with_estimate(settings.feedback))
         else:       # the running plan goes on until the switch, where this one has the ball
-            self.execution.begin_at(run, self._with_estimate(settings.feedback))
+            self.execution.begin_at(run, self._with_estimate(settings.feedback), at)
         self._plan_started_steady = steady
         record.run, record.notes = run, plan.notes
         message = '; '.join(((f'taking over the rolling ball at speed in '
@@ -1214,17 +1226,27 @@ class GoalExecutor:
                                                     'running plan)' if why else ''))
 
     def _takeover_start(self, active: GoalRecord, new: GoalRecord, now: float
-                        ) -> tuple[MotionStart, float] | None:
+                        ) -> tuple[MotionStart, float, float] | None:
         """Return where ``new`` would take over the rolling ball (and when), or None.
 
         Only from a running plan (no corrective loop) whose clock is not slowed, that still
         rolls :data:`TAKEOVER_REMAINING` after the switch, for a goal in the odometry frame.
         """
         ex = self.execution
-        settings = self.settings()
         if (active.state, active.phase) != (GoalState.EXECUTING, Phase.PLAN) \
-                or active.corrections or ex.run is not active.run or ex.source != Source.PLAN \
-                or self._foreign(new.path, settings) or self.clock_problem:
+                or active.corrections or ex.run is not active.run:
+            return None
+        return self._motion_ahead(new, now)
+
+    def _motion_ahead(self, new: GoalRecord, now: float
+                      ) -> tuple[MotionStart, float, float] | None:
+        """Return where the running plan has the ball a lead from ``now``, or None.
+
+        Also when (node time) and at what time of the running plan's clock.
+        """
+        ex = self.execution
+        if ex.source != Source.PLAN or ex.run is None \
+                or self._foreign(new.path, self.settings()) or self.clock_problem:
             return None
         rate = ex.tracker.rate if ex.tracker is not None else 1.0
         if rate < TAKEOVER_RATE:
@@ -1237,7 +1259,7 @@ class GoalExecutor:
         if start is None or float(np.hypot(*start.velocity)) < MIN_MOVING_SPEED \
                 or abs(start.spin) > MAX_TAKEOVER_SPIN:
             return None
-        return start, now + lead
+        return start, now + lead, at
 
     def _switch_lead(self) -> float:
         """Return how far ahead a takeover at speed is planned for [s] (see SWITCH_LEAD)."""
@@ -1245,7 +1267,7 @@ class GoalExecutor:
         return min(SWITCH_LEAD_MAX, max(SWITCH_LEAD, SWITCH_LEAD_FACTOR * longest))
 
     def _take_over(self, active: GoalRecord, new: GoalRecord, now: float,
-                   start: MotionStart, switch: float, why: str) -> None:
+                   start: MotionStart, switch: float, at: float, why: str) -> None:
         """Plan ``new`` from the rolling ball, to take over at ``switch``; ``active`` ends.
 
         The running plan goes on meanwhile (:meth:`on_plan_ready` starts the new one at the
@@ -1253,6 +1275,14 @@ class GoalExecutor:
         """
         self._end(active, GoalState.PREEMPTED, f'preempted by goal {new.goal_id}, which takes '
                   'over the rolling ball at speed', level='info')
+        self._submit_takeover(new, now, start, switch, at, 1, f'planning from the rolling '
+                              f'ball ({why}: it cannot continue the running plan)')
+        self._emit(Log('info', f'goal {new.goal_id} received ({new.source}, {new.path.size} '
+                       f'poses): {new.message}'))
+
+    def _submit_takeover(self, new: GoalRecord, now: float, start: MotionStart,
+                         switch: float, at: float, tries: int, what: str) -> None:
+        """Plan ``new`` from ``start`` on the worker, to take over at ``switch`` (a try)."""
         settings = self.settings()
         length = float(np.linalg.norm(np.diff(np.vstack([start.position, new.path.points]),
                                               axis=0), axis=1).sum())
@@ -1265,12 +1295,9 @@ class GoalExecutor:
             return prepared, settings, time.perf_counter() - clock
 
         new.token = self.worker.submit(job)
-        self._switch = {new.token: (switch, switch - now)}
-        self._go(new, GoalState.PLANNING, Phase.GOAL, f'planning from the rolling ball ({why}: '
-                 f'it cannot continue the running plan), to take over at speed in '
+        self._switch = {new.token: (switch, switch - now, tries, at)}
+        self._go(new, GoalState.PLANNING, Phase.GOAL, f'{what}, to take over at speed in '
                  f'{(switch - now) * 1e3:.0f} ms')
-        self._emit(Log('info', f'goal {new.goal_id} received ({new.source}, {new.path.size} '
-                       f'poses): {new.message}'))
 
     def _try_plan(self, record: GoalRecord, now: float) -> None:
         """Plan ``record`` if the ball is known and at rest.

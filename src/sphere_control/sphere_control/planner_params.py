@@ -105,7 +105,7 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               'that keeps to the running plan within goal_update_tolerance and ends where it '
               'does continues it without slowing, as a controller re-sent its path expects; '
               'any other takes over the rolling ball at speed, planned from where the running '
-              'plan has it 0.3 s later, or is planned from rest when it cannot) or stop '
+              'plan has it 0.5-2 s later, or is planned from rest when it cannot) or stop '
               '(every goal stops the ball first) [-]', kind='string',
               choices=('blend', 'stop')),
     ParamSpec('goal_update_tolerance', 0.02, 'goal_update blend: how far a re-sent path may '
