@@ -137,3 +137,43 @@ def test_a_path_re_sent_every_second_ends_as_if_sent_once(index):
     assert updated.orientation_error_deg <= math.degrees(ORIENTATION_PASS), updated
     assert updated.time_to_end <= 1.05 * once.time_to_end, (updated.time_to_end,
                                                             once.time_to_end)
+
+
+def _another_goal(scenario):
+    """Return a goal to another end, turning off the scenario's path (sent as the ball rolls)."""
+    path = scenario.path_array
+    d = path[-1] - path[0]
+    n = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+    return np.array([path[0] + 0.3 * d, path[0] + 0.7 * d + 0.25 * n,
+                     path[0] + 1.0 * d + 0.5 * n])
+
+
+@pytest.mark.parametrize('index', [0, 3])
+def test_a_pushed_ball_stopped_for_another_goal_comes_to_rest(index):
+    """Stop the ball for another goal after a push (goal_update stop, a generated case).
+
+    The push leaves the ball a momentum about the contact point: rotors ramped to zero left it
+    rolling, and the second goal was rejected after 13 s ("did not come to rest"); the stop
+    ramp now ends at the rotor speeds that hold the measured momentum, and the ball is held
+    still until the goal is planned from rest.
+    """
+    scenario = generate(NOMINAL, 555, index)
+    assert 0.0 < scenario.push_after < 2.0 and np.hypot(*scenario.push_impulse) > 0.05
+    result = run_scenario(scenario, NOMINAL, planner={'goal_update': 'stop',
+                                                      'final_orientation': 'free'},
+                          new_goal=(2.0, _another_goal(scenario)))
+    assert result.state == 'succeeded', result.log
+    assert result.position_error <= 0.005, result
+
+
+def test_another_goal_takes_over_the_rolling_ball_sooner_than_a_stop():
+    """goal_update blend against stop, the same generated case: taken over at speed."""
+    scenario = generate(NOMINAL, 555, 1)
+    results = {policy: run_scenario(scenario, NOMINAL, planner={
+        'goal_update': policy, 'final_orientation': 'free'},
+        new_goal=(2.0, _another_goal(scenario))) for policy in ('blend', 'stop')}
+    blend, stop = results['blend'], results['stop']
+    assert any('takes over the rolling ball' in line for line in blend.log), blend.log
+    assert not any('stopping first' in line for line in blend.log), blend.log
+    assert blend.state == stop.state == 'succeeded', (blend.log, stop.log)
+    assert blend.time_to_end < 0.8 * stop.time_to_end, (blend.time_to_end, stop.time_to_end)

@@ -37,10 +37,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.robot import RobotParams
+from sphere_common.rotations import quat_to_matrix
+from sphere_control.control_law import contact_matrix
 from sphere_control.correction import ORIENTATION_TOLERANCE
 from sphere_control.curves.waypoints import clean_points
 from sphere_control.feedback import at_rest, Gains, Measurement, REST_MOTION, RestAverage
-from sphere_control.feedback import HOLD_NOISE_SIGMAS, samples_needed, Tracker
+from sphere_control.feedback import HOLD_NOISE_SIGMAS, samples_needed, STILL_FILTER, Tracker
 from sphere_control.maneuver import MotionStart, Plan
 from sphere_control.motor import voltages
 from sphere_control.planning import plan_from_motion, plan_waypoints, PlanOptions
@@ -53,6 +55,8 @@ Vec = NDArray[np.float64]
 START_SNAP = 1e-3
 #: Relative slack on limits for round-off in the sampled commands.
 LIMIT_SLACK = 1e-9
+#: A stop ramp aims at the measured momentum only with a measurement at most this old [s].
+RAMP_MEASUREMENT_AGE = 0.2
 #: A plan to begin at t0 (:meth:`Execution.begin_at`) begins at a command this close before
 #: it [s] (float sums of the command clock).
 SWITCH_SLACK = 1e-9
@@ -94,11 +98,16 @@ class Ramp:
 
     def at(self, t: float) -> tuple[Vec, Vec, bool]:
         """(speeds, accelerations, finished) at time t."""
+        sig, dsig = self.progress(t)
+        return self.w0 * (1 - sig), -self.w0 * dsig, sig >= 1.0
+
+    def progress(self, t: float) -> tuple[float, float]:
+        """Return the share of the ramp done at time t (0 to 1) and its rate [1/s]."""
         u = (t - self.t0) / self.duration
         if u >= 1.0:
-            return np.zeros(3), np.zeros(3), True
+            return 1.0, 0.0
         sig, dsig, _ = Profile('cycloidal')(np.array([max(u, 0.0)]))
-        return self.w0 * (1 - sig[0]), -self.w0 * dsig[0] / self.duration, False
+        return float(sig[0]), float(dsig[0]) / self.duration
 
 
 def stop_duration(robot: RobotParams, w0: Vec) -> float:
@@ -123,6 +132,7 @@ class Source(StrEnum):
     PLAN = 'plan'       # a plan (open or closed loop)
     HOLD = 'hold'       # the reached goal held in closed loop
     RAMP = 'ramp'       # a stop ramp to zero
+    STILL = 'still'     # after a stop ramp: the ball held still by its measured momentum
 
 
 @dataclass(frozen=True)
@@ -248,6 +258,10 @@ class Execution:
         self.last = np.zeros(3)
         self.feedback: Feedback | None = None
         self.tracker: Tracker | None = None
+        #: after a stop ramp: the momentum the rotors hold [N m s] and the stamp it was last
+        #: moved to a measurement at [s] (:meth:`_still_command`)
+        self._still_k = np.zeros(3)
+        self._still_t = -math.inf
         #: a plan to begin a moment ahead (:meth:`begin_at`): it, its feedback and the
         #: running plan's time to begin at (None: at its t0); or None
         self.pending: tuple[Run, Feedback | None, float | None] | None = None
@@ -358,7 +372,9 @@ class Execution:
                 if replaced is not None and self.tracker is not None:
                     self.tracker.carry_from(replaced, now)
         if self.source == Source.RAMP:
-            return self._ramp_command(now), None
+            return self._ramp_command(now, measurement), None
+        if self.source == Source.STILL:
+            return self._still_command(now, measurement), None
         if self.source == Source.NONE or self.run is None:
             return None, None
         if self.tracker is not None:
@@ -491,9 +507,21 @@ class Execution:
         """Closed-loop commands whose voltages were clipped to the voltage limit so far."""
         return self.tracker.voltage_saturated if self.tracker is not None else 0
 
-    def _ramp_command(self, now: float) -> tuple[Vec, Vec]:
+    def _ramp_command(self, now: float, m: Measurement | None = None) -> tuple[Vec, Vec]:
+        """Return the stop ramp's command at ``now``.
+
+        It ramps the rotors from the last command to the speeds that hold the ball's measured
+        momentum about the contact point, K = A(gamma) Omega + i N^T omega in body axes
+        (Omega = 0 then: the ball stops), or to zero without a measurement of the rotors. With
+        M = 0 (every plan keeps it) that is zero; after a push it is not, and rotors ramped to
+        zero would leave the ball rolling.
+        """
         assert self.ramp is not None and self.robot is not None
         w, dw, done = self.ramp.at(now)
+        hold = self._holding_speeds(m, now)
+        if hold is not None:
+            sig, dsig = self.ramp.progress(now)
+            w, dw = w + sig * hold, dw + dsig * hold
         k = self.robot.momentum(w)
         dk = self.robot.momentum(dw)
         motor_law = self.run.plan.motor_law if self.run is not None else 'exact'
@@ -504,7 +532,56 @@ class Execution:
         if done:
             self.ramp = None
             self.source = Source.NONE
+            if hold is not None:        # (the ball is held still from here: _still_command)
+                self.source, self._still_k, self._still_t = Source.STILL, k.copy(), m.t
         return w, u
+
+    def _still_command(self, now: float, m: Measurement | None) -> tuple[Vec, Vec] | None:
+        """Hold the ball still after a stop ramp: K follows its measured momentum.
+
+        K = A(gamma) Omega + i N^T omega, the body's momentum about the contact point, is what
+        the rotors hold when the ball is at rest; K moves toward each new measurement of it
+        by dt / STILL_FILTER (the held goal's still loop, without a plan), so Omega goes to
+        zero whatever momentum a push left. Without a fresh measurement nothing more is sent.
+        """
+        assert self.robot is not None
+        if m is None or m.rotor_speed is None or not m.rotor_speed_measured \
+                or now - m.t > RAMP_MEASUREMENT_AGE:
+            self.source = Source.NONE
+            return None
+        robot = self.robot
+        if m.t > self._still_t:
+            gamma = quat_to_matrix(m.quat)[2]
+            target = contact_matrix(robot.I, robot.D, gamma) @ m.omega \
+                + robot.momentum(m.rotor_speed)
+            share = min(1.0, (m.t - self._still_t) / STILL_FILTER)
+            self._still_k = self._still_k + share * (target - self._still_k)
+            self._still_t = m.t
+        w = np.clip(robot.rotor_speeds(self._still_k), -robot.rotor_speed_limit,
+                    robot.rotor_speed_limit)
+        motor_law = self.run.plan.motor_law if self.run is not None else 'exact'
+        u = voltages(robot, robot.momentum(w)[None], np.zeros((1, 3)), np.zeros((1, 3)),
+                     motor_law)[0]
+        self.last = w.copy()
+        return w, np.clip(u, -robot.voltage_limit, robot.voltage_limit)
+
+    def _holding_speeds(self, m: Measurement | None, now: float) -> Vec | None:
+        """Rotor speeds that hold the measured momentum (the ball at rest), or None.
+
+        None without a measurement of the rotors (joint states: the last command standing in
+        for them does not tell the momentum), or one older than RAMP_MEASUREMENT_AGE (a ramp
+        after lost odometry goes to zero).
+        """
+        if m is None or m.rotor_speed is None or not m.rotor_speed_measured \
+                or self.robot is None or now - m.t > RAMP_MEASUREMENT_AGE:
+            return None
+        robot = self.robot
+        gamma = quat_to_matrix(m.quat)[2]
+        k = contact_matrix(robot.I, robot.D, gamma) @ m.omega + robot.momentum(m.rotor_speed)
+        w = robot.rotor_speeds(k)
+        if not np.all(np.isfinite(w)):
+            return None
+        return np.clip(w, -robot.rotor_speed_limit, robot.rotor_speed_limit)
 
     def plan_time(self, now: float) -> float:
         """Return where on the plan's clock the execution is at ``now`` [s], in [0, duration].

@@ -232,15 +232,19 @@ class Measurement:
     position_sigma: float = 0.0
     angle_sigma: float = 0.0
     received: float = 0.0
+    #: the rotor speeds are measured (joint states), not the last command standing in
+    rotor_speed_measured: bool = True
 
-    def paired(self, rotor_speed: Vec | None, received: float | None = None) -> Measurement:
+    def paired(self, rotor_speed: Vec | None, received: float | None = None,
+               measured: bool = True) -> Measurement:
         """Return this odometry with ``rotor_speed`` (and another arrival time).
 
         What ``dataclasses.replace`` does, at a tenth of its cost (twice per command).
+        ``measured``: the speeds come from joint states (not the last command standing in).
         """
         return Measurement(self.t, self.xy, self.quat, self.omega, rotor_speed, self.motion,
                            self.position_sigma, self.angle_sigma,
-                           self.received if received is None else received)
+                           self.received if received is None else received, measured)
 
 
 #: The pose averaged at rest is trusted once its error is 1/7 of the tolerance or less (rms of

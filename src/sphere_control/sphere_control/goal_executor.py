@@ -501,8 +501,9 @@ class GoalExecutor:
         if self.odom is None:
             return None
         if not self._joints:
-            speeds = self.rotor_speeds if self.rotor_speeds is not None else self.execution.last
-            return self.odom.paired(speeds)
+            if self.rotor_speeds is not None:
+                return self.odom.paired(self.rotor_speeds)
+            return self.odom.paired(self.execution.last, measured=False)
         t_js = self._joints[-1][0]
         odom = self.odom
         if t_js < odom.t:
