@@ -17,7 +17,8 @@ from sphere_control.execution import Source
 from sphere_control.feedback import Gains, Measurement
 from sphere_control.goal_executor import ESTIMATE_PERIOD, GoalEnded, GoalExecutor, GoalPath
 from sphere_control.goal_executor import GoalSettings, GoalState, NEW, Phase, PlanStarted
-from sphere_control.goal_executor import PREEMPT_REST_TIMEOUT, TAKEOVER_TRIES, TRANSITIONS
+from sphere_control.goal_executor import PREEMPT_REST_TIMEOUT, SWITCH_LEAD, TAKEOVER_TRIES
+from sphere_control.goal_executor import TRANSITIONS
 from sphere_control.planning import PlanOptions
 from sphere_harness.workers import FakeWorker
 
@@ -36,6 +37,7 @@ class Harness:
         self.settings.update(settings)
         self.ex = GoalExecutor(self.worker, lambda: GoalSettings(**self.settings),
                                self.transition)
+        self.ex.switch_lead = SWITCH_LEAD       # (planning takes no time on the fake clock)
         self.events = []
 
     @staticmethod
@@ -844,9 +846,8 @@ def test_a_goal_that_cannot_take_over_at_speed_stops_the_ball_first(sphere_robot
     feedback = Feedback(Gains(), 0.01, settle_time=1.0)
 
     def lead_of(record):
-        # (twice the longest of the last planning times, 0.5-2 s)
         lead = int(record.message.split('at speed in ')[1].split(' ms')[0])
-        assert 500 <= lead <= 2000, record.message
+        assert lead == round(1e3 * SWITCH_LEAD), record.message
         return lead
 
     for case in ('back', 'late', 'late once'):
@@ -878,6 +879,20 @@ def test_a_goal_that_cannot_take_over_at_speed_stops_the_ball_first(sphere_robot
         assert ('from the ball' in new.message) == (case == 'back'), new.message
         assert ('later than' in new.message) == (case == 'late'), new.message
         assert h.ex.execution.ramp is not None
+
+
+def test_the_takeover_lead_follows_the_planning_times(sphere_robot):
+    """Twice the longest of the last three planning times, within 0.5 and 2 s."""
+    ex = GoalExecutor(FakeWorker(), lambda: None)
+    assert ex._switch_lead() == SWITCH_LEAD                 # none measured yet
+    ex._planning_times.extend([0.1, 0.6, 0.2])
+    assert ex._switch_lead() == pytest.approx(1.2)
+    ex._planning_times.extend([0.1, 0.1, 0.1])              # (only the last three count)
+    assert ex._switch_lead() == SWITCH_LEAD
+    ex._planning_times.append(5.0)
+    assert ex._switch_lead() == 2.0
+    ex.switch_lead = 0.7                                    # fixed (a fake clock's runs)
+    assert ex._switch_lead() == 0.7
 
 
 def test_every_transition_of_the_table_is_taken(sphere_robot):

@@ -177,3 +177,27 @@ def test_another_goal_takes_over_the_rolling_ball_sooner_than_a_stop():
     assert not any('stopping first' in line for line in blend.log), blend.log
     assert blend.state == stop.state == 'succeeded', (blend.log, stop.log)
     assert blend.time_to_end < 0.8 * stop.time_to_end, (blend.time_to_end, stop.time_to_end)
+
+
+@pytest.mark.parametrize('share', [0.3, 0.6, 0.9])
+def test_a_goal_changed_at_a_share_of_the_plan(share):
+    """Another goal sent at 30, 60 and 90 % of the running plan's time (a generated case).
+
+    At 30 and 60 % it takes over the rolling ball at speed; at 90 % the running plan ends
+    within the takeover's lead (0.5 s at least) and the ball is stopped first, as with
+    goal_update stop. Each ends within the goal tolerance.
+    """
+    scenario = generate(NOMINAL, 556, 0)
+    from dataclasses import replace
+    scenario = replace(scenario, push_impulse=(0.0, 0.0))
+    result = run_scenario(scenario, NOMINAL, planner={'final_orientation': 'free'},
+                          chain=(share, [_another_goal(scenario)[1:]]))
+    assert result.updates == 1 and result.state == 'succeeded', result.log
+    assert result.position_error <= 0.005, result
+    over = any('which takes over the rolling ball' in line for line in result.log)
+    stopped = any('planned by stopping first' in line for line in result.log)
+    if share < 0.9:
+        assert over and not stopped, result.log
+    else:
+        assert not over and any('preempted by goal 2' in line for line in result.log), \
+            result.log

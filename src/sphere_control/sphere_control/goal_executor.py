@@ -414,6 +414,10 @@ class GoalExecutor:
         #: (the lead follows them)
         self._switch: dict[int, tuple[float, float, int, float]] = {}
         self._planning_times: deque[float] = deque(maxlen=PLANNING_TIMES)
+        #: a fixed takeover lead [s], or None: from the planning times (a fake clock, on
+        #: which planning takes no time, fixes it: its runs then do not depend on the
+        #: machine's speed)
+        self.switch_lead: float | None = None
         #: steady-clock times of the last watchdog call and of the end of the caller's last
         #: stall (odometry that arrived meanwhile may not be read yet)
         self._watchdog_last: float | None = None
@@ -1264,6 +1268,8 @@ class GoalExecutor:
 
     def _switch_lead(self) -> float:
         """Return how far ahead a takeover at speed is planned for [s] (see SWITCH_LEAD)."""
+        if self.switch_lead is not None:
+            return self.switch_lead
         longest = max(self._planning_times, default=0.0)
         return min(SWITCH_LEAD_MAX, max(SWITCH_LEAD, SWITCH_LEAD_FACTOR * longest))
 
@@ -1324,7 +1330,8 @@ class GoalExecutor:
             # The planner brings the ball to rest itself (a stop ramp ended, or it holds a
             # reached goal): wait for it; a ball nobody controls is not waited for.
             after_ramp = record.phase in (Phase.RAMP, Phase.REST)
-            if not (after_ramp or self.execution.holding):
+            if not (after_ramp or self.execution.holding
+                    or self.execution.source == Source.STILL):
                 self._end(record, GoalState.REJECTED, f'the ball is moving (|v| + |Omega| = '
                           f'{self.odom.motion:.3g}); a plan starts at rest')
             elif late:

@@ -29,7 +29,8 @@ from sphere_common.param_table import defaults
 from sphere_common.polyline import nearest_segments
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import angle_between
-from sphere_control.goal_executor import GoalExecutor, GoalPath, GoalSettings, Log, PlanStarted
+from sphere_control.goal_executor import GoalExecutor, GoalPath, GoalSettings, GoalState, Log
+from sphere_control.goal_executor import PlanStarted, SWITCH_LEAD
 from sphere_control.planner_params import feedback_from, options_from, PLANNER_TABLE
 from sphere_harness.scenarios import Scenario
 from sphere_harness.sensing import NodeSensors
@@ -123,7 +124,9 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                  trace: list | None = None, known_ball: Any = None,
                  observer: Callable[[str, float, Any], None] | None = None,
                  resend: float = 0.0,
-                 new_goal: tuple[float, np.ndarray] | None = None) -> ScenarioResult:
+                 new_goal: tuple[float, np.ndarray] | None = None,
+                 chain: tuple[float, list[np.ndarray]] | None = None,
+                 time_limit: float = RUN_LIMIT) -> ScenarioResult:
     """Run ``scenario`` (goal sent at t = 0 to a ball at rest at the origin).
 
     :param nominal: the planner's robot (the config's; the scenario's robot is the truth).
@@ -142,6 +145,10 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
         still ahead of it (:func:`path_ahead`); the latest goal is the one judged.
     :param new_goal: ``(after, points)``: another goal (the same orientation) sent ``after``
         seconds after the first, while the ball moves; it is the one judged.
+    :param chain: ``(share, [points, ...])``: goals sent one after the other, each when the
+        goal before has run ``share`` of its plan's time, from the ball's measured position
+        to ``points``; the last is the one judged.
+    :param time_limit: sim time after which the run ends as ``timeout`` [s].
     """
     started = time.perf_counter()
     cpu = dict.fromkeys(('planning', 'ticks', 'simulation', 'estimation'), 0.0)
@@ -169,12 +176,15 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                           scenario.delay_jitter)
     worker = FakeWorker()
     goals = GoalExecutor(worker, lambda: settings)
+    if hasattr(goals, 'switch_lead'):   # (plans take no sim time here: a fixed takeover lead)
+        goals.switch_lead = SWITCH_LEAD
     if known_ball is not None:
         goals.ball_estimate = known_ball
     stamped = 'stamp' in inspect.signature(goals.on_rotor_speeds).parameters
     estimating = hasattr(goals, 'estimation_job') and bool(values.get('rotor_estimation', True))
     qf = np.array(scenario.orientation, dtype=float)
-    goal = np.array(scenario.path[-1] if new_goal is None else new_goal[1][-1], dtype=float)
+    goal = np.array(chain[1][-1][-1] if chain is not None else scenario.path[-1]
+                    if new_goal is None else new_goal[1][-1], dtype=float)
     record = None
     sent, updates, continued = 0.0, 0, 0
     k, t, ended = 0, 0.0, None
@@ -207,6 +217,12 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
         elif new_goal is not None and updates == 0 and record is not None \
                 and t >= sent + new_goal[0]:
             record = goals.on_goal(GoalPath('odom', np.asarray(new_goal[1], dtype=float), qf), t)
+            updates += 1
+        elif chain is not None and record is not None and updates < len(chain[1]) \
+                and record.state == GoalState.EXECUTING and goals.odom is not None \
+                and goals.progress(record, t) >= chain[0]:
+            points = np.vstack([goals.odom.xy, np.asarray(chain[1][updates], dtype=float)])
+            record = goals.on_goal(GoalPath('odom', points, qf), t)
             updates += 1
         if worker.jobs:
             clock = time.perf_counter()
@@ -257,7 +273,7 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
             watch.append(sim.y[0:6].copy())
             if t >= ended + SETTLE_WATCH - 1e-9:
                 break
-        if t > RUN_LIMIT:
+        if t > time_limit:
             break
     y = sim.y
     q_end = y[2:6] / np.linalg.norm(y[2:6])
