@@ -27,6 +27,7 @@ from sphere_common.rotations import matrix_to_quat, rot_z, wrap_angle
 from sphere_control.control_law import aligned_rotation, roll_angular_velocity
 from sphere_control.control_law import roll_momentum, RollJets, spin_momentum
 from sphere_control.curves.ball import BallCurve, NoSpinTrace
+from sphere_control.curves.jets import Stretch
 from sphere_control.curves.plane import PlanePath, SubPath
 from sphere_control.motor import voltage_terms
 from sphere_control.timing import DurationBound, min_duration, Profile
@@ -90,14 +91,8 @@ class PhaseState:
     speed: Vec
 
 
-class BallPiece(BallCurve):
+class BallPiece(Stretch, BallCurve):
     """The part [offset, offset + end] of a longer ball curve, re-based to start at 0."""
-
-    def __init__(self, curve: BallCurve, offset: float, end: float) -> None:
-        self.curve, self.offset, self.end = curve, float(offset), float(end)
-
-    def jet(self, tau: ArrayLike) -> Vec:
-        return self.curve.jet(np.atleast_1d(np.asarray(tau, dtype=float)) + self.offset)
 
 
 @dataclass(frozen=True)

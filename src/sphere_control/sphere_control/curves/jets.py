@@ -108,3 +108,17 @@ class ArcLength:
         inner = inverse_speed_jet(u, jet)
         inner[1:] /= self.scale ** np.arange(1, 4)[:, None]
         return compose(jet, inner)
+
+
+class Stretch:
+    """The part [offset, offset + end] of a curve with a ``jet``, re-based to start at 0.
+
+    Mixed into a plane path (:class:`sphere_control.curves.plane.SubPath`) and a ball curve
+    (:class:`sphere_control.maneuver.BallPiece`): the same re-basing of the parameter.
+    """
+
+    def __init__(self, curve, offset: float, end: float) -> None:
+        self.curve, self.offset, self.end = curve, float(offset), float(end)
+
+    def jet(self, tau: ArrayLike) -> Vec:
+        return self.curve.jet(np.atleast_1d(np.asarray(tau, dtype=float)) + self.offset)

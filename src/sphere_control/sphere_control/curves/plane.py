@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
 from sphere_common.errors import PlanningError
-from sphere_control.curves.jets import ArcLength
+from sphere_control.curves.jets import ArcLength, Stretch
 
 Vec = NDArray[np.float64]
 
@@ -39,14 +39,8 @@ class PlanePath:
         return self.end
 
 
-class SubPath(PlanePath):
+class SubPath(Stretch, PlanePath):
     """The part [offset, offset + end] of an arc-length path, re-based to start at 0."""
-
-    def __init__(self, path: PlanePath, offset: float, end: float) -> None:
-        self.path, self.offset, self.end = path, float(offset), float(end)
-
-    def jet(self, tau: ArrayLike) -> Vec:
-        return self.path.jet(np.atleast_1d(np.asarray(tau, dtype=float)) + self.offset)
 
 
 @dataclass(frozen=True)
