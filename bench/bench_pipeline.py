@@ -91,14 +91,69 @@ def hold_while_planning(start, spin, state, goal_pub, make_path, planner_state,
         stop_processes(procs)
 
 
+#: Goal sizes [poses] of the latency part (the last one not in the side-by-side runs).
+LATENCY_SIZES = (10, 100, 1000, 10000, 100000)
+
+
+def latency_runs(start, spin, state, goal_pub, make_path, planner_state, mode: str,
+                 sizes, base: str | None = None) -> list[dict]:
+    """Return the median goal-to-first-command latency per goal size, one planner started.
+
+    ``base``: the planner of that checkout (side by side); the fake robot at rest answers.
+    """
+    from rclpy.serialization import serialize_message
+    state['diag'].clear()       # (the planner before, of the same name, said it had odometry)
+    planner = start('sphere_planner', '-p', 'use_sim_time:=true', '-p', 'odom_timeout:=0.0',
+                    '-p', f'mode:={mode}', base=base)
+    rows = []
+    try:
+        # (and its kernels compiled: a first start compiles them for seconds; a planner from
+        # before the warm-up does not say)
+        keys = ('odometry_received',) + (('planner_warm',) if base is None else ())
+        spin(60, lambda: goal_pub.get_subscription_count() > 0 and all(
+            state['diag'].get('/sphere_planner', ('', {}))[1].get(key) == 'True'
+            for key in keys))
+        for n in sizes:
+            times = []
+            for _ in range(9 if n <= 1000 else 3):      # (medians: the small ones vary)
+                u = np.linspace(0, 2 * np.pi, n)
+                pts = np.stack([0.5 * np.sin(u), 0.25 * np.sin(2 * u)], 1)
+                state['cmds'].clear()
+                # (serialized before the clock starts: rclpy's own serialization of a
+                # 1,000-pose Path costs its sender 10 ms, 65 ms at 10,000, not the planner)
+                msg = serialize_message(make_path(pts, 'odom'))
+                t0 = time.monotonic()
+                goal_pub.publish(msg)
+                ok = spin(120, lambda: bool(state['cmds']))
+                times.append(state['cmds'][0][0] - t0 if ok else float('nan'))
+                if not ok:      # say why: a benchmark figure of NaN needs its reason
+                    print(f'no command for goal {mode} {n}:',
+                          state['diag'].get('/sphere_planner', ('', {}))[0], flush=True)
+                spin(120, lambda: planner_state() == 'executing')
+                goal_pub.publish(make_path([], 'odom'))   # cancel, ramp down
+                spin(15, lambda: planner_state() == 'canceled' and
+                     state['cmds'] and not any(state['cmds'][-1][2]))
+                # the next goal finds the planner idle (open loop: the helper thread that
+                # builds the 1 kHz JointTrajectory of the cancelled plan has finished; a
+                # lead-in's rest, planned meanwhile, is dropped)
+                spin(1.0)
+            rows.append({'mode': mode, 'waypoints': n, 'latency_s': float(np.median(times)),
+                         'latency_max_s': float(np.max(times))})
+            print(rows[-1], flush=True)
+    finally:
+        stop_processes([planner])
+    return rows
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--part', choices=('all', 'holding'), default='all',
-                        help='holding: only the CPU idle and holding, merged into pipeline.json')
+    parser.add_argument('--part', choices=('all', 'holding', 'latency'), default='all',
+                        help='holding or latency: only that part, side by side with --base, '
+                        'merged into pipeline.json')
     parser.add_argument('--base', help='a checkout whose planner the holding part runs too, '
                         'alternating with this one (side by side)')
     parser.add_argument('--repeats', type=int, default=2,
-                        help='holding runs per planner with --part holding')
+                        help='runs per planner with --part holding or latency')
     args = parser.parse_args()
     with isolated_domain():
         from builtin_interfaces.msg import Time
@@ -181,38 +236,38 @@ def main() -> int:
         # 1. latency against path size: the first rotor command after the goal (an idle
         # planner sends none), open loop (which also builds the 1 kHz JointTrajectory, after
         # the first command) and closed loop
-        latency = []
         state['fake'] = True
+        if args.part == 'latency':
+            side = []
+            for mode in ('open_loop', 'closed_loop'):
+                for _ in range(args.repeats):
+                    for name, base in [('new', None)] + ([('base', args.base)]
+                                                         if args.base else []):
+                        for row in latency_runs(start, spin, state, goal_pub, make_path,
+                                                planner_state, mode, LATENCY_SIZES[:-1], base):
+                            side.append({'planner': name, 'commit': _commit(base or str(ROOT)),
+                                         **row})
+                            print(side[-1], flush=True)
+            script.close()
+            path = ROOT / 'bench/results/pipeline.json'
+            out = json.loads(path.read_text())
+            out['latency_side_by_side'] = side
+            # the main table: this planner's medians of the runs; a size not run (100,000
+            # poses) keeps its earlier figure, marked
+            mine = {}
+            for r in side:
+                if r['planner'] == 'new':
+                    mine.setdefault((r['mode'], r['waypoints']), []).append(r['latency_s'])
+            kept = [dict(r, earlier=True) for r in out['latency']
+                    if (r['mode'], r['waypoints']) not in mine]
+            out['latency'] = [{'mode': m, 'waypoints': n, 'latency_s': float(np.median(v))}
+                              for (m, n), v in mine.items()] + kept
+            path.write_text(json.dumps(out, indent=2) + '\n')
+            return 0
+        latency = []
         for mode in ('open_loop', 'closed_loop'):
-            planner = start('sphere_planner', '-p', 'use_sim_time:=true', '-p',
-                            'odom_timeout:=0.0', '-p', f'mode:={mode}')
-            spin(60, lambda: goal_pub.get_subscription_count() > 0 and state['diag'].get(
-                '/sphere_planner', ('', {}))[1].get('odometry_received') == 'True')
-            for n in (10, 100, 1000, 10000, 100000):
-                times = []
-                for _ in range(9 if n <= 1000 else 3):      # (medians: the small ones vary)
-                    u = np.linspace(0, 2 * np.pi, n)
-                    pts = np.stack([0.5 * np.sin(u), 0.25 * np.sin(2 * u)], 1)
-                    state['cmds'].clear()
-                    msg = make_path(pts, 'odom')
-                    t0 = time.monotonic()
-                    goal_pub.publish(msg)
-                    ok = spin(120, lambda: bool(state['cmds']))
-                    times.append(state['cmds'][0][0] - t0 if ok else float('nan'))
-                    if not ok:      # say why: a benchmark figure of NaN needs its reason
-                        print(f'no command for goal {mode} {n}:',
-                              state['diag'].get('/sphere_planner', ('', {}))[0], flush=True)
-                    spin(120, lambda: planner_state() == 'executing')
-                    goal_pub.publish(make_path([], 'odom'))   # cancel, ramp down
-                    spin(15, lambda: planner_state() == 'canceled' and
-                         state['cmds'] and not any(state['cmds'][-1][2]))
-                    # the next goal finds the planner idle (open loop: the helper thread that
-                    # builds the 1 kHz JointTrajectory of the cancelled plan has finished)
-                    spin(1.0)
-                latency.append({'mode': mode, 'waypoints': n,
-                                'latency_s': float(np.median(times))})
-                print(latency[-1], flush=True)
-            stop_processes([planner])
+            latency += latency_runs(start, spin, state, goal_pub, make_path, planner_state,
+                                    mode, LATENCY_SIZES)
         state['fake'] = False
 
         # 1b. a 100,000-pose goal planned while the planner holds the ball at a reached goal:
@@ -269,8 +324,10 @@ def markdown(data: dict) -> str:
     lines = ['| goal poses | goal to first command, open loop [ms] | closed loop [ms] |',
              '|---:|---:|---:|']
     by = {(r['mode'], r['waypoints']): r['latency_s'] for r in data['latency']}
+    earlier = {r['waypoints'] for r in data['latency'] if r.get('earlier')}
     for n in sorted({r['waypoints'] for r in data['latency']}):
-        lines.append(f"| {n:,} | {1e3 * by[('open_loop', n)]:.0f} | "
+        mark = ' (an earlier run)' if n in earlier else ''
+        lines.append(f"| {n:,}{mark} | {1e3 * by[('open_loop', n)]:.0f} | "
                      f"{1e3 * by[('closed_loop', n)]:.0f} |")
     h = data['holding']
     lines += ['', f"Planner CPU: {h['planner_cpu_idle']:.3f} of a core idle, "
@@ -284,6 +341,27 @@ def markdown(data: dict) -> str:
             runs.setdefault(r['commit'], []).append(f"{r['planner_cpu_holding']:.3f}")
         lines += ['', 'Holding, side by side (runs alternating, the same simulator): ' + '; '.join(
             f"{c}: {', '.join(v)}" for c, v in runs.items()) + ' of a core.']
+    side = data.get('latency_side_by_side', [])
+    if side:
+        commits = list(dict.fromkeys(r['commit'] for r in side))
+        lines += ['', 'Goal to first command side by side (`--part latency --base`: the two '
+                  'planners alternating, each run the median of 9 goals (3 at 10,000 poses); '
+                  'the medians of the runs, their largest single goal in brackets) [ms]:', '',
+                  '| goal poses | mode | ' + ' | '.join(commits) + ' |',
+                  '|---:|---|' + '---:|' * len(commits)]
+        for n in sorted({r['waypoints'] for r in side}):
+            for mode in ('open_loop', 'closed_loop'):
+                cells = []
+                for c in commits:
+                    sel = [r for r in side if r['commit'] == c and r['waypoints'] == n
+                           and r['mode'] == mode]
+                    # (a run whose planner missed the fake odometry at its start has NaN)
+                    sel = [r for r in sel if np.isfinite(r['latency_s'])]
+                    worst = max((r.get('latency_max_s', r['latency_s']) for r in sel),
+                                default=0.0)
+                    cells.append(f"{1e3 * np.median([r['latency_s'] for r in sel]):.0f} "
+                                 f'({1e3 * worst:.0f})' if sel else '')
+                lines.append(f"| {n:,} | {mode.replace('_', ' ')} | " + ' | '.join(cells) + ' |')
     lines += ['', '| real_time_factor asked | achieved | commands | final error [m] | '
               'relative | command gap median / p99 / max [ms sim time] |',
               '|---:|---:|---|---:|---:|---|']

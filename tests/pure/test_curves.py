@@ -130,3 +130,42 @@ def test_cross_matches_numpy_with_broadcasting():
     a, b, c = rng.normal(size=(7, 3)), rng.normal(size=(7, 3)), rng.normal(size=3)
     for x, y in ((a, b), (a, c), (c, b), (c, c)):
         np.testing.assert_allclose(cross(x, y), np.cross(x, y), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize('n', [2, 3, 6, 40, 1500])
+def test_piecewise_polynomial_is_the_b_spline(n):
+    """The power-basis pieces give the B-spline's value and derivatives (scipy) to round-off.
+
+    Made-up uneven waypoints; a spline's third derivative is as large as its pieces are
+    short, so each order is compared relative to its own largest value.
+    """
+    from scipy.interpolate import make_interp_spline
+    from sphere_control.curves.piecewise import PiecewisePolynomial
+    rng = np.random.default_rng(n)
+    u = np.concatenate([[0.0], np.cumsum(rng.uniform(0.02, 0.3, n - 1))])
+    pts = np.column_stack([np.cos(3 * u), np.sin(2 * u)]) + rng.normal(0.0, 0.01, (n, 2))
+    spline = make_interp_spline(u, pts, k=min(5, n - 1))
+    poly = PiecewisePolynomial.from_spline(spline)
+    at = np.concatenate([u, rng.uniform(0.0, u[-1], 2000)])
+    got = poly.jet(at)
+    for k in range(4):
+        want = spline(at, k) if k <= spline.k else np.zeros_like(got[k])
+        assert np.abs(got[k] - want).max() <= 1e-12 * max(1.0, np.abs(want).max())
+    np.testing.assert_allclose(poly.derivative1(at), got[1], rtol=0, atol=0)
+
+
+def test_the_compiled_arc_length_inverse_is_newtons():
+    """The compiled u(s) of SplinePath agrees with the generic Newton iteration; s(u(s)) = s."""
+    rng = np.random.default_rng(5)
+    x = np.linspace(0.0, 3.0, 400)
+    path = SplinePath(np.column_stack([x, 0.4 * np.sin(2.0 * x)]))
+    arc = path._arc
+    s = np.concatenate([[0.0, path.end], rng.uniform(0.0, path.end, 3000)])
+    fast = arc.u_of_s(s)
+    compiled, arc.inverse = arc.inverse, None
+    try:
+        generic = arc.u_of_s(s)
+    finally:
+        arc.inverse = compiled
+    np.testing.assert_allclose(fast, generic, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(arc.s_of_u(fast), s, rtol=0, atol=1e-13)

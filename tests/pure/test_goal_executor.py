@@ -895,6 +895,100 @@ def test_the_takeover_lead_follows_the_planning_times(sphere_robot):
     assert ex._switch_lead() == 0.7
 
 
+#: a 2.6 m gentle curve: one piece longer than a lead-in (10 radii of the sphere robot)
+LONG = np.column_stack([np.linspace(0.0, 2.5, 40), 0.2 * np.sin(np.linspace(0.0, 2.5, 40))])
+
+
+def _ride_plans(h, record, limit=40.0, progress=None):
+    """Report the ball where the executing plan (the lead-in, then the rest) has it.
+
+    ``progress``: a list the goal's progress is appended to at every command period.
+    """
+    ex = h.ex.execution
+    end = h.now + limit
+    tab = None
+    while record.active and h.now < end:
+        if progress is not None:
+            progress.append(h.ex.progress(record, h.now))
+        if ex.plan is not None:
+            tab = ex.plan.sample(np.array([min(ex.plan_time(h.now), ex.plan.duration)]))
+        if record.state == GoalState.PLANNING and h.worker.jobs:
+            h.plan()
+        h.ex.on_odometry(odom_sample(h.now, tab.position[0], tab.quat[0], tab.omega[0]))
+        h.tick()
+    return tab.position[0].copy()
+
+
+def test_a_lead_in_then_the_rest_of_the_plan_at_speed(sphere_robot):
+    """The first plan is the lead-in; the rest takes over at speed; the goal succeeds."""
+    h = Harness(sphere_robot, feedback=Feedback(Gains(), 0.01, settle_time=1.0))
+    h.odom()
+    record = h.goal(LONG)
+    h.plan()
+    assert record.state == GoalState.EXECUTING and record.lead_in is not None
+    lead = h.ex.execution.plan
+    assert lead.path_length == pytest.approx(10 * sphere_robot.radius, rel=1e-9)
+    np.testing.assert_allclose(record.point, LONG[-1])             # the goal's end, not its
+    assert not h.worker.jobs        # (the rest is planned from the next command period on)
+    h.tick()
+    assert '(a lead-in)' in record.message and h.worker.jobs      # the rest is being planned
+    h.plan()                                                      # ready before its switch
+    assert record.lead_in is None and 'takes over from the lead-in at speed' in record.message
+    assert h.ex.execution.pending is not None and h.ex.execution.plan is lead
+    progress = []
+    end = _ride_plans(h, record, progress=progress)
+    assert record.state == GoalState.SUCCEEDED, record.message
+    # the goal's progress (the action's feedback) runs over the lead-in and the rest as one
+    assert np.all(np.diff(progress) >= 0.0) and progress[-1] > 0.95
+    assert h.ex.progress(record, h.now) == 1.0
+    assert np.linalg.norm(end - LONG[-1]) < 1e-6
+    # late three times: the rest starts from rest where the lead-in ends
+    h.odom(end)
+    record = h.goal(LONG[::-1])
+    h.plan()
+    h.tick()
+    for _ in range(3):
+        h.now += 1.0                    # (the lead of 0.5 s has passed: too late)
+        h.plan()
+    assert 'from rest at its end' in record.message, record.message
+    h.plan()
+    assert 'takes over from the lead-in from rest at its end' in record.message
+    assert record.state == GoalState.EXECUTING and record.lead_in is None
+    end = _ride_plans(h, record)
+    assert record.state == GoalState.SUCCEEDED, record.message
+    assert np.linalg.norm(end - LONG[0]) < 1e-6
+
+
+def test_a_lead_in_whose_rest_cannot_be_planned_ends_at_rest_first(sphere_robot):
+    """Neither at speed nor from its end: the rest is planned from where the ball rests."""
+    import sphere_control.goal_executor as module
+    from sphere_common.errors import PlanningError
+
+    def refuse(*args):
+        raise PlanningError('refused by the test')
+    h = Harness(sphere_robot, feedback=Feedback(Gains(), 0.01, settle_time=1.0))
+    h.odom()
+    record = h.goal(LONG)
+    h.plan()
+    h.tick()
+    saved = module.prepare_continuation, module.prepare_rest
+    module.prepare_continuation = module.prepare_rest = refuse
+    try:
+        h.plan()                        # at speed: refused; from its end: planned next
+        h.plan()                        # refused too
+    finally:
+        module.prepare_continuation, module.prepare_rest = saved
+    assert 'planned from the pose the ball comes to rest in' in record.message, record.message
+    assert record.lead_in is not None and not h.worker.jobs
+    seen = []
+    h.ex._on_transition = lambda rec, before, after: (seen.append(after),
+                                                      TAKEN.add((before, after)))
+    end = _ride_plans(h, record)
+    assert (GoalState.PLANNING, Phase.GOAL) in seen
+    assert record.state == GoalState.SUCCEEDED, record.message
+    assert np.linalg.norm(end - LONG[-1]) < 1e-6
+
+
 def test_every_transition_of_the_table_is_taken(sphere_robot):
     """Run this module's scenarios: the (state, phase) changes they make are exactly the table.
 

@@ -39,9 +39,11 @@ def test_the_reference_is_the_plan_to_far_below_the_odometry(index, required):
     assert omega < 1e-5 * np.abs(exact.omega).max(), omega
     assert domega < 1e-3 * np.abs(exact.domega).max(), domega
     assert all(g.quat[0, 0] >= 0.0 for g in got)
-    # several rows at once: the same as one by one
+    # several rows at once: the same as one by one (but the first read, which is exact:
+    # a plan's first command does not wait for a chunk of grid)
     many = ref.sample(t[:50])
-    assert np.array_equal(many.position, np.vstack([g.position for g in got[:50]]))
+    assert np.array_equal(many.position[1:], np.vstack([g.position for g in got[1:50]]))
+    assert np.array_equal(got[0].position[0], exact.position[0])
     assert len(ref._chunks) <= KEPT
 
 

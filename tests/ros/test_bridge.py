@@ -210,8 +210,11 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
     # the planned path (cross track: the model robot keeps millimetres; the distance to the
     # timed plan itself grows on a loaded machine, where the tracker's plan clock runs slower
     # than the node's); the goal reached, and the rotor speeds drawn against the limit
-    plan_t = np.array([stamp_ns(p.header.stamp) * 1e-9 for p in planned[-1].poses])
-    plan_xy = np.array([[p.pose.position.x, p.pose.position.y] for p in planned[-1].poses])
+    # (the plan in force at the odometry's time: a goal's lead-in, then the rest of its plan,
+    # published ahead of its switch)
+    plans = [(np.array([stamp_ns(p.header.stamp) * 1e-9 for p in msg.poses]),
+              np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses]))
+             for msg in planned if len(msg.poses) > 1]
     tracking = client.json_messages(scene.TRACKING_TOPIC)
     recomputed = 0
     for m in tracking:
@@ -219,6 +222,7 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
         if m['error'] is None or ros is None:
             continue
         t = stamp_ns(ros.header.stamp) * 1e-9
+        plan_t, plan_xy = next((p for p in reversed(plans) if p[0][0] <= t), plans[0])
         want = np.hypot(ros.pose.pose.position.x - np.interp(t, plan_t, plan_xy[:, 0]),
                         ros.pose.pose.position.y - np.interp(t, plan_t, plan_xy[:, 1]))
         assert abs(m['error'] - want) < 1e-9, (m, want)

@@ -153,6 +153,11 @@ def test_a_path_re_sent_every_second_continues_the_plan(context, executor, proce
             due += 1.0
         assert followers[-1].end.state == 'succeeded', followers[-1].end
         assert all(f.goal_id for f in followers)
+        # the first goal planned started with a lead-in, which the rest of its plan took
+        # over (for it, or for an update that continued it)
+        messages = [r.message for r in seen]
+        assert any('(a lead-in)' in m for m in messages), messages
+        assert any('takes over from the lead-in' in m for m in messages), messages
         # (an update may find the first goal still waiting or planned, as the machine's load
         # has it; once a goal executes, every later one continues it)
         moving = min(r.goal_id for r in seen if r.state == 'executing')
@@ -167,6 +172,56 @@ def test_a_path_re_sent_every_second_continues_the_plan(context, executor, proce
         speeds = [(np.linalg.norm([o.twist.twist.linear.x, o.twist.twist.linear.y,
                                    o.twist.twist.linear.z]),
                    np.linalg.norm([o.pose.pose.position.x, o.pose.pose.position.y] - path[-1]))
+                  for o in odoms]
+        moving = [v for v, left in speeds if left > 0.3]
+        start = next(i for i, v in enumerate(moving) if v > 0.05)
+        assert min(moving[start:]) > 0.02, min(moving[start:])
+    finally:
+        node.destroy_node()
+
+
+def test_a_new_goal_takes_over_the_rolling_ball(context, executor, processes):
+    """A different goal sent while the ball rolls: taken over at speed, never stopping.
+
+    Goal A, a straight 2.5 m; at 1.2 s of sim time goal B from the ball's position bending
+    left to another end. A ends preempted by B, whose status says it takes over the rolling
+    ball at speed; B succeeds within 1 mm; the ball's speed stays up from its start to its
+    last 0.3 m. The simulator in lockstep (the ball's motion does not depend on the load).
+    """
+    a = np.array([[0.0, 0.0], [2.5, 0.0]])
+    node, pub, odoms, reports, procs = _start(context, executor, processes, goal=a,
+                                              lockstep=True)
+    try:
+        seen = []
+        follow_a, follow_b = StatusFollower((0, 0), 'odom'), StatusFollower((3000, 0), 'odom')
+
+        def read():
+            while reports:
+                r = reports.pop(0)
+                seen.append(r)
+                follow_a.update(r)
+                follow_b.update(r)
+            return follow_b.end is not None
+        assert spin_until(executor, lambda: read() or any(
+            r.state == 'executing' for r in seen), timeout=60)
+        due = stamp_s(odoms[-1]) + 1.2
+        assert spin_until(executor, lambda: read() or stamp_s(odoms[-1]) >= due, timeout=60)
+        here = _xy(odoms)
+        b = np.array([here, here + [0.4, 0.02], here + [0.8, 0.25], here + [1.0, 0.5]])
+        msg = make_path(b, 'odom')
+        msg.header.stamp.sec = 3000
+        pub.publish(msg)
+        assert spin_until(executor, read, timeout=120), seen[-3:]
+        assert follow_a.end.state == 'preempted', follow_a.end
+        assert follow_b.end.state == 'succeeded', follow_b.end
+        mine = [r.message for r in seen if r.goal_id == follow_b.goal_id]
+        assert any('taking over the rolling ball at speed' in m for m in mine), '\n'.join(mine)
+        assert spin_until(executor, lambda: len(odoms) > 0)
+        assert np.linalg.norm(_xy(odoms) - b[-1]) < 1e-3
+        # (the twist is in the ball's body frame, which turns: its whole length is the speed)
+        speeds = [(np.linalg.norm([o.twist.twist.linear.x, o.twist.twist.linear.y,
+                                   o.twist.twist.linear.z]),
+                   np.linalg.norm([o.pose.pose.position.x, o.pose.pose.position.y] - b[-1]))
                   for o in odoms]
         moving = [v for v, left in speeds if left > 0.3]
         start = next(i for i, v in enumerate(moving) if v > 0.05)

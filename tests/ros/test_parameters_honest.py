@@ -57,12 +57,18 @@ def _baseline(node):
     return node.test_baseline
 
 
-def _executor(node, points=CORNERED, quat=None):
-    """Return (executor, record, worker): a goal planned from rest with the node's settings."""
+def _executor(node, points=CORNERED, quat=None, own_lead_in=False):
+    """Return (executor, record, worker): a goal planned from rest with the node's settings.
+
+    The goal is planned whole (lead_in off: the other parameters act on the whole plan),
+    unless ``own_lead_in``: then as the node's lead_in says.
+    """
+    from dataclasses import replace
     from sphere_control.goal_executor import GoalExecutor, GoalPath
     from sphere_harness.workers import FakeWorker
     worker = FakeWorker()
-    goals = GoalExecutor(worker, node.goal_settings)
+    goals = GoalExecutor(worker, node.goal_settings if own_lead_in
+                         else lambda: replace(node.goal_settings(), lead_in=False))
     goals.on_odometry(_at_rest(0.0))
     record = goals.on_goal(GoalPath('odom', points, Q0 if quat is None else quat), 0.0,
                            'action', quat is not None)
@@ -221,6 +227,9 @@ PLANNER_CHECKS = {
     # (its corner moved 1 cm: continued within 2 cm, not within 5 mm)
     'goal_update_tolerance': (0.005, lambda n: not _update_continues(n, 0.01)
                               and _update_continues(_baseline(n), 0.01)),
+    # (by default a goal from rest starts with a lead-in of its first piece; off: whole)
+    'lead_in': (False, lambda n: _executor(n, own_lead_in=True)[1].lead_in is None
+                and _executor(_baseline(n), own_lead_in=True)[1].lead_in is not None),
 }
 
 

@@ -133,7 +133,7 @@ def _predict(pieces, w: Vec, t: Vec, tau: float) -> Vec:
     return np.exp(-np.diff(t) / tau)[:, None] * w[:-1] + drive
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _rss_grid(cmd_t: Vec, cmd_u: Vec, t: Vec, w: Vec, delays: Vec, taus: Vec) -> Vec:
     """Return the residual sum of squares of :func:`_predict` for every (delay, tau) (compiled).
 

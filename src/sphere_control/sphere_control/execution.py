@@ -45,7 +45,8 @@ from sphere_control.feedback import at_rest, Gains, Measurement, REST_MOTION, Re
 from sphere_control.feedback import HOLD_NOISE_SIGMAS, samples_needed, STILL_FILTER, Tracker
 from sphere_control.maneuver import MotionStart, Plan
 from sphere_control.motor import voltages
-from sphere_control.planning import plan_from_motion, plan_waypoints, PlanOptions
+from sphere_control.planning import plan_continuation, plan_from_motion, plan_lead_in
+from sphere_control.planning import plan_rest, plan_waypoints, PlanOptions
 from sphere_control.timing import Profile
 
 Vec = NDArray[np.float64]
@@ -197,32 +198,37 @@ def planning_robot(robot: RobotParams, feedback: Feedback | None) -> RobotParams
                          voltage_limit=robot.voltage_limit * (1 - feedback.reserve))
 
 
+def start_route(points: ArrayLike, xy: Vec) -> tuple[Vec, tuple[str, ...]]:
+    """Return a goal's waypoints from the ball's position ``xy``, and notes for its plan.
+
+    The ball's position becomes the first waypoint. A path that starts farther than
+    START_SNAP from the ball is reached by a roll from the ball to its first point, and the
+    notes say so, with the detour's length.
+    """
+    # The goal itself must be a valid path (two distinct finite points at least) before
+    # the ball's own position joins it.
+    pts = clean_points(points)
+    detour = float(np.linalg.norm(pts[0] - xy))
+    if detour > START_SNAP:
+        return np.vstack([xy, pts]), (f'the path starts {detour:.3f} m from the ball: it rolls '
+                                      'to the first point first',)
+    return np.vstack([xy, pts[1:]]), ()
+
+
 def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
             options: PlanOptions, feedback: Feedback | None = None) -> tuple[Plan, Vec]:
     """Plan a goal from the ball's state.
 
     No execution state is touched: safe to run on a worker thread while the node keeps commanding.
 
-    :param points: goal waypoints (n, 2) [m]; the ball's position ``xy`` becomes the first.
-        A path that starts farther than START_SNAP from the ball is reached by a roll from the
-        ball to its first point, and the plan's notes say so, with the detour's length.
+    :param points: goal waypoints (n, 2) [m], from the ball (:func:`start_route`).
     :param q0: the ball's orientation (w, x, y, z); :param qf: required final one, or None.
     :param feedback: closed-loop settings; the plan is then made with ``feedback.reserve`` of
         the rotor-speed and voltage limits kept free, and executed with the real ones.
     :returns: (plan, goal point).
     :raises PlanningError: when the goal cannot be planned.
     """
-    # The goal itself must be a valid path (two distinct finite points at least) before
-    # the ball's own position joins it.
-    pts = clean_points(points)
-    detour = float(np.linalg.norm(pts[0] - xy))
-    notes: tuple[str, ...] = ()
-    if detour > START_SNAP:
-        pts = np.vstack([xy, pts])
-        notes = (f'the path starts {detour:.3f} m from the ball: it rolls to the first point '
-                 'first',)
-    else:
-        pts = np.vstack([xy, pts[1:]])
+    pts, notes = start_route(points, xy)
     planner = planning_robot(robot, feedback)
     plan = plan_waypoints(pts, planner, q0 / np.linalg.norm(q0), qf, options)
     if planner is not robot:
@@ -230,6 +236,47 @@ def prepare(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotPar
     if notes:
         plan = replace(plan, notes=notes + plan.notes)
     return plan, pts[-1].copy()
+
+
+def prepare_lead_in(route: Vec, q0: Vec, robot: RobotParams, options: PlanOptions,
+                    feedback: Feedback | None = None) -> tuple[Plan, Vec]:
+    """Plan the lead-in of a goal from rest (:func:`sphere_control.planning.plan_lead_in`).
+
+    :param route: the goal's waypoints from the ball (:func:`start_route`).
+    :returns: (plan, the lead-in's end point).
+    """
+    planner = planning_robot(robot, feedback)
+    plan = plan_lead_in(route, planner, q0 / np.linalg.norm(q0), options)
+    if planner is not robot:
+        plan = replace(plan, robot=robot)
+    return plan, plan.sample([plan.duration]).position[0].copy()
+
+
+def prepare_rest(route: Vec, lead_in: Plan, robot: RobotParams, options: PlanOptions,
+                 feedback: Feedback | None = None) -> tuple[Plan, Vec]:
+    """Plan the rest of a goal from rest at its lead-in's end (:func:`planning.plan_rest`)."""
+    planner = planning_robot(robot, feedback)
+    end = lead_in.sample([lead_in.duration])
+    plan = plan_rest(route, planner, quat_to_matrix(end.quat[0]),
+                     lead_in.phases[-1].path.end, options)
+    if planner is not robot:
+        plan = replace(plan, robot=robot)
+    return plan, np.asarray(route[-1], dtype=float).copy()
+
+
+def prepare_continuation(route: Vec, start: MotionStart, robot: RobotParams,
+                         options: PlanOptions, feedback: Feedback | None = None
+                         ) -> tuple[Plan, Vec]:
+    """Plan the rest of a goal from its lead-in's motion at ``start`` (like :func:`prepare`).
+
+    :func:`sphere_control.planning.plan_continuation` with the closed loop's reserve.
+    :raises PlanningError: when it cannot take over at speed (the lead-in ends at rest).
+    """
+    planner = planning_robot(robot, feedback)
+    plan = plan_continuation(route, planner, start, start.along, None, options)
+    if planner is not robot:
+        plan = replace(plan, robot=robot)
+    return plan, np.asarray(route[-1], dtype=float).copy()
 
 
 def prepare_from_motion(points: ArrayLike, start: MotionStart, qf: Vec | None,

@@ -55,6 +55,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sphere_common.errors import PlanningError, SphereError
+from sphere_common.polyline import nearest_segments
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion
 from sphere_control.correction import MAX_CORRECTIONS
@@ -64,7 +65,8 @@ from sphere_control.estimation import BALL_MIN_EXCITATION, BALL_MIN_SAMPLES, Bal
 from sphere_control.estimation import DELAY_MAX, estimate_ball_inertia
 from sphere_control.estimation import estimate_rotor_response, NotIdentifiable, RotorResponse
 from sphere_control.execution import Execution, Feedback, Outcome, planning_robot, prepare
-from sphere_control.execution import prepare_from_motion
+from sphere_control.execution import prepare_continuation, prepare_from_motion
+from sphere_control.execution import prepare_lead_in, prepare_rest, start_route
 from sphere_control.execution import Run, Source
 from sphere_control.feedback import at_rest, Measurement
 from sphere_control.frames import MissingTransform, TransformTree
@@ -221,7 +223,9 @@ TRANSITIONS: frozenset[tuple[tuple[GoalState, Phase], tuple[GoalState, Phase]]] 
     # a path update that continues the running goal's plan (or its corrective loop)
     + [(NEW, (_E, Phase.PLAN)), (NEW, (_P, Phase.CORRECTION))]
     # a goal planned to take over the rolling ball at speed that cannot: it stops it first
-    + [((_P, Phase.GOAL), (_W, Phase.RAMP))])
+    + [((_P, Phase.GOAL), (_W, Phase.RAMP))]
+    # a lead-in that ended at rest (the rest of the plan could not take over at speed)
+    + [((_E, Phase.PLAN), (_P, Phase.GOAL))])
 
 
 class IllegalTransition(RuntimeError):
@@ -282,6 +286,10 @@ class GoalSettings:
     #: planned from there
     goal_update: str = 'blend'
     update_tolerance: float = 0.02
+    #: a goal from rest starts with a lead-in (parameter lead_in): a quick plan of its path's
+    #: first stretch, which the whole plan takes over at speed
+    #: (:func:`sphere_control.planning.plan_lead_in`)
+    lead_in: bool = True
 
 
 @dataclass
@@ -304,6 +312,13 @@ class GoalRecord:
     token: int = 0                  # the plan worker's job
     final_xy: Vec | None = None
     final_quat: Vec | None = None
+    #: while its plan is a lead-in (until the rest of the plan takes over): the waypoints
+    #: from the ball it was planned from (their last one the goal's point)
+    lead_in: Vec | None = None
+    #: the lead-in's plan time where the rest of the plan took over [s], or None; the
+    #: largest progress reported (progress never decreases)
+    lead_time: float | None = None
+    progress_seen: float = 0.0
 
     @property
     def active(self) -> bool:
@@ -317,6 +332,8 @@ class GoalRecord:
     @property
     def point(self) -> Vec | None:
         """Return the goal point [m]: the plan's end, else the path's last one (or None)."""
+        if self.lead_in is not None:
+            return self.lead_in[-1]
         if self.run is not None:
             return self.run.point
         return self.path.points[-1] if self.path.size else None
@@ -413,6 +430,13 @@ class GoalExecutor:
         #: lead [s], try, the running plan's time at the switch); the latest planning times [s]
         #: (the lead follows them)
         self._switch: dict[int, tuple[float, float, int, float]] = {}
+        #: planning jobs of lead-ins (token -> the waypoints from the ball) and of the rest of
+        #: the plans that take over from them (tokens)
+        self._lead_ins: dict[int, Vec] = {}
+        self._refining: set[int] = set()
+        #: a lead-in's rest, planned from the second command period on (its planning would
+        #: take the interpreter from the first command), or None
+        self._refine_due: GoalRecord | None = None
         self._planning_times: deque[float] = deque(maxlen=PLANNING_TIMES)
         #: a fixed takeover lead [s], or None: from the planning times (a fake clock, on
         #: which planning takes no time, fixes it: its runs then do not depend on the
@@ -464,9 +488,22 @@ class GoalExecutor:
             return 0.0
         if record.state == GoalState.SUCCEEDED or record.corrections > 0:
             return 1.0
-        if self._following(record):
-            return self.execution.progress(now)     # the plan's clock (slower at a limit)
-        return float(np.clip((now - record.run.t0) / record.run.duration, 0.0, 1.0))
+        ex, run = self.execution, record.run
+        if record.lead_in is not None and self._following(record):
+            # a lead-in: its share of the path, as far as its clock has got
+            lead = run.plan
+            share = lead.path_length / max(lead.path_length, float(np.linalg.norm(
+                np.diff(record.lead_in, axis=0), axis=1).sum()))
+            value = ex.progress(now) * share
+        elif self._following(record):
+            value = ex.progress(now)            # the plan's clock (slower at a limit)
+            if record.lead_time is not None:    # (after its lead-in: the two plans' time)
+                value = (record.lead_time + ex.plan_time(now)) / (record.lead_time
+                                                                  + run.duration)
+        else:
+            value = float(np.clip((now - run.t0) / run.duration, 0.0, 1.0))
+        record.progress_seen = max(record.progress_seen, value)
+        return record.progress_seen
 
     def distance_to_goal(self, record: GoalRecord | None) -> float:
         """From the ball's contact point to the goal's last point [m] (NaN when unknown)."""
@@ -811,10 +848,17 @@ class GoalExecutor:
         reason.
         """
         record = self.current
+        if record is not None and token in self._refining and token == record.token \
+                and self.worker.is_current(token):
+            self._refined(record, token, result, now)
+            return
         if record is None or record.state != GoalState.PLANNING or token != record.token \
                 or not self.worker.is_current(token):
             return
-        if isinstance(result, tuple):
+        route = self._lead_ins.pop(token, None)
+        if isinstance(result, tuple) and route is None:
+            # (a lead-in's planning time says nothing of the whole plan's, which the lead
+            # of a takeover must cover)
             self._planning_times.append(float(result[2]))
         switch, lead, tries, at = self._switch.pop(token, (None, 0.0, 0, None))
         if switch is not None:
@@ -855,18 +899,20 @@ class GoalExecutor:
         else:       # the running plan goes on until the switch, where this one has the ball
             self.execution.begin_at(run, self._with_estimate(settings.feedback), at)
         self._plan_started_steady = steady
-        record.run, record.notes = run, plan.notes
+        record.run, record.notes, record.lead_in = run, plan.notes, route
         message = '; '.join(((f'taking over the rolling ball at speed in '
                               f'{(switch - now) * 1e3:.0f} ms: ' if switch is not None else '')
                              + self.execution.message_of(run),) + plan.notes)
-        self._emit(Log('info', f'goal {record.goal_id} executing: {len(plan.phases)} phases, '
-                               f'{plan.path_length:.3f} m in {plan.duration:.3f} s (planned '
-                               f'in {planning_time * 1e3:.0f} ms)'))
+        kind = 'a lead-in of ' if route is not None else ''
+        self._emit(Log('info', f'goal {record.goal_id} executing {kind}{len(plan.phases)} '
+                               f'phases, {plan.path_length:.3f} m in {plan.duration:.3f} s '
+                               f'(planned in {planning_time * 1e3:.0f} ms)'))
         for note in plan.notes:     # e.g. a slower kind of plan than asked for: say so
             self._emit(Log('warning', f'goal {record.goal_id}: {note}'))
         self._go(record, GoalState.EXECUTING, Phase.PLAN, message)
         self._emit(PlanStarted(record, run, None if settings.feedback else
                                settings.trajectory_rate))
+        self._refine_due = record if route is not None else None
 
     def tick(self, now: float, steady: float, odom_timeout: float
              ) -> tuple[Vec, Vec] | None:
@@ -876,6 +922,14 @@ class GoalExecutor:
                 and steady - self.odom.received > max(odom_timeout, HOLD_ODOM_TIMEOUT):
             ex.release()
             self._emit(Log('warning', 'odometry lost: no longer holding the ball at the goal'))
+        due, self._refine_due = self._refine_due, None
+        if due is not None and due is self.current and due.lead_in is not None \
+                and (due.state, due.phase) == (GoalState.EXECUTING, Phase.PLAN) \
+                and ex.run is due.run:
+            if ex.plan_time(now) > 0.0:
+                self._refine(due, now, 1, 'the rest of the path')
+            else:           # (its first command period: planning must not delay the command)
+                self._refine_due = due
         m = self.measurement()
         command, outcome = ex.command(now, m)
         if command is not None and self._joints:
@@ -902,6 +956,18 @@ class GoalExecutor:
         then the goal is aborted, saying how far off it is. Within both it succeeds.
         """
         feedback = self.execution.feedback
+        route = record.lead_in
+        if route is not None and float(np.linalg.norm(record.run.point - route[-1])) > 1e-9:
+            # a lead-in that ran to its end: the rest of the path is planned from there
+            record.lead_in = None
+            if outcome.reached or outcome.stopped or feedback is None and outcome.reached:
+                self._submit(record, self._route_ahead(route), self.settings(), Phase.GOAL,
+                             f'the lead-in ended at rest ({outcome.message}): planning the '
+                             'rest of the path from there')
+                self._emit(Log('info', f'goal {record.goal_id}: {record.message}'))
+            else:
+                self._end(record, GoalState.ABORTED, outcome.message)
+            return
         if not outcome.reached and outcome.stopped and feedback is not None \
                 and record.corrections < MAX_CORRECTIONS:
             # held still, but farther than the tolerance: a correction from the averaged pose
@@ -950,25 +1016,34 @@ class GoalExecutor:
         return self.odom.xy, self.odom.quat
 
     def _submit(self, record: GoalRecord, points: Vec, settings: GoalSettings, phase: Phase,
-                message: str) -> None:
+                message: str, lead_in: bool = False) -> None:
         """Plan ``points`` for ``record`` from the ball's pose on the worker (planning/phase).
 
         The pose is the one averaged at rest after a closed-loop plan (a correction), else
-        the latest odometry's.
+        the latest odometry's. ``lead_in``: plan only the path's first stretch
+        (:func:`sphere_control.execution.prepare_lead_in`); the rest follows while it runs.
         """
         xy, quat = self._rest_pose()
         route = np.vstack([xy, np.asarray(points, dtype=float).reshape(-1, 2)])
         feedback = self._with_reserve(record, settings.feedback, settings.robot,
                                       float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum()))
-        args = (points, xy.copy(), quat.copy(), record.quat, settings.robot,
-                settings.options, feedback)
+        if lead_in:
+            route, notes = start_route(points, xy)
+            args: tuple = (route, quat.copy(), settings.robot, settings.options, feedback)
+            if notes:       # (a path starting away from the ball: planned whole, as before)
+                lead_in = False
+        if not lead_in:
+            args = (points, xy.copy(), quat.copy(), record.quat, settings.robot,
+                    settings.options, feedback)
 
         def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
             start = time.perf_counter()
-            prepared = prepare(*args)
+            prepared = prepare_lead_in(*args) if lead_in else prepare(*args)
             return prepared, settings, time.perf_counter() - start
 
         record.token = self.worker.submit(job)
+        if lead_in:
+            self._lead_ins = {record.token: route}
         self._go(record, GoalState.PLANNING, phase, message)
 
     def _submit_correction(self, record: GoalRecord, settings: GoalSettings,
@@ -1136,10 +1211,13 @@ class GoalExecutor:
         # (in its corrective loops a goal's route is the planner's: any path to its end goes on)
         correcting = active.corrections > 0 and at in (
             (GoalState.PLANNING, Phase.CORRECTION), (GoalState.EXECUTING, Phase.PLAN))
-        # (a goal still being planned: the path it is planned along stands for its plan)
+        # (a goal still being planned, or running a lead-in, or whose plan takes over at the
+        # next switch: the path it is planned along stands for its plan)
         planning = at == (GoalState.PLANNING, Phase.GOAL)
+        pending = ex.pending is not None and ex.pending[0] is active.run
         executing = at == (GoalState.EXECUTING, Phase.PLAN) and active.run is not None \
-            and ex.run is active.run
+            and (ex.run is active.run or pending)
+        by_path = planning or executing and (active.lead_in is not None or pending)
         if settings.goal_update != 'blend' or not (correcting or planning or executing):
             return ''
         tolerance = settings.update_tolerance
@@ -1167,12 +1245,12 @@ class GoalExecutor:
                          max(spacing, length / UPDATE_SAMPLES), options.corner_tolerance)
         try:
             points = made(new.path.points)
-            if planning:
+            if by_path:
                 planned = made(active.path.points)
         except PlanningError as exc:
             return str(exc)
         clock = 0
-        if not planning:
+        if not by_path:
             plan = active.run.plan
             tau = ex.plan_time(now)
             times = np.linspace(max(0.0, tau - UPDATE_LOOKBACK), plan.duration, UPDATE_SAMPLES)
@@ -1192,6 +1270,9 @@ class GoalExecutor:
     def _continue(self, active: GoalRecord, new: GoalRecord, strays: float) -> None:
         """Let ``new`` take over ``active``'s running plan: ``active`` ends preempted."""
         new.run, new.notes, new.corrections = active.run, active.notes, active.corrections
+        # (and the rest of the plan being planned for it, and how far it has got)
+        new.lead_in, new.lead_time = active.lead_in, active.lead_time
+        new.progress_seen = active.progress_seen
         new.token = active.token            # (a corrective loop being planned is its own now)
         if active.corrections:
             self._go(new, active.state, active.phase, f'continuing goal {active.goal_id} (its '
@@ -1219,7 +1300,7 @@ class GoalExecutor:
             self._end(active, GoalState.CANCELED, f'{active.cancel_reason}: superseded by goal '
                       f'{new.goal_id} during the stop', level='info')
         else:
-            if active.state == GoalState.PLANNING:
+            if active.state == GoalState.PLANNING or active.token in self._refining:
                 self.worker.cancel()
             self._end(active, GoalState.PREEMPTED, f'preempted by goal {new.goal_id}',
                       level='info')
@@ -1345,4 +1426,108 @@ class GoalExecutor:
         if not self._resolve_frame(record, now, settings):
             return
         self._submit(record, record.path.points, settings, Phase.GOAL,
-                     f'planning a goal of {record.path.size} poses')
+                     f'planning a goal of {record.path.size} poses',
+                     self._leads_in(record, settings))
+
+    @staticmethod
+    def _leads_in(record: GoalRecord, settings: GoalSettings) -> bool:
+        """Whether a goal from rest starts with a lead-in (see GoalSettings.lead_in).
+
+        With the time-optimal law and no requested duration, for a free final orientation
+        and the no_spin ball curve (what :func:`sphere_control.planning.plan_continuation`
+        takes over from); a required orientation is planned whole (its spin is spread over
+        the whole path, and a path too short for it after a lead-in could not be planned).
+        """
+        options = settings.options
+        return settings.lead_in and record.quat is None and options.profile == 'topp' \
+            and options.duration is None and options.ball_curve == 'no_spin'
+
+    def _route_ahead(self, route: Vec) -> Vec:
+        """Return the waypoints of ``route`` ahead of the ball (its nearest point first)."""
+        xy, _ = self._rest_pose()
+        index, _ = nearest_segments(xy, route)
+        i = int(index[0])
+        a, b = route[i], route[i + 1]
+        d = b - a
+        u = float(np.clip((xy - a) @ d / (d @ d), 0.0, 1.0))
+        return np.vstack([a + u * d, route[i + 1:]]) if u < 1.0 else route[i + 1:]
+
+    def _refine(self, record: GoalRecord, now: float, tries: int, what: str) -> None:
+        """Plan the rest of ``record``'s path to take over from its lead-in at speed.
+
+        From where the lead-in has the ball a lead from now (as a takeover,
+        :meth:`_motion_ahead`); where it has none (the lead-in ends first), it runs to its end.
+        """
+        ahead = self._motion_ahead(record, now) if tries <= TAKEOVER_TRIES else None
+        settings = self.settings()
+        route = record.lead_in
+        feedback = self._with_reserve(record, settings.feedback, settings.robot, float(
+            np.linalg.norm(np.diff(route, axis=0), axis=1).sum()))
+        run = self.execution.run
+        if ahead is None:
+            # (it ends before the rest could take over at speed, or that failed: the rest
+            # starts from rest at the lead-in's end, as soon as both are there)
+            args: tuple = (route, run.plan, settings.robot, settings.options, feedback)
+            start, switch, at = None, run.t0 + run.plan.duration, run.plan.duration
+        else:
+            start, switch, at = ahead
+            args = (route, start, settings.robot, settings.options, feedback)
+
+        def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
+            clock = time.perf_counter()
+            prepared = prepare_rest(*args) if start is None else prepare_continuation(*args)
+            return prepared, settings, time.perf_counter() - clock
+
+        record.token = self.worker.submit(job)
+        self._refining = {record.token}
+        self._switch = {record.token: (switch, switch - now, tries if start is not None
+                                       else TAKEOVER_TRIES + 1, at)}
+        self._go(record, record.state, record.phase, f'{self.execution.message} (a lead-in): '
+                 + (f'planning {what}, to take over at speed in {(switch - now) * 1e3:.0f} ms'
+                    if start is not None else f'planning {what} from rest at its end'))
+
+    def _refined(self, record: GoalRecord, token: int, result: Any, now: float) -> None:
+        """Start the rest of the plan at its switch, or let the lead-in run to its end."""
+        self._refining.discard(token)
+        switch, lead, tries, at = self._switch.pop(token)
+        ex = self.execution
+        if isinstance(result, tuple):
+            self._planning_times.append(float(result[2]))
+        if (record.state, record.phase) != (GoalState.EXECUTING, Phase.PLAN) \
+                or record.lead_in is None or ex.source != Source.PLAN or ex.run is not record.run:
+            return
+        at_rest = tries > TAKEOVER_TRIES       # (from rest at the lead-in's end: never late)
+        late = now > switch - SWITCH_MARGIN and not at_rest
+        if isinstance(result, Exception) and at_rest:
+            self._go(record, record.state, record.phase, f'{ex.message} (a lead-in): the rest '
+                     f'of the path cannot be planned from its end ({result}); planned from '
+                     'the pose the ball comes to rest in')
+            self._emit(Log('warning', f'goal {record.goal_id}: {record.message}'))
+            return
+        if late and tries < TAKEOVER_TRIES:
+            self._refine(record, now, tries + 1, f'the rest of the path again (planned '
+                         f'{(now - switch + lead) * 1e3:.0f} ms after the last try, later '
+                         f'than its {lead * 1e3:.0f} ms)')
+            return
+        if late or isinstance(result, Exception):
+            why = (f'planned {(now - switch + lead) * 1e3:.0f} ms after it came, later than '
+                   f'the {lead * 1e3:.0f} ms it had' if late else str(result))
+            self._emit(Log('info', f'goal {record.goal_id}: the rest of the path cannot take '
+                           f'over from the lead-in at speed ({why}): it starts from rest at '
+                           "the lead-in's end"))
+            self._refine(record, now, TAKEOVER_TRIES + 1, 'the rest of the path')
+            return
+        (plan, point), settings, planning_time = result
+        run = Run(plan, point, max(switch, now))
+        ex.begin_at(run, self._with_estimate(settings.feedback), at)
+        record.run, record.notes, record.lead_in, record.lead_time = run, plan.notes, None, at
+        how = 'from rest at its end' if at_rest else \
+            f'at speed in {(switch - now) * 1e3:.0f} ms'
+        self._go(record, record.state, record.phase, '; '.join(
+            (f'the rest of the path takes over from the lead-in {how}: '
+             f'{ex.message_of(run)}',) + plan.notes))
+        self._emit(Log('info', f'goal {record.goal_id}: the rest of the path '
+                               f'({plan.path_length:.3f} m in {plan.duration:.3f} s, planned '
+                               f'in {planning_time * 1e3:.0f} ms) takes over from the lead-in'))
+        self._emit(PlanStarted(record, run, None if settings.feedback else
+                               settings.trajectory_rate))

@@ -61,6 +61,7 @@ class MotionStart:
     :param spin: angular velocity about the vertical [rad/s] (0 for a rubber-ball roll).
     :param ahead: the rest of the path the ball rolls along (from its contact point, by arc
         length), or None: the new plan may roll on along it before it turns off.
+    :param along: the contact point's parameter on the path of the phase it rolls in.
     """
 
     position: Vec
@@ -69,6 +70,7 @@ class MotionStart:
     curvature: Vec
     spin: float = 0.0
     ahead: PlanePath | None = None
+    along: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -264,7 +266,8 @@ class Plan:
         left = float(phase.path.end - tau[0])
         ahead = SubPath(phase.path, float(tau[0]), left) if left > 1e-9 else None
         return MotionStart(jet[0, 0].copy(), st.rotation[0].copy(), jet[1, 0] * tau_d[0],
-                           jet[2, 0].copy(), float(st.omega[0] @ st.rotation[0][2, :]), ahead)
+                           jet[2, 0].copy(), float(st.omega[0] @ st.rotation[0][2, :]), ahead,
+                           float(tau[0]))
 
     def times(self, dt: float) -> Vec:
         """T = 0, dt, 2 dt, ... and the final time."""
@@ -292,17 +295,18 @@ def _bound_at(robot: RobotParams, unit: Phase, t: Vec, law: str
                          robot.speed_limit), w, a, b, st.speed)
 
 
-def phase_bound(robot: RobotParams, phase: Phase, law: str) -> DurationBound:
+def phase_bound(robot: RobotParams, phase: Phase, law: str, samples: int = LIMIT_SAMPLES,
+                refine: int = REFINE_FACTOR) -> DurationBound:
     """Shortest duration of one phase under the robot's limits (fixed-shape time scaling).
 
-    The unit-duration phase is sampled at LIMIT_SAMPLES points; around every local maximum of
+    The unit-duration phase is sampled at ``samples`` points; around every local maximum of
     the load (the largest ratio of a quantity to its limit at the resulting duration) that
     reaches REFINE_LOAD of the largest, the two neighbouring intervals are sampled
-    REFINE_FACTOR times finer, and the bound is taken over all samples. Near the peaks this is
-    as fine as REFINE_FACTOR x LIMIT_SAMPLES uniform samples, at a fraction of their cost.
+    ``refine`` times finer, and the bound is taken over all samples. Near the peaks this is
+    as fine as ``refine`` x ``samples`` uniform samples, at a fraction of their cost.
     """
     unit = replace(phase, duration=1.0)
-    t = np.linspace(0.0, 1.0, LIMIT_SAMPLES)
+    t = np.linspace(0.0, 1.0, samples)
     bound, w, a, b, v = _bound_at(robot, unit, t, law)
     x = 1.0 / bound.duration if bound.duration > 0 else 0.0
     load = np.max(np.abs(w), axis=1, initial=0.0) * x / robot.rotor_speed_limit
@@ -316,21 +320,23 @@ def phase_bound(robot: RobotParams, phase: Phase, law: str) -> DurationBound:
     if near.size == 0 or bound.duration <= 0:
         return bound
     starts = np.unique(np.clip(np.concatenate([near - 1, near]), 0, t.size - 2))
-    frac = np.linspace(0.0, 1.0, REFINE_FACTOR + 1)[1:-1]
+    frac = np.linspace(0.0, 1.0, refine + 1)[1:-1]
     fine = (t[starts, None] + (t[starts + 1] - t[starts])[:, None] * frac[None]).ravel()
     fine_bound = _bound_at(robot, unit, fine, law)[0]
     return max(bound, fine_bound, key=lambda item: item.duration)
 
 
 def schedule(robot: RobotParams, phases: Sequence[Phase], law: str,
-             duration: float | None = None) -> Plan:
+             duration: float | None = None, samples: int = LIMIT_SAMPLES,
+             refine: int = REFINE_FACTOR) -> Plan:
     """Give every phase its duration: the shortest feasible, or a share of ``duration``.
 
     :param duration: requested total [s]; None for the shortest feasible plan. A request below
         the shortest is rejected with the binding limit and the minimum.
+    :param samples, refine: per phase, where the limits are checked (:func:`phase_bound`).
     :raises PlanningError: when the requested duration violates a limit.
     """
-    bounds = [phase_bound(robot, p, law) for p in phases]
+    bounds = [phase_bound(robot, p, law, samples, refine) for p in phases]
     total = float(sum(b.duration for b in bounds))
     if duration is None:
         scale = 1.0

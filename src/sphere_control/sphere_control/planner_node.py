@@ -51,6 +51,7 @@ from sphere_control.plan_worker import PlanWorker
 from sphere_control.planner_params import check_planner, feedback_from, NODE_NAME
 from sphere_control.planner_params import options_from
 from sphere_control.planner_params import PLANNER_TABLE
+from sphere_control.planning import warm_up
 from sphere_control.time_base import check_clock, TickSchedule
 
 DESCRIPTION = """\
@@ -114,6 +115,11 @@ class PlannerNode(Node):
         self.status_pub = self.create_publisher(GoalStatus, '~/goal_status', latched,
                                                 event_callbacks=quiet)
         self.worker = PlanWorker(self._deliver)
+        # the compiled kernels, before the first goal needs them (its result is nobody's):
+        # /diagnostics says planner_warm once a job has run (a goal sent before waits for it)
+        robot = robot_from_flat(dict(self.values))
+        self.warmed = False
+        self.warm_token = self.worker.submit(lambda: warm_up(robot))
         # One thread publishes the plans' messages, in the order the plans started (a newer
         # plan's messages supersede an older one's still waiting), off the executor thread.
         self.plan_publisher = PlanWorker(self._published, name='plan_publisher')
@@ -247,7 +253,7 @@ class PlannerNode(Node):
                             int(values['max_waypoints']),
                             values['final_orientation'] == 'path',
                             float(values['trajectory_rate_hz']), values['goal_update'],
-                            float(values['goal_update_tolerance']))
+                            float(values['goal_update_tolerance']), bool(values['lead_in']))
 
     # -- inputs -------------------------------------------------------------------------------
     def on_odom(self, data: bytes) -> None:
@@ -375,6 +381,9 @@ class PlannerNode(Node):
 
     def _deliver(self, token: int, result: Any) -> None:
         """Planning thread: keep the result and hand the start to the executor's thread."""
+        self.warmed = True
+        if token == self.warm_token:
+            return
         with self._ready_lock:
             self._ready = (token, result)
         executor = self.executor
@@ -597,7 +606,7 @@ class PlannerNode(Node):
                   'mode': self.param('mode'), 'saturated': saturated,
                   'voltage_saturated': voltage_saturated, 'holding_goal': goals.holding,
                   'use_sim_time': bool(self.param('use_sim_time')),
-                  'odometry_received': goals.odom is not None}
+                  'odometry_received': goals.odom is not None, 'planner_warm': self.warmed}
         est = goals.rotor_estimate
         if est is not None:
             values['rotor_time_constant_estimate'] = est.time_constant

@@ -110,6 +110,11 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               choices=('blend', 'stop')),
     ParamSpec('goal_update_tolerance', 0.02, 'goal_update blend: how far a re-sent path may '
               'stray from the running plan and continue it [m]', low=1e-6),
+    ParamSpec('lead_in', True, 'a goal from rest (free final orientation, profile topp) '
+              "starts with a quick plan of its path's first stretch (at most 10 ball radii, "
+              'on a coarse grid: the first command 10-40 ms after the goal), which the whole '
+              'plan, planned meanwhile, takes over at speed; false: the whole plan first [-]',
+              kind='bool'),
 )
 
 

@@ -342,7 +342,16 @@ def _plan_joined(pieces: list[PlanePath], join: float, prefix: PlanePath | None,
     connector = HermiteBlend(np.array(start_jet), at)
     parts = ([prefix] if prefix is not None else []) + [
         connector, SubPath(first, join, first.end - join)]
-    pieces = [CompositePath(parts)] + pieces[1:]
+    return _plan_moving([CompositePath(parts)] + pieces[1:], rotation, robot, speed, qf,
+                        options)
+
+
+def _plan_moving(pieces: list[PlanePath], rotation: Vec, robot: RobotParams, speed: float,
+                 qf: ArrayLike | None, options: PlanOptions) -> Plan:
+    """Plan ``pieces`` from a ball rolling along the first one's start at ``speed``.
+
+    :raises InfeasibleStart: when the limits cannot be kept from the ball's speed.
+    """
     rq0 = np.asarray(rotation, dtype=float)
     profile = Profile('cycloidal')
     notes: tuple[str, ...] = ()
@@ -358,6 +367,136 @@ def _plan_joined(pieces: list[PlanePath], join: float, prefix: PlanePath | None,
     notes += (note,) if note else ()
     plan = schedule(robot, timed, options.motor_law)
     return replace(plan, notes=notes, required_orientation=qf is not None)
+
+
+#: A goal from rest may start with a lead-in (:func:`plan_lead_in`): at most this many ball
+#: radii of its path's first piece, timed on a grid of LEAD_IN_GRID intervals with the limits
+#: checked at LEAD_IN_SAMPLES samples (LEAD_IN_ROUNDS of derating) and LEAD_IN_LIMIT_SAMPLES
+#: refined LEAD_IN_REFINE times near the peaks (the schedule, which scales the time so that
+#: they hold).
+LEAD_IN_RADII = 10.0
+LEAD_IN_GRID = 200
+LEAD_IN_SAMPLES = 400
+LEAD_IN_ROUNDS = 1
+LEAD_IN_LIMIT_SAMPLES = 201
+LEAD_IN_REFINE = 4
+
+
+def plan_lead_in(points: ArrayLike, robot: RobotParams, q0: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+                 options: PlanOptions = PlanOptions()) -> Plan:
+    """Plan a quick first stretch of a goal from rest: the start of its path, rest to rest.
+
+    A goal's first command need not wait for its whole plan. The lead-in rolls the first
+    min(L, LEAD_IN_RADII R) of the path's first piece like a rubber ball (no spin about the
+    vertical; the geometry is the whole plan's over that stretch, its rotation too), timed
+    time-optimally on a coarse grid (a per cent or so slower than the fine one, every limit
+    held: the schedule checks them). Planning it costs what that stretch costs, not what the
+    path does: ~10-20 ms here, against 60-300 ms for a whole 1,000-pose path. While it runs,
+    :func:`plan_continuation` plans the rest from where the lead-in will have the ball and
+    takes over at speed; if that cannot be done, the lead-in ends at rest on the path.
+
+    :param points: the goal's waypoints (n, 2), from the ball's position.
+    :raises PlanningError: for a path that cannot be planned (as :func:`plan_waypoints`).
+    """
+    if options.profile != 'topp':
+        raise PlanningError(f'a lead-in is timed by the time-optimal law (profile is '
+                            f'{options.profile!r})')
+    pieces = split_pieces(points, options.path_mode, options.corner_angle,
+                          options.corner_tolerance)
+    first = pieces[0]
+    stretch = SubPath(first, 0.0, min(first.end, LEAD_IN_RADII * robot.radius))
+    rq0 = quat_to_matrix(parse_quaternion(q0, 'initial orientation'))
+    phases = chain([(stretch, NoSpinTrace(stretch, rq0, robot.radius))], rq0,
+                   Profile('cycloidal'))
+    timed = [time_optimal(robot, p, options.motor_law, LEAD_IN_GRID, samples=LEAD_IN_SAMPLES,
+                          rounds=LEAD_IN_ROUNDS)[0] for p in phases]
+    return schedule(robot, timed, options.motor_law, samples=LEAD_IN_LIMIT_SAMPLES,
+                    refine=LEAD_IN_REFINE)
+
+
+def plan_continuation(points: ArrayLike, robot: RobotParams, start: MotionStart,
+                      along: float, qf: ArrayLike | None = None,
+                      options: PlanOptions = PlanOptions()) -> Plan:
+    """Plan the rest of a goal from its lead-in's rolling ball, on the same path.
+
+    :param points: the waypoints the lead-in was planned from (its path is their first
+        piece's start).
+    :param start: the lead-in's motion where this plan takes over (:meth:`Plan.motion_at`).
+    :param along: the arc length there along the path's first piece [m].
+    :raises PlanningError: when it cannot take over at speed (the lead-in then ends at rest).
+
+    The ball rolls on along the very path it is on (no connecting curve): the rest of the
+    first piece, then the other pieces, the first roll's time-optimal law starting at the
+    ball's speed, as :func:`plan_from_motion` does.
+    """
+    if options.profile != 'topp':
+        raise PlanningError(f'only the time-optimal law starts at speed (profile is '
+                            f'{options.profile!r})')
+    speed = float(np.hypot(*np.asarray(start.velocity, dtype=float)))
+    if speed < MIN_MOVING_SPEED:
+        raise PlanningError(f'the ball is not moving ({speed:.2g} m/s)')
+    pieces = split_pieces(points, options.path_mode, options.corner_angle,
+                          options.corner_tolerance)
+    first = pieces[0]
+    if not 0.0 <= along < first.end - 1e-9:
+        raise PlanningError(f'the lead-in is {along:.3f} m along a {first.end:.3f} m first '
+                            'piece: at its end')
+    gap = float(np.linalg.norm(first.jet(np.array([along]))[0, 0] - start.position))
+    if gap > 1e-6:
+        raise PlanningError(f'internal: the lead-in is {gap:.3g} m off its path')
+    rest = [SubPath(first, along, first.end - along)] + pieces[1:]
+    try:
+        return _plan_moving(rest, start.rotation, robot, speed, qf, options)
+    except InfeasibleStart as exc:
+        raise PlanningError(f'{exc}: the lead-in ends at rest first') from exc
+
+
+def plan_rest(points: ArrayLike, robot: RobotParams, rotation: ArrayLike, along: float,
+              options: PlanOptions = PlanOptions()) -> Plan:
+    """Plan the rest of a goal from rest where its lead-in ends (free final orientation).
+
+    :param points: the waypoints the lead-in was planned from.
+    :param rotation: the ball's rotation Rq (body -> fixed) at the lead-in's end.
+    :param along: the lead-in's length along the path's first piece [m]; at the piece's end
+        (a corner) the plan turns there and goes on as the whole plan would (the same turn
+        like a rubber ball, :func:`_free_pieces`), else it rolls on along the first piece.
+    :raises PlanningError: when the lead-in ends at the path's end (nothing is left).
+    """
+    pieces = split_pieces(points, options.path_mode, options.corner_angle,
+                          options.corner_tolerance)
+    first = pieces[0]
+    rq = np.asarray(rotation, dtype=float)
+    if along < first.end - 1e-9:
+        rest, turned = [SubPath(first, along, first.end - along)] + pieces[1:], rq
+    elif len(pieces) > 1:
+        rest, turned = pieces[1:], rot_z(corner_turns(pieces)[1]) @ rq
+    else:
+        raise PlanningError('the lead-in ends at the end of the path')
+    profile = Profile('cycloidal' if options.profile == 'topp' else options.profile)
+    return time_phases(chain(_free_pieces(rest, turned, robot, options.ball_curve), rq,
+                             profile), robot, options)
+
+
+def warm_up(robot: RobotParams, options: PlanOptions = PlanOptions()) -> float:
+    """Plan a small goal the ways a goal may be planned; return the time it took [s].
+
+    The planner's compiled kernels (the phase-plane passes, the spline pieces and their arc
+    length) are compiled at their first call, or loaded from numba's cache: seconds on a
+    first start, which a node does here on its worker at start-up rather than at its first
+    goal (whose first command would wait).
+    """
+    import time
+    clock = time.perf_counter()
+    points = np.array([[0.0, 0.0], [0.3, 0.05], [0.6, 0.0], [0.9, 0.1]])
+    lead = plan_lead_in(points, robot, options=options)
+    start = lead.motion_at(0.5 * lead.duration)
+    if start is not None:
+        try:
+            plan_continuation(points, robot, start, start.along, options=options)
+            plan_from_motion(points + [0.0, 0.05], robot, start, options=options)
+        except PlanningError:       # (a robot too weak for this goal: warm enough)
+            pass
+    return time.perf_counter() - clock
 
 
 def example_phase(name: str, radius: float) -> tuple[RollPhase, Vec]:

@@ -66,6 +66,9 @@ class DenseReference:
         self.durations = [float(p.duration) for p in plan.phases]
         self._chunks: dict[tuple[int, int], tuple[Vec, Vec, float]] = {}
         self._lock = threading.Lock()
+        #: the first read is exact (a plan's first command need not wait for a chunk of
+        #: grid: ~1 ms against ~7); the chunks are built from the next on
+        self._first = True
         #: exact plan evaluations made (chunks built, and short phases read exactly)
         self.evaluations = 0
 
@@ -75,9 +78,15 @@ class DenseReference:
         last = len(durations) - 1
         times = [min(max(float(x), 0.0), duration) for x in np.atleast_1d(t)]
         out = np.empty((len(times), 12))
+        first, self._first = self._first, False
         for i, ti in enumerate(times):
             j = min(max(bisect.bisect_right(starts, ti) - 1, 0), last)
-            out[i] = self._row(j, min(max(ti - starts[j], 0.0), durations[j]))
+            local = min(max(ti - starts[j], 0.0), durations[j])
+            if first:
+                self.evaluations += 1
+                out[i] = _columns(self.plan.sample_phase(j, np.array([local])))[0]
+            else:
+                out[i] = self._row(j, local)
         quat = out[:, 2:6]
         quat /= np.sqrt(np.einsum('ij,ij->i', quat, quat))[:, None]
         quat[quat[:, 0] < 0.0] *= -1.0

@@ -472,12 +472,12 @@ class TimedLaw:
         return p * scale, dp * k * scale, ddp * k * k * scale
 
 
-def smooth_law(sol: Parametrisation, width: float | None = None, offset: float = 0.0
-               ) -> TimedLaw:
+def smooth_law(sol: Parametrisation, width: float | None = None, offset: float = 0.0,
+               samples: int = LOAD_SAMPLES) -> TimedLaw:
     """Return the time-optimal law with p' averaged over the smoothing window (module doc)."""
     if width is None:
         width = max(SMOOTH_MIN, SMOOTH_FRACTION * sol.duration)
-    return TimedLaw(sol, width, offset=offset)
+    return TimedLaw(sol, width, samples, offset=offset)
 
 
 def loads(robot: RobotParams, phase, motor_law: str, law: TimedLaw) -> tuple[Vec, Vec]:
@@ -501,7 +501,8 @@ def loads(robot: RobotParams, phase, motor_law: str, law: TimedLaw) -> tuple[Vec
 
 
 def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID,
-                 start_speed: float = 0.0) -> tuple[Any, str]:
+                 start_speed: float = 0.0, samples: int = LOAD_SAMPLES,
+                 rounds: int = DERATE_ROUNDS) -> tuple[Any, str]:
     """Return ``phase`` with the smoothed time-optimal law under the robot's limits, and a note.
 
     Smoothing and the grid let the limits be exceeded slightly here and there (by up to a few
@@ -518,6 +519,9 @@ def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID,
         time-optimal duration first, and the grid solution starts the window's half-width h
         into the path (at v0 h: :class:`TimedLaw` extends it back at v0), so that the law
         starts at p = 0 with p' = v0 and p'' = 0; the derating never lowers that start.
+    :param grid, samples, rounds: the phase-plane grid's intervals, the samples the limits
+        are checked at while derating and the derating rounds at most (fewer: a quicker,
+        slightly slower law, e.g. a lead-in's).
     :raises InfeasibleStart: from a start speed the limits cannot stop the phase from.
     """
     lim = Limits(robot.rotor_speed_limit, robot.voltage_limit, robot.speed_limit)
@@ -535,12 +539,12 @@ def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID,
                              ball=BallPiece(phase.ball, offset, end - offset))
     co = coefficients(robot, grid_phase, motor_law, grid)
     derate = np.ones(co.p.size)
-    law = smooth_law(solve(co, lim, start_speed=start_speed), width, offset)
-    for rounds in range(DERATE_ROUNDS + 1):
+    law = smooth_law(solve(co, lim, start_speed=start_speed), width, offset, samples)
+    for done in range(rounds + 1):
         p, load = loads(robot, phase, motor_law, law)
         if load.max(initial=0.0) <= 1.0 + DERATE_TOL:
             return replace(phase, profile=law, duration=law.duration), ''
-        if rounds == DERATE_ROUNDS:
+        if done == rounds:
             break
         half = max(1, int(round(law.window / (law.t[1] - law.t[0]))))
         spread = maximum_filter1d(load, size=4 * half + 1, mode='nearest')
@@ -550,10 +554,10 @@ def time_optimal(robot: RobotParams, phase, motor_law: str, grid: int = GRID,
         idx = np.clip(np.searchsorted(co.p, q, side='right') - 1, 0, co.p.size - 1)
         np.maximum.at(cell, idx, spread)
         derate = derate / np.maximum(1.0, cell) * (1.0 - DERATE_TOL)
-        law = smooth_law(solve(co, lim, derate, start_speed), width, offset)
+        law = smooth_law(solve(co, lim, derate, start_speed), width, offset, samples)
     excess = float(load.max()) - 1.0
     return replace(phase, profile=law, duration=law.duration), (
-        f'time-optimal law {excess:.2%} beyond the limits after {DERATE_ROUNDS} local '
+        f'time-optimal law {excess:.2%} beyond the limits after {rounds} local '
         'deratings: the phase is slowed as a whole')
 
 

@@ -158,7 +158,8 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     # (the scenario's orientation is required unless the overrides make it free)
     required = (planner or {}).get('final_orientation', 'path') == 'path'
     settings = GoalSettings(nominal, options_from(values), feedback, 'odom', 10 ** 6, required,
-                            1000.0, values['goal_update'], values['goal_update_tolerance'])
+                            1000.0, values['goal_update'], values['goal_update_tolerance'],
+                            bool(values['lead_in']))
     truth = scenario.robot
     servo = scenario.servo_time_constant
     sim = RealTimeSim(truth, Floor(scenario.rolling_resistance, scenario.spin_resistance),

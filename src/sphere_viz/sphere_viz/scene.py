@@ -43,6 +43,8 @@ BALL_TOPIC = '/sphere_bridge/scene'
 FLOOR_TOPIC = '/sphere_bridge/floor'
 TRACKING_TOPIC = '/sphere_bridge/tracking'
 ROTORS_TOPIC = '/sphere_bridge/rotors'
+#: How long after a plan's start the plan before it still counts for the cross track [s]
+SWITCH_SLIP = 1.0
 
 BODY_AXIS_COLOURS = ((0.9, 0.15, 0.15), (0.15, 0.75, 0.15), (0.2, 0.35, 0.95))
 ROTOR_AXIS_COLOUR = (0.55, 0.55, 0.6, 1.0)
@@ -159,6 +161,9 @@ class LiveScene:
         self.frame, self.child = 'odom', 'base_link'
         self.plan_xy: Vec | None = None
         self.plan_t: Vec | None = None          #: plan times [s], or None
+        #: the plan before the latest while the latest has not begun (a plan that takes over
+        #: a rolling ball is published ahead of its switch): (positions, times), or None
+        self.previous: tuple[Vec, Vec] | None = None
         self.plan_frame = 'odom'
         self.speeds: Vec | None = None
         self.voltages: Vec | None = None
@@ -189,12 +194,16 @@ class LiveScene:
         """Take a planned path: positions (n, 2) [m], its times [s] (None if unknown)."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         finite = np.all(np.isfinite(xy), axis=1)
+        before = (self.plan_xy, self.plan_t) if self.plan_t is not None else None
         self.plan_xy = xy[finite] if len(xy) else None
         self.plan_t = None
+        self.previous = None
         if times is not None and len(times) == len(xy):
             t = np.asarray(times, dtype=float)[finite]
             if len(t) > 1 and np.all(np.diff(t) > 0):
                 self.plan_t = t
+                if before is not None and self.t_ns is not None and t[0] > self.t_ns * 1e-9:
+                    self.previous = before
         self.plan_frame = frame or 'odom'
         self.floor_changed = True
         self.plan_changed = True
@@ -303,7 +312,11 @@ class LiveScene:
 
         ``error``: from the contact point to where the plan has it at that time (before the
         plan: its first pose; after it: its last); ``cross_track``: to the nearest point of
-        the planned path; ``distance_to_goal``: to its last pose.
+        the planned path; ``distance_to_goal``: to its last pose. Until a plan published ahead
+        of its start begins (one that takes over the rolling ball at a switch), the error is
+        to the plan before it, and for SWITCH_SLIP after its start (the switch comes when the
+        tracker's plan clock gets there, which may lag the node's) the cross track is to the
+        nearer of the two.
         """
         if self.t_ns is None:
             return None
@@ -312,11 +325,16 @@ class LiveScene:
         if self.plan_xy is None or not len(self.plan_xy):
             return out
         p = self.centre[:2]
-        out['cross_track'] = polyline.distance(p, self.plan_xy)
+        t = self.t_ns * 1e-9
         out['distance_to_goal'] = float(np.linalg.norm(p - self.plan_xy[-1]))
-        if self.plan_t is not None:
-            t = self.t_ns * 1e-9
-            planned = np.array([np.interp(t, self.plan_t, self.plan_xy[:, i]) for i in (0, 1)])
+        if self.previous is not None and t >= self.plan_t[0] + SWITCH_SLIP:
+            self.previous = None                # (the latest plan has begun)
+        before = self.previous is not None and t < self.plan_t[0]
+        xy, times = self.previous if before else (self.plan_xy, self.plan_t)
+        out['cross_track'] = polyline.distance(p, self.plan_xy) if self.previous is None \
+            else min(polyline.distance(p, self.previous[0]), polyline.distance(p, self.plan_xy))
+        if times is not None:
+            planned = np.array([np.interp(t, times, xy[:, i]) for i in (0, 1)])
             out['error'] = float(np.linalg.norm(p - planned))
         return out
 

@@ -17,7 +17,9 @@ from numpy.typing import ArrayLike, NDArray
 Vec = NDArray[np.float64]
 JetFn = Callable[[Vec], Vec]
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+GL_X, GL_W = np.polynomial.legendre.leggauss(8)
+#: Newton iterations of the arc length's inverse, at most (two or three suffice).
+NEWTON_ITERATIONS = 30
 
 
 def compose(outer: Vec, inner: Vec) -> Vec:
@@ -61,7 +63,12 @@ class ArcLength:
         by the length of the contact trace).
     :param tangent_u: optional u -> c_u (n, d), cheaper than the whole jet; it serves the
         quadrature and Newton's method.
+
+    ``inverse``: an optional s -> u doing what :meth:`u_of_s` does, faster (a compiled one for
+    a spline: :meth:`sphere_control.curves.piecewise.PiecewisePolynomial.inverse_arc_length`).
     """
+
+    inverse: Callable[[Vec], Vec] | None = None
 
     def __init__(self, jet_u: JetFn, breaks: ArrayLike, scale: float = 1.0,
                  tangent_u: Callable[[Vec], Vec] | None = None) -> None:
@@ -80,9 +87,9 @@ class ArcLength:
         """Gauss-Legendre integral of the speed over [a, b] element-wise."""
         half = 0.5 * (b - a)
         mid = 0.5 * (b + a)
-        nodes = (mid[:, None] + half[:, None] * _GL_X[None, :]).ravel()
-        speed = self._speed(nodes).reshape(a.size, _GL_X.size)
-        return half * (speed @ _GL_W)
+        nodes = (mid[:, None] + half[:, None] * GL_X[None, :]).ravel()
+        speed = self._speed(nodes).reshape(a.size, GL_X.size)
+        return half * (speed @ GL_W)
 
     def s_of_u(self, u: ArrayLike) -> Vec:
         """Arc length from the start to parameter u."""
@@ -92,9 +99,11 @@ class ArcLength:
 
     def u_of_s(self, s: ArrayLike) -> Vec:
         """Parameter u at arc length s (Newton's method from a piecewise linear guess)."""
+        if self.inverse is not None:
+            return self.inverse(s)
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, self.length)
         u = np.interp(s, self.cumulative, self.breaks)
-        for _ in range(30):
+        for _ in range(NEWTON_ITERATIONS):
             step = (self.s_of_u(u) - s) / self._speed(u)
             u = np.clip(u - step, self.breaks[0], self.breaks[-1])
             if np.max(np.abs(step), initial=0.0) <= 1e-15 * (1.0 + abs(self.breaks[-1])):

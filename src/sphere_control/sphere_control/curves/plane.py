@@ -15,6 +15,7 @@ from scipy.interpolate import make_interp_spline
 
 from sphere_common.errors import PlanningError
 from sphere_control.curves.jets import ArcLength, Stretch
+from sphere_control.curves.piecewise import PiecewisePolynomial
 
 Vec = NDArray[np.float64]
 
@@ -132,11 +133,6 @@ class SlalomPath(PlanePath):
         return float(self.arc_length_jet(self.end)[0, 0])
 
 
-def _zero_like(pts: Vec):
-    """Return a function u -> zeros of shape (n, 2)."""
-    return lambda u: np.zeros((np.size(u), pts.shape[1]))
-
-
 class SplinePath(PlanePath):
     """C4 quintic interpolating spline through waypoints, reparametrised by arc length.
 
@@ -157,21 +153,16 @@ class SplinePath(PlanePath):
         u = np.concatenate([[0.0], np.cumsum(chord)])
         degree = min(5, pts.shape[0] - 1)
         self.degree = degree
-        self._spline = make_interp_spline(u, pts, k=degree)
-        # a spline of degree k has zero derivatives above k (three points give a parabola)
-        self._derivs = [self._spline.derivative(k) if k <= degree else _zero_like(pts)
-                        for k in (1, 2, 3)]
-        self._arc = ArcLength(self._jet_u, u, tangent_u=self._derivs[0])
+        # (evaluated as power-basis pieces: a B-spline's cost per point grows with its knots)
+        self._poly = PiecewisePolynomial.from_spline(make_interp_spline(u, pts, k=degree))
+        self._arc = ArcLength(self._jet_u, u, tangent_u=self._poly.derivative1)
+        self._arc.inverse = self._poly.inverse_arc_length(self._arc)
         self.end = self._arc.length
         self.points = pts
 
     def _jet_u(self, u: Vec) -> Vec:
-        u = np.atleast_1d(u)
-        out = np.empty((4, u.size, 2))
-        out[0] = self._spline(u)
-        for k, d in enumerate(self._derivs, start=1):
-            out[k] = d(u)
-        return out
+        # (a spline of degree k < 3 has zero derivatives above k: three points, a parabola)
+        return self._poly.jet(u)
 
     def jet(self, tau: ArrayLike) -> Vec:
         return self._arc.jet_s(tau)

@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from sphere_common.errors import PlanningError
 from sphere_common.polyline import nearest_segments
 from sphere_control.curves.jets import ArcLength
+from sphere_control.curves.piecewise import PiecewisePolynomial
 from sphere_control.curves.plane import PlanePath, SplinePath, SubPath
 
 Vec = NDArray[np.float64]
@@ -84,19 +85,12 @@ class HermiteBlend(PlanePath):
     def __init__(self, start: ArrayLike, end_jet: ArrayLike) -> None:
         #: monomial coefficients C_0 .. C_5 (6, 2) of c(u)
         self.coef = hermite_coefficients(start, end_jet)
-        self._arc = ArcLength(self._jet_u, np.linspace(0.0, 1.0, BLEND_INTERVALS + 1))
+        # (compiled: its value, derivatives and arc-length inverse)
+        self._poly = PiecewisePolynomial.from_monomials(self.coef)
+        self._arc = ArcLength(self._poly.jet, np.linspace(0.0, 1.0, BLEND_INTERVALS + 1),
+                              tangent_u=self._poly.derivative1)
+        self._arc.inverse = self._poly.inverse_arc_length(self._arc)
         self.end = self._arc.length
-
-    def _jet_u(self, u: Vec) -> Vec:
-        u = np.atleast_1d(np.asarray(u, dtype=float))
-        out = np.zeros((4, u.size, 2))
-        powers = u[None, :] ** np.arange(6)[:, None]             # (6, n)
-        for k in range(4):
-            # d^k/du^k of u^j is j!/(j-k)! u^(j-k)
-            for j in range(k, 6):
-                factor = np.prod(np.arange(j - k + 1, j + 1)) if k else 1.0
-                out[k] += factor * powers[j - k][:, None] * self.coef[j]
-        return out
 
     def jet(self, tau: ArrayLike) -> Vec:
         return self._arc.jet_s(tau)
