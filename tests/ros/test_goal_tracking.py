@@ -54,6 +54,21 @@ def _follow(executor, reports, follower, timeout=120):
     return follower.end
 
 
+def _never_stopped(odoms, end):
+    """Assert the ball never slowed below 2 cm/s between its start and its last 0.3 m.
+
+    (The odometry's twist is in the ball's body frame, which turns: its whole length is the
+    speed.)
+    """
+    speeds = [(np.linalg.norm([o.twist.twist.linear.x, o.twist.twist.linear.y,
+                               o.twist.twist.linear.z]),
+               np.linalg.norm([o.pose.pose.position.x, o.pose.pose.position.y] - end))
+              for o in odoms]
+    moving = [v for v, left in speeds if left > 0.3]
+    start = next(i for i, v in enumerate(moving) if v > 0.05)
+    assert min(moving[start:]) > 0.02, min(moving[start:])
+
+
 def _xy(odoms):
     p = odoms[-1].pose.pose.position
     return np.array([p.x, p.y])
@@ -168,14 +183,7 @@ def test_a_path_re_sent_every_second_continues_the_plan(context, executor, proce
             assert states <= {'executing', 'preempted', 'succeeded'}, (f.goal_id, states)
         assert spin_until(executor, lambda: len(odoms) > 0)
         assert np.linalg.norm(_xy(odoms) - path[-1]) < 1e-3
-        # the ball never stopped between its start and its last 0.3 m
-        speeds = [(np.linalg.norm([o.twist.twist.linear.x, o.twist.twist.linear.y,
-                                   o.twist.twist.linear.z]),
-                   np.linalg.norm([o.pose.pose.position.x, o.pose.pose.position.y] - path[-1]))
-                  for o in odoms]
-        moving = [v for v, left in speeds if left > 0.3]
-        start = next(i for i, v in enumerate(moving) if v > 0.05)
-        assert min(moving[start:]) > 0.02, min(moving[start:])
+        _never_stopped(odoms, path[-1])
     finally:
         node.destroy_node()
 
@@ -218,14 +226,7 @@ def test_a_new_goal_takes_over_the_rolling_ball(context, executor, processes):
         assert any('taking over the rolling ball at speed' in m for m in mine), '\n'.join(mine)
         assert spin_until(executor, lambda: len(odoms) > 0)
         assert np.linalg.norm(_xy(odoms) - b[-1]) < 1e-3
-        # (the twist is in the ball's body frame, which turns: its whole length is the speed)
-        speeds = [(np.linalg.norm([o.twist.twist.linear.x, o.twist.twist.linear.y,
-                                   o.twist.twist.linear.z]),
-                   np.linalg.norm([o.pose.pose.position.x, o.pose.pose.position.y] - b[-1]))
-                  for o in odoms]
-        moving = [v for v, left in speeds if left > 0.3]
-        start = next(i for i, v in enumerate(moving) if v > 0.05)
-        assert min(moving[start:]) > 0.02, min(moving[start:])
+        _never_stopped(odoms, b[-1])
     finally:
         node.destroy_node()
 
