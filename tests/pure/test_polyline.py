@@ -61,3 +61,24 @@ def test_the_users_see_the_same_distance():
     pts = np.array([[0.5, -0.2], [1.3, 0.5]])
     np.testing.assert_allclose(cross_track(pts, SQUARE), [0.2, 0.3])
     np.testing.assert_array_equal(path_ahead(SQUARE, pts[1]), [[1.3, 0.5], [1.0, 1.0]])
+
+
+def test_a_plan_that_takes_over_is_drawn_joined_to_the_one_before():
+    """A lead-in and the rest of its plan (published ahead of its switch) make one plan.
+
+    A corrective loop, which starts after the plan ended, is not joined.
+    """
+    from sphere_log.series import _plan_in
+    t1 = np.linspace(0.0, 3.0, 31)
+    lead = (0.0, np.column_stack([t1, np.zeros_like(t1)]), t1)
+    t2 = np.linspace(0.55, 6.0, 56)
+    rest = (0.1, np.column_stack([t2, 0.01 * t2]), t2)
+    t3 = np.linspace(9.0, 10.0, 11)
+    loop = (8.5, np.column_stack([t3, np.ones_like(t3)]), t3)
+    for window in ((0.0, 12.0), None):
+        xy, t = _plan_in([lead, rest, loop] if window else [lead, rest], window)
+        assert np.all(np.diff(t) > 0) and t[0] == 0.0 and t[-1] == 6.0
+        np.testing.assert_array_equal(xy[t < 0.55], lead[1][t1 < 0.55])
+        np.testing.assert_array_equal(xy[t >= 0.55], rest[1])
+    xy, t = _plan_in([lead, rest, loop], (8.0, 12.0))     # the loop's own window
+    np.testing.assert_array_equal(t, t3)

@@ -12,8 +12,10 @@ A bag is decoded with ``mcap-ros2-support`` from the schemas it carries (no rclp
 
 A bag with several goals is drawn one goal at a time: :func:`from_bag` takes the goal's id
 (default: the bag's last goal) or a time window, keeps the samples of that stretch of time and
-the plan the planner made for it (the first ``planned_path`` published in it; corrective loops
-come after). :func:`goal_spans` lists the goals.
+the plan the planner made for it (the first ``planned_path`` published in it, joined by the
+ones that took over from it at speed: a goal's lead-in and the rest of its plan, published
+ahead of its switch; corrective loops come after it ended). :func:`goal_spans` lists the
+goals.
 
 Topics are matched by their last name component, so namespaced robots work
 (``/ball1/odom``).
@@ -302,15 +304,37 @@ def read_bag(path: str | Path, robot=None) -> Recording:
 
 def _plan_in(plans: list[tuple[float, Arr, Arr]], window: tuple[float, float] | None
              ) -> tuple[Arr | None, Arr | None]:
-    """Return the plan of a window: the first started in it, else the last before; (xy, t)."""
+    """Return the plan of a window: the first started in it, else the last before; (xy, t).
+
+    A plan published while it runs whose first pose's time lies within it (one that takes
+    over at a switch: the rest of a lead-in's plan) replaces it from that time on, and so on;
+    a plan that starts after it ended (a corrective loop) does not.
+    """
     if not plans:
         return None, None
     if window is None:
-        return plans[-1][1], plans[-1][2]
-    inside = [p for p in plans if window[0] <= p[0] <= window[1]]
-    before = [p for p in plans if p[0] < window[0]]
-    pick = inside[0] if inside else before[-1] if before else None
-    return (pick[1], pick[2]) if pick is not None else (None, None)
+        k = len(plans) - 1
+        while k > 0 and _takes_over(plans[k - 1], plans[k]):
+            k -= 1          # (back to the first of the last joined plans)
+    else:
+        inside = [i for i, p in enumerate(plans) if window[0] <= p[0] <= window[1]]
+        before = [i for i, p in enumerate(plans) if p[0] < window[0]]
+        if not (inside or before):
+            return None, None
+        k = inside[0] if inside else before[-1]
+    xy, t = plans[k][1], plans[k][2]
+    for nxt in plans[k + 1:]:
+        if (window is not None and nxt[0] > window[1]) or not _takes_over((0.0, xy, t), nxt):
+            break
+        keep = t < nxt[2][0]
+        xy, t = np.vstack([xy[keep], nxt[1]]), np.concatenate([t[keep], nxt[2]])
+    return xy, t
+
+
+def _takes_over(plan: tuple[float, Arr, Arr], nxt: tuple[float, Arr, Arr]) -> bool:
+    """Whether ``nxt`` starts within ``plan``'s time (and so takes over from it)."""
+    t, nt = plan[2], nxt[2]
+    return len(t) > 1 and len(nt) > 0 and t[0] < nt[0] < t[-1]
 
 
 def _crop(s: Series, start: float, end: float) -> None:
