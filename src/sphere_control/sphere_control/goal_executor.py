@@ -368,6 +368,10 @@ class PlanStarted:
     record: GoalRecord
     run: Run
     trajectory_rate: float | None   # None in closed loop (no timed plan is sent)
+    #: a plan that takes over at a switch: the running plan, its plan time now and at the
+    #: switch, and the node time now (its planned path is published from now on, so that a
+    #: viewer that joins late still has the stretch the ball rolls until the switch)
+    prefix: tuple[Plan, float, float, float] | None = None
 
 
 Event = Log | StatusChanged | GoalEnded | PlanStarted
@@ -911,7 +915,8 @@ class GoalExecutor:
             self._emit(Log('warning', f'goal {record.goal_id}: {note}'))
         self._go(record, GoalState.EXECUTING, Phase.PLAN, message)
         self._emit(PlanStarted(record, run, None if settings.feedback else
-                               settings.trajectory_rate))
+                               settings.trajectory_rate, self._prefix(now, at)
+                               if switch is not None else None))
         self._refine_due = record if route is not None else None
 
     def tick(self, now: float, steady: float, odom_timeout: float
@@ -1486,6 +1491,13 @@ class GoalExecutor:
                  + (f'planning {what}, to take over at speed in {(switch - now) * 1e3:.0f} ms'
                     if start is not None else f'planning {what} from rest at its end'))
 
+    def _prefix(self, now: float, at: float | None) -> tuple[Plan, float, float, float] | None:
+        """Return the running plan from now to a switch at its plan time ``at`` (PlanStarted)."""
+        ex = self.execution
+        if ex.run is None or at is None:
+            return None
+        return ex.run.plan, ex.plan_time(now), float(at), now
+
     def _refined(self, record: GoalRecord, token: int, result: Any, now: float) -> None:
         """Start the rest of the plan at its switch, or let the lead-in run to its end."""
         self._refining.discard(token)
@@ -1530,4 +1542,4 @@ class GoalExecutor:
                                f'({plan.path_length:.3f} m in {plan.duration:.3f} s, planned '
                                f'in {planning_time * 1e3:.0f} ms) takes over from the lead-in'))
         self._emit(PlanStarted(record, run, None if settings.feedback else
-                               settings.trajectory_rate))
+                               settings.trajectory_rate, self._prefix(now, at)))

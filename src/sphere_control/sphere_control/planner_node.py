@@ -20,6 +20,7 @@ from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
+import numpy as np
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 import rclpy.clock
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -513,8 +514,9 @@ class PlannerNode(Node):
         start_ns = int(round(event.run.t0 * 1e9))   # the plan's t = 0
         plan, rate = event.run.plan, event.trajectory_rate
         period, frame = 1.0 / self.values['command_rate_hz'], self.values['frame_id']
+        prefix = event.prefix
         self.plan_publisher.submit(lambda: self.publish_plan(plan, rate, period, frame,
-                                                             start_ns))
+                                                             start_ns, prefix))
 
     def _published(self, token: int, result: Any) -> None:
         """Log a plan's messages that could not be published (publisher thread)."""
@@ -523,10 +525,14 @@ class PlannerNode(Node):
                                     f'{result}')
 
     def publish_plan(self, plan: Plan, trajectory_rate: float | None, period: float,
-                     frame: str, start_ns: int) -> None:
+                     frame: str, start_ns: int,
+                     prefix: tuple[Plan, float, float, float] | None = None) -> None:
         """Publish the timed plan (open loop), the planned path and ball trace (publisher thread).
 
         :param period: the planned path's sampling [s]; :param frame: its frame.
+        :param prefix: for a plan that takes over at a switch: the running plan, its plan time
+            now and at the switch, the node time now; the planned path starts with that
+            stretch (see PlanStarted).
         """
         if trajectory_rate is not None:
             # (closed loop: the simulator must follow the stream, so no timed plan is sent)
@@ -534,7 +540,17 @@ class PlannerNode(Node):
             self.traj_pub.publish(conv.joint_trajectory_to_msg(
                 table, self.joints, plan.robot.rotor_inertia, plan.robot.N))
         table = plan.sample(plan.times(period))
-        self.path_pub.publish(conv.planned_path_to_msg(table, frame, start_ns))
+        before = None
+        if prefix is not None and prefix[2] > prefix[1]:
+            running, now_t, at, now = prefix
+            zero_ns = int(round((now - now_t) * 1e9))
+            # (stamped as if its clock ran at the node's rate: what would come at or after
+            # this plan's start, where a slowed clock puts the switch later, is left out)
+            tp = np.arange(now_t, at, period)
+            tp = tp[zero_ns + np.round(tp * 1e9) < start_ns]
+            if tp.size:
+                before = (running.sample(tp), zero_ns)
+        self.path_pub.publish(conv.planned_path_to_msg(table, frame, start_ns, before))
         self.trace_pub.publish(conv.ball_trace_to_msg(table, plan.robot.radius,
                                                       conv.stamp_from_ns(start_ns)))
 

@@ -284,23 +284,29 @@ def joint_trajectory_to_msg(table: PlanTable, joints: Sequence[str], rotor_inert
     return msg
 
 
-def planned_path_to_msg(table: PlanTable, frame: str, start_ns: int) -> Path:
+def planned_path_to_msg(table: PlanTable, frame: str, start_ns: int,
+                        before: tuple[PlanTable, int] | None = None) -> Path:
     """Return the planned contact path as nav_msgs/Path (positions and orientations).
 
     The header is stamped with the plan's start, each pose with its planned time (start + t),
-    so that a viewer can tell where the ball should be when.
+    so that a viewer can tell where the ball should be when. ``before``: poses of the plan
+    running until this one takes over (its table, and the node time of its t = 0 [ns]), put
+    first; the header is then stamped with the first of them.
     """
     msg = Path()
     msg.header.frame_id = frame
-    msg.header.stamp = stamp_from_ns(start_ns)
-    for t, (x, y), q in zip(table.t, table.position, table.quat):
-        pose = PoseStamped()
-        pose.header.frame_id = frame
-        pose.header.stamp = stamp_from_ns(start_ns + int(round(t * 1e9)))
-        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-        pose.pose.orientation.w, pose.pose.orientation.x = float(q[0]), float(q[1])
-        pose.pose.orientation.y, pose.pose.orientation.z = float(q[2]), float(q[3])
-        msg.poses.append(pose)
+    parts = ([before] if before is not None and len(before[0].t) else []) + [(table, start_ns)]
+    msg.header.stamp = stamp_from_ns(parts[0][1] + int(round(parts[0][0].t[0] * 1e9))
+                                     if before is not None and len(before[0].t) else start_ns)
+    for part, zero_ns in parts:
+        for t, (x, y), q in zip(part.t, part.position, part.quat):
+            pose = PoseStamped()
+            pose.header.frame_id = frame
+            pose.header.stamp = stamp_from_ns(zero_ns + int(round(t * 1e9)))
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            pose.pose.orientation.w, pose.pose.orientation.x = float(q[0]), float(q[1])
+            pose.pose.orientation.y, pose.pose.orientation.z = float(q[2]), float(q[3])
+            msg.poses.append(pose)
     return msg
 
 
