@@ -54,3 +54,19 @@ def nearest_segments(points: ArrayLike, vertices: ArrayLike) -> tuple[NDArray[np
 def distance(point: ArrayLike, vertices: ArrayLike) -> float:
     """Distance from one point to the polyline [m]."""
     return float(nearest_segments(point, vertices)[1][0])
+
+
+def ahead_of(point: ArrayLike, vertices: ArrayLike) -> tuple[NDArray[np.float64], float]:
+    """Return the polyline from the point nearest ``point`` on, and the distance to it.
+
+    The nearest point of the nearest segment comes first (dropped when it is that segment's
+    end vertex, which follows anyway), then the vertices after it.
+    """
+    p = np.asarray(point, dtype=float)
+    pts = np.asarray(vertices, dtype=float)
+    index, gap = nearest_segments(p, pts)
+    i = int(index[0])
+    a, b = pts[i], pts[i + 1]
+    d = b - a
+    u = float(np.clip((p - a) @ d / (d @ d), 0.0, 1.0))
+    return (np.vstack([a + u * d, pts[i + 1:]]) if u < 1.0 else pts[i + 1:]), float(gap[0])

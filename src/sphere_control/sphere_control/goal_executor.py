@@ -55,7 +55,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sphere_common.errors import PlanningError, SphereError
-from sphere_common.polyline import nearest_segments
+from sphere_common.polyline import ahead_of
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion
 from sphere_control.correction import MAX_CORRECTIONS
@@ -1449,13 +1449,7 @@ class GoalExecutor:
 
     def _route_ahead(self, route: Vec) -> Vec:
         """Return the waypoints of ``route`` ahead of the ball (its nearest point first)."""
-        xy, _ = self._rest_pose()
-        index, _ = nearest_segments(xy, route)
-        i = int(index[0])
-        a, b = route[i], route[i + 1]
-        d = b - a
-        u = float(np.clip((xy - a) @ d / (d @ d), 0.0, 1.0))
-        return np.vstack([a + u * d, route[i + 1:]]) if u < 1.0 else route[i + 1:]
+        return ahead_of(self._rest_pose()[0], route)[0]
 
     def _refine(self, record: GoalRecord, now: float, tries: int, what: str) -> None:
         """Plan the rest of ``record``'s path to take over from its lead-in at speed.

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sphere_common.errors import PlanningError
-from sphere_common.polyline import nearest_segments
+from sphere_common.polyline import ahead_of
 from sphere_common.robot import RobotParams
 from sphere_common.rotations import parse_quaternion, quat_to_matrix, rot_z
 from sphere_control.control_law import aligned_rotation
@@ -300,12 +300,7 @@ def plan_from_motion(points: ArrayLike, robot: RobotParams, start: MotionStart,
         else:
             prefix, here = None, np.asarray(start.position, dtype=float)
             tan, curv = tangent, np.asarray(start.curvature, dtype=float)
-        index, gap = nearest_segments(here, pts)
-        i, gap = int(index[0]), float(gap[0])
-        a, b = pts[i], pts[i + 1]
-        d = b - a
-        u = float(np.clip((here - a) @ d / (d @ d), 0.0, 1.0))
-        rest = np.vstack([a + u * d, pts[i + 1:]]) if u < 1.0 else pts[i + 1:]
+        rest, gap = ahead_of(here, pts)
         if len(rest) < 2 or np.hypot(*(rest[-1] - here)) < JOIN_MIN:
             raise PlanningError('the path ends at or behind the ball')
         pieces = split_pieces(rest, options.path_mode, options.corner_angle,
