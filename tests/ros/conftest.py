@@ -77,8 +77,10 @@ class NodeProcess:
                                      text=True, preexec_fn=ignore)
 
     def output(self):
-        self.log.seek(0)
-        return self.log.read()
+        # pread: the node writes through a descriptor that shares this file's offset, so a
+        # seek here would make its next lines overwrite the start of the log
+        fd = self.log.fileno()
+        return os.pread(fd, os.fstat(fd).st_size, 0).decode('utf-8', errors='replace')
 
     def interrupt(self, timeout=60.0):
         """Send SIGINT and wait; return (exit code, output; -9 when it had to be killed).

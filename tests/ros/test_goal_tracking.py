@@ -154,7 +154,12 @@ def test_a_path_re_sent_every_second_continues_the_plan(context, executor, proce
                 for f in followers:
                     f.update(r)
             return followers[-1].end is not None
-        assert spin_until(executor, lambda: read() or followers[0].goal_id, timeout=60)
+        # the updates start once the first goal executes (on a loaded machine the planner
+        # may hear the odometry later than this test does: updates before that would only
+        # replace a goal that waits for it)
+        assert spin_until(executor, lambda: read() or followers[0].goal_id and any(
+            r.goal_id == followers[0].goal_id and r.state == 'executing' for r in seen),
+            timeout=60), seen[-3:]
         due = stamp_s(odoms[-1]) + 1.0
         while not read():
             assert spin_until(executor, lambda: read() or stamp_s(odoms[-1]) >= due,
