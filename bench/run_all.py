@@ -32,7 +32,8 @@ def update_readme(only_existing: bool = False) -> None:
 
 
 #: The files with generated sections.
-DOCS = ('README.md', 'docs/benchmarks.md', 'docs/parameters.md', 'docs/studies.md')
+DOCS = ('README.md', 'docs/benchmarks.md', 'docs/parameters.md', 'docs/studies.md',
+        'docs/two_rotors.md')
 
 
 def _update(readme: Path, only_existing: bool) -> None:

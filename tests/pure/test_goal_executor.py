@@ -531,7 +531,7 @@ def test_a_ramp_that_ends_without_odometry_or_with_a_clock_problem_rejects(spher
 
 
 def test_a_corrective_loop_being_planned_can_be_canceled_preempted_or_rejected(sphere_robot):
-    for end in ('cancel', 'preempt', 'reject'):
+    for end in ('cancel', 'preempt', 'reject', 'rotor'):
         h, rec, q_req = _required_goal(sphere_robot)
         assert h.run_until(lambda: rec.phase == Phase.CORRECTION, xy=LINE[-1],
                            quat=_off(q_req, 2.0))
@@ -540,10 +540,52 @@ def test_a_corrective_loop_being_planned_can_be_canceled_preempted_or_rejected(s
         elif end == 'preempt':
             h.goal(LINE)
             assert rec.state == GoalState.PREEMPTED
-        else:
+        elif end == 'reject':
             token, _ = h.worker.run()
             h.ex.on_plan_ready(token, ValueError('no loop'), h.now, h.now)
             assert rec.state == GoalState.REJECTED
+        else:       # (a rotor lost: the loop was planned for three)
+            h.ex.set_dead_rotor(1, h.now, 'rotor 2 failed: a test')
+            assert rec.state == GoalState.ABORTED and 'rotor 2 failed' in rec.message
+
+
+def test_a_rotor_lost_ends_the_goal_and_the_next_is_planned_for_two(sphere_robot):
+    """A rotor declared failed (or stated: dead_rotor) while a goal is planned or executed.
+
+    Being planned (for three rotors), the goal ends aborted at once; executing, the ball is
+    brought to rest first (the stop ramp), then it ends aborted; a waiting goal waits on. The
+    next goal is planned for the two rotors left: the dead one planned at rest, the plan's
+    notes say so. Cleared (repaired), goals are planned for three again.
+    """
+    h = Harness(sphere_robot)
+    h.odom()
+    rec = h.goal(LINE)
+    assert rec.state == GoalState.PLANNING
+    h.ex.set_dead_rotor(2, h.now, 'rotor 3 failed: a test')
+    h.drain()
+    assert rec.state == GoalState.ABORTED and 'rotor 3 failed' in rec.message
+    h.ex.set_dead_rotor(None, h.now)
+    rec = h.executing(LONG, 60)
+    assert rec.state == GoalState.EXECUTING
+    h.ex.set_dead_rotor(0, h.now, 'rotor 1 failed: a test')
+    assert rec.phase == Phase.CANCELING and rec.active
+    assert h.run_until(lambda: not rec.active)
+    assert rec.state == GoalState.ABORTED and 'other two rotors' in rec.message
+    h.odom(xy=(0.3, 0.1))
+    nxt = h.goal([[0.3, 0.1], [0.9, -0.4]])
+    h.plan()
+    assert nxt.state == GoalState.EXECUTING, nxt.message
+    speeds = nxt.run.plan.sample(nxt.run.plan.times(0.01)).rotor_speed
+    assert np.abs(speeds[:, 0]).max() < 1e-9 and np.abs(speeds[:, 1:]).max() > 10.0
+    assert any('two-rotor mode' in note for note in nxt.run.plan.notes)
+    h.ex.cancel(nxt.goal_id, h.now)
+    assert h.run_until(lambda: not nxt.active)
+    h.ex.set_dead_rotor(None, h.now)
+    h.odom(xy=(0.3, 0.1))
+    three = h.goal([[0.3, 0.1], [0.9, -0.4]])
+    h.plan()
+    speeds = three.run.plan.sample(three.run.plan.times(0.01)).rotor_speed
+    assert np.abs(speeds[:, 0]).max() > 10.0
 
 
 def test_a_goal_re_sent_during_its_corrective_loops_goes_on_with_them(sphere_robot):

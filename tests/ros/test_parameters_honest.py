@@ -230,7 +230,45 @@ PLANNER_CHECKS = {
     # (by default a goal from rest starts with a lead-in of its first piece; off: whole)
     'lead_in': (False, lambda n: _executor(n, own_lead_in=True)[1].lead_in is None
                 and _executor(_baseline(n), own_lead_in=True)[1].lead_in is not None),
+    # (a rotor that stays at rest while told to accelerate: declared failed by default)
+    'rotor_monitor': (False, lambda n: not _declares_stuck(n)),
+    'rotor_fault_threshold': (1000.0, lambda n: not _declares_stuck(n)),
+    # (the node's next goal is planned for the two other rotors: rotor 2 planned at rest)
+    'dead_rotor': (2, lambda n: _plans_with_two(n, 1)),
 }
+
+
+def _declares_stuck(node):
+    """Say whether the node's executor declares a rotor failed that does not follow.
+
+    Rotor 1 is told to accelerate at 500 rad/s^2 and reports zero for 0.8 s.
+    """
+    from sphere_control.goal_executor import GoalExecutor
+    node.goals = GoalExecutor(node.worker, node.goal_settings)
+    node.apply_rotor_settings()
+    node.goals.execution.feedback = node.goal_settings().feedback     # (in closed loop)
+    for k in range(40):
+        t = 0.02 * k
+        node.goals._sent.append((t, np.array([500.0 * t, 0.0, 0.0])))
+        node.goals.on_rotor_speeds(np.zeros(3), t)
+    return node.goals._failure_due is not None
+
+
+def _plans_with_two(node, rotor):
+    """Say whether the node plans its next goal with ``rotor`` at rest (two-rotor mode)."""
+    from sphere_control.goal_executor import GoalExecutor, GoalPath
+    node.goals = GoalExecutor(node.worker, node.goal_settings)     # (no goal of a check before)
+    node.apply_rotor_settings()
+    node.goals.on_odometry(_at_rest(time.monotonic()))
+    record = node.goals.on_goal(GoalPath('odom', CORNERED, Q0), node.now_s())
+    deadline = time.monotonic() + 60
+    while record.state == 'planning' and time.monotonic() < deadline:
+        time.sleep(0.01)
+        node.on_plan_ready()
+    assert record.state == 'executing', record.message
+    speeds = record.run.plan.sample(record.run.plan.times(0.01)).rotor_speed
+    node.goals.cancel(record.goal_id, node.now_s())
+    return bool(np.abs(speeds[:, rotor]).max() < 1e-9)
 
 
 def _topic_goal_requires_orientation(node):
@@ -362,6 +400,14 @@ def _pushed(node):
         node.get_parameter('pushes').value
 
 
+def _rotor_stuck(node, rotor):
+    """Say whether ``rotor`` stays at rest while commanded (and the others follow)."""
+    node.sim.command_speeds(HELD)
+    node.sim.advance(0.05)
+    return node.sim.y[12 + rotor] == 0.0 and \
+        all(node.sim.y[12 + k] == HELD[k] for k in range(3) if k != rotor)
+
+
 def _reset_to(node, index, value):
     node.sim.reset()
     return abs(node.sim.y[index] - value) < 1e-12
@@ -397,6 +443,7 @@ SIM_CHECKS = {
     'odom_noise_twist': (0.2, lambda n: abs(_odometry(n).twist.covariance[0] - 0.04) < 1e-15),
     'noise_seed': (123, lambda n: n.rng.normal() == np.random.default_rng(123).normal()),
     'pushes': ([0.0, 2.0, 0.0], lambda n: _pushed(n)),
+    'rotor_faults': (['2 stuck 0'], lambda n: _rotor_stuck(n, 1)),
     'lockstep_timeout': (2.5, lambda n: _waits_for_commands(n, 2.4)
                          and not _waits_for_commands(n, 2.6)),
 }

@@ -48,6 +48,7 @@ from sphere_control.motor import voltages
 from sphere_control.planning import plan_continuation, plan_from_motion, plan_lead_in
 from sphere_control.planning import plan_rest, plan_waypoints, PlanOptions
 from sphere_control.timing import Profile
+from sphere_control.two_rotor import live_speeds, plan_two_rotor, still_momentum
 
 Vec = NDArray[np.float64]
 
@@ -295,6 +296,24 @@ def prepare_from_motion(points: ArrayLike, start: MotionStart, qf: Vec | None,
     return plan, pts[-1].copy()
 
 
+def prepare_two_rotor(points: ArrayLike, xy: Vec, q0: Vec, qf: Vec | None, robot: RobotParams,
+                      options: PlanOptions, dead: int, feedback: Feedback | None = None
+                      ) -> tuple[Plan, Vec]:
+    """Plan a goal's end pose with rotor ``dead`` failed (like :func:`prepare`).
+
+    Two rotors cannot follow a path: the plan goes to the path's last point (with ``qf``
+    when given) by the rolls and spins of :func:`sphere_control.two_rotor.plan_two_rotor`, and
+    its notes say so.
+    """
+    pts = clean_points(points)
+    planner = planning_robot(robot, feedback)
+    plan = plan_two_rotor(pts[-1], planner, dead, xy, q0 / np.linalg.norm(q0), options, qf)
+    note = (f'two-rotor mode (rotor {dead + 1} failed): the ball rolls straight and spins '
+            "in place to the path's end; the path between is not followed",)
+    plan = replace(plan, robot=robot, notes=note + plan.notes)
+    return plan, pts[-1].copy()
+
+
 class Execution:
     """The source of the rotor commands and the plan it runs (see the module's docstring)."""
 
@@ -320,6 +339,9 @@ class Execution:
         self.feedback_since = -np.inf
         #: the slowest motion of the ball since it was set still
         self.still_motion = 0.0
+        #: a failed rotor (0..2) or None: it is commanded zero, and holding the ball uses the
+        #: other two (:func:`sphere_control.two_rotor.still_momentum`)
+        self.dead: int | None = None
 
     @property
     def plan(self) -> Plan | None:
@@ -370,6 +392,8 @@ class Execution:
         self.run, self.ramp, self.feedback, self.pending = run, None, feedback, None
         self.tracker = Tracker(run.plan, run.t0, feedback.dt, feedback.gains) if feedback \
             else None
+        if self.tracker is not None:
+            self.tracker.dead = self.dead
         self.rest = RestAverage()
         self.source = Source.PLAN
 
@@ -405,8 +429,19 @@ class Execution:
         """Return ((rotor speeds, voltages) to send now, or None) and the plan's outcome, if now.
 
         Closed loop needs ``measurement``; without one (no odometry yet) the last command is
-        held.
+        held. A failed rotor (:attr:`dead`) is always commanded zero speed and voltage.
         """
+        command, outcome = self._command(now, measurement)
+        if command is not None and self.dead is not None:
+            w, u = (np.array(c, dtype=float) for c in command)
+            w[self.dead] = 0.0
+            u[self.dead] = 0.0
+            self.last[self.dead] = 0.0
+            command = (w, u)
+        return command, outcome
+
+    def _command(self, now: float, measurement: Measurement | None = None
+                 ) -> tuple[tuple[Vec, Vec] | None, Outcome | None]:
         if self.pending is not None:
             run, feedback, at = self.pending
             if self.tracker is not None and at is not None:
@@ -601,11 +636,15 @@ class Execution:
             gamma = quat_to_matrix(m.quat)[2]
             target = contact_matrix(robot.I, robot.D, gamma) @ m.omega \
                 + robot.momentum(m.rotor_speed)
+            if self.dead is not None:   # (the live rotors' share, the ball spinning at most)
+                target, _ = still_momentum(robot, self.dead, gamma, target,
+                                           float(m.rotor_speed[self.dead]))
             share = min(1.0, (m.t - self._still_t) / STILL_FILTER)
             self._still_k = self._still_k + share * (target - self._still_k)
             self._still_t = m.t
-        w = np.clip(robot.rotor_speeds(self._still_k), -robot.rotor_speed_limit,
-                    robot.rotor_speed_limit)
+        speeds = robot.rotor_speeds(self._still_k) if self.dead is None \
+            else live_speeds(robot, self.dead, self._still_k)
+        w = np.clip(speeds, -robot.rotor_speed_limit, robot.rotor_speed_limit)
         motor_law = self.run.plan.motor_law if self.run is not None else 'exact'
         u = voltages(robot, robot.momentum(w)[None], np.zeros((1, 3)), np.zeros((1, 3)),
                      motor_law)[0]
@@ -625,7 +664,11 @@ class Execution:
         robot = self.robot
         gamma = quat_to_matrix(m.quat)[2]
         k = contact_matrix(robot.I, robot.D, gamma) @ m.omega + robot.momentum(m.rotor_speed)
-        w = robot.rotor_speeds(k)
+        if self.dead is None:
+            w = robot.rotor_speeds(k)
+        else:       # the live rotors hold what the dead one does not: the ball at most spins
+            k, _ = still_momentum(robot, self.dead, gamma, k, float(m.rotor_speed[self.dead]))
+            w = live_speeds(robot, self.dead, k)
         if not np.all(np.isfinite(w)):
             return None
         return np.clip(w, -robot.rotor_speed_limit, robot.rotor_speed_limit)

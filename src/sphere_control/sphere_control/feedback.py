@@ -74,6 +74,29 @@ LAMBDA_RECOVERY = 1.0
 SPEED_MARGIN = 0.98
 #: Fraction of the voltage limit path-velocity control keeps the voltages within.
 VOLTAGE_MARGIN = 0.98
+#: Two rotors: the weight of the spin (against 1 for the rolling components) when the live
+#: rotors' momentum is fitted to the desired angular velocity (:meth:`Tracker._rotor_speeds`).
+SPIN_WEIGHT = 0.3
+
+
+def live_fit(robot, dead: int, a: Vec, gamma: Vec, target: Vec, om_d: Vec) -> Vec:
+    """Rotor speeds of the two live rotors whose Omega = A^-1 (target - K) is nearest om_d.
+
+    All in body axes; ``target`` is the momentum the live rotors' K is taken from (M less the
+    dead rotor's). Least squares with the rolling components weighted 1 and the spin about
+    gamma :data:`SPIN_WEIGHT`: two rotors give a 2-dimensional set of Omega, so the spin is
+    what gives way (away from the turning circle the rolling part is met exactly).
+    """
+    n = np.asarray(robot.N, dtype=float)
+    live = [j for j in range(3) if j != dead]
+    weight = np.eye(3) - (1.0 - SPIN_WEIGHT) * np.outer(gamma, gamma)
+    a_inv = np.linalg.inv(a)
+    columns = weight @ a_inv @ (robot.rotor_inertia * n[live].T)
+    rhs = weight @ (a_inv @ target - om_d)
+    x, *_ = np.linalg.lstsq(columns, rhs, rcond=None)
+    w = np.zeros(3)
+    w[live] = x
+    return w
 
 
 def largest_rate_within(u0: Vec, u1: Vec, high: float, low: float, bound: float) -> float:
@@ -397,6 +420,10 @@ class Tracker:
         #: the odometry stamp and the time of the still loop's last step, and its command
         self._still_t, self._still_now = -np.inf, -np.inf
         self._still_last: tuple[Vec, Vec, bool] = (np.zeros(3), np.zeros(3), False)
+        #: a failed rotor (0..2) or None, and its latest measured speed [rad/s]: the commands
+        #: are then fitted to the two live rotors (:func:`live_fit`)
+        self.dead: int | None = None
+        self.dead_speed = 0.0
 
     def carry_from(self, other: 'Tracker', now: float) -> None:
         """Take over the state of the tracker of the plan this one replaces at speed, at ``now``.
@@ -470,6 +497,10 @@ class Tracker:
         robot = self.robot
         rq_mid = quat_to_matrix(quat_multiply(rotvec_to_quat(0.5 * self.dt * om_d), q_now))
         a = contact_matrix(robot.I, robot.D, rq_mid[2])
+        if self.dead is not None:
+            k_dead = robot.rotor_inertia * self.dead_speed * np.asarray(robot.N)[self.dead]
+            return live_fit(robot, self.dead, a, rq_mid[2], rq_mid.T @ momentum - k_dead,
+                            rq_mid.T @ om_d)
         k = rq_mid.T @ momentum - a @ (rq_mid.T @ om_d)
         return robot.rotor_speeds(k)
 
@@ -544,7 +575,14 @@ class Tracker:
             step = max(self.dt, now - self._still_now)
             self._m_still = self._m_still + drive * min(1.0, step / STILL_FILTER)
         self._still_t, self._still_now = m.t, now
-        w = robot.rotor_speeds(self._m_still)
+        if self.dead is None:
+            w = robot.rotor_speeds(self._m_still)
+        else:       # (Omega = 0 nearest, with the live rotors)
+            gamma = quat_to_matrix(m.quat)[2]
+            k_dead = robot.rotor_inertia * float(m.rotor_speed[self.dead]) \
+                * np.asarray(robot.N)[self.dead]
+            w = live_fit(robot, self.dead, contact_matrix(robot.I, robot.D, gamma), gamma,
+                         self._m_still - k_dead, np.zeros(3))
         limit = robot.rotor_speed_limit
         saturated = bool(np.abs(w).max() > limit)
         if saturated:
@@ -604,6 +642,8 @@ class Tracker:
             spin *= min(1.0, g.hold_noise_gain / max(g.orientation, g.heading, 1e-12))
         om_fb = np.array([-v_c[1] / r, v_c[0] / r, spin])
         k_meas = robot.momentum(m.rotor_speed)
+        if self.dead is not None and m.rotor_speed is not None:
+            self.dead_speed = float(m.rotor_speed[self.dead])
         momentum = rq @ (contact_matrix(robot.I, robot.D, rq[2]) @ m.omega + k_meas)
         # the measurement may be older than now (odometry slower than the commands): carry its
         # orientation forward with its own angular velocity first

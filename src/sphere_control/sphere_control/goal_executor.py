@@ -66,8 +66,8 @@ from sphere_control.estimation import DELAY_MAX, estimate_ball_inertia
 from sphere_control.estimation import estimate_rotor_response, NotIdentifiable, RotorResponse
 from sphere_control.execution import Execution, Feedback, Outcome, planning_robot, prepare
 from sphere_control.execution import prepare_continuation, prepare_from_motion
-from sphere_control.execution import prepare_lead_in, prepare_rest, start_route
-from sphere_control.execution import Run, Source
+from sphere_control.execution import prepare_lead_in, prepare_rest, prepare_two_rotor
+from sphere_control.execution import Run, Source, start_route
 from sphere_control.feedback import at_rest, Measurement
 from sphere_control.frames import MissingTransform, TransformTree
 from sphere_control.maneuver import MotionStart, Plan
@@ -75,6 +75,7 @@ from sphere_control.planning import MAX_TAKEOVER_SPIN, MIN_MOVING_SPEED, PlanOpt
 from sphere_control.reorientation import plan_reorientation
 from sphere_control.reserve import feedback_reserve, model_share, rolling_drain
 from sphere_control.reserve import rotor_capacity
+from sphere_control.rotor_monitor import RotorFailure, RotorMonitor, WINDOW
 
 Vec = NDArray[np.float64]
 
@@ -142,6 +143,15 @@ TAKEOVER_TRIES = 3
 SWITCH_MARGIN = 0.02
 TAKEOVER_REMAINING = 0.05
 TAKEOVER_RATE = 0.5
+#: Once the rotors' response is estimated, the rotor monitor allows healthy rotors at least
+#: this lag and delay [s] (:class:`sphere_control.rotor_monitor.RotorMonitor`).
+MONITOR_TAU = 0.03
+MONITOR_DELAY = 0.03
+#: Two rotors cannot hold the part of the ball's momentum about the contact point along the
+#: normal of their plane (what a rolling resistance or a push left): the ball then spins down
+#: slowly by itself. A two-rotor goal is planned once its motion is below this [m/s + rad/s]
+#: (the closed loop takes the measured momentum into account from the first command).
+TWO_ROTOR_REST = 0.05
 
 
 @dataclass(frozen=True)
@@ -225,7 +235,11 @@ TRANSITIONS: frozenset[tuple[tuple[GoalState, Phase], tuple[GoalState, Phase]]] 
     # a goal planned to take over the rolling ball at speed that cannot: it stops it first
     + [((_P, Phase.GOAL), (_W, Phase.RAMP))]
     # a lead-in that ended at rest (the rest of the plan could not take over at speed)
-    + [((_E, Phase.PLAN), (_P, Phase.GOAL))])
+    + [((_E, Phase.PLAN), (_P, Phase.GOAL))]
+    # a rotor failed: a goal being planned (for three rotors) ends at once, an executing one
+    # when the ball is at rest (a waiting goal waits on: it is planned for the two left)
+    + [(at, _ENDS[GoalState.ABORTED]) for at in _PLANNING]
+    + [((_E, Phase.CANCELING), _ENDS[GoalState.ABORTED])])
 
 
 class IllegalTransition(RuntimeError):
@@ -319,6 +333,8 @@ class GoalRecord:
     #: largest progress reported (progress never decreases)
     lead_time: float | None = None
     progress_seen: float = 0.0
+    #: a rotor failed while it executed: it ends aborted (not canceled) when the ball is at rest
+    abort_at_rest: bool = False
 
     @property
     def active(self) -> bool:
@@ -374,7 +390,14 @@ class PlanStarted:
     prefix: tuple[Plan, float, float, float] | None = None
 
 
-Event = Log | StatusChanged | GoalEnded | PlanStarted
+@dataclass(frozen=True)
+class RotorFailed:
+    """A rotor was declared failed (the node reports it on /diagnostics as an error)."""
+
+    failure: RotorFailure
+
+
+Event = Log | StatusChanged | GoalEnded | PlanStarted | RotorFailed
 
 
 class Worker(Protocol):
@@ -450,6 +473,14 @@ class GoalExecutor:
         #: stall (odometry that arrived meanwhile may not be read yet)
         self._watchdog_last: float | None = None
         self._stalled_at = 0.0
+        #: rotor failures: the monitor, the dead rotor (0..2, or None: three rotors), the
+        #: failure declared (None when the dead rotor was set by hand) and one waiting for the
+        #: next tick; whether the monitor runs
+        self.monitor = RotorMonitor()
+        self.dead_rotor: int | None = None
+        self.rotor_failure: RotorFailure | None = None
+        self._failure_due: RotorFailure | None = None
+        self.monitor_enabled = True
 
     # -- queries ---------------------------------------------------------------------------
     def events(self) -> list[Event]:
@@ -600,6 +631,89 @@ class GoalExecutor:
             self._sent.clear()
         self._joints.append((float(stamp), np.asarray(speeds, dtype=float)))
         self._seen.append(self._joints[-1])
+        # (closed loop only: in open loop the rotors may follow a timed plan published once,
+        # which starts when it arrives, not the commands streamed meanwhile)
+        if self.monitor_enabled and self.dead_rotor is None and self._sent \
+                and self._failure_due is None and self.execution.feedback is not None:
+            failure = self.monitor.check(self._recent_sent(float(stamp)), self._seen)
+            if failure is not None:
+                self._failure_due = failure
+
+    def _recent_sent(self, stamp: float) -> list[tuple[float, Vec]]:
+        """Return the commands the monitor needs for the joint state at ``stamp``, oldest first."""
+        horizon = stamp - WINDOW - self.monitor.delay_max - 0.05
+        recent = []
+        for item in reversed(self._sent):
+            recent.append(item)
+            if item[0] < horizon:
+                break
+        recent.reverse()
+        return recent
+
+    # -- a failed rotor ----------------------------------------------------------------------
+    def set_dead_rotor(self, rotor: int | None, now: float, why: str = '') -> None:
+        """Drive with the rotors other than ``rotor`` from now on (None: all three again).
+
+        A rotor declared failed by the monitor comes here too; the user may state one (a rotor
+        known to be broken) or clear it (repaired). The running goal, if any, is ended (the
+        ball brought to rest with the other rotors first) when a rotor is lost.
+        """
+        if rotor == self.dead_rotor:
+            return
+        self.dead_rotor = rotor
+        self.execution.dead = rotor
+        self.monitor = RotorMonitor(self.monitor.threshold, self.monitor.tau_max,
+                                    self.monitor.delay_max)
+        if rotor is None:
+            self.rotor_failure = None
+            self._emit(Log('info', 'all three rotors in use again'))
+            return
+        reason = why or f'rotor {rotor + 1} stated failed'
+        self._emit(Log('error', f'{reason}: from now on goals are driven with rotors '
+                       f'{", ".join(str(k + 1) for k in range(3) if k != rotor)} only'))
+        record = self.current
+        if record is None or not record.active:
+            if self.execution.source in (Source.PLAN, Source.HOLD):
+                self.execution.stop(now)
+            return
+        message = f'aborted: {reason}'
+        if record.state == GoalState.WAITING:
+            return
+        if record.state == GoalState.EXECUTING:
+            if record.phase != Phase.CANCELING:
+                record.cancel_reason = message
+                self.execution.stop(now)
+                self._go(record, GoalState.EXECUTING, Phase.CANCELING,
+                         f'{message}: bringing the ball to rest with the other two rotors')
+            record.abort_at_rest = True
+            return
+        if record.state == GoalState.PLANNING:
+            self.worker.cancel()
+        if self.execution.source == Source.PLAN:
+            self.execution.stop(now)
+        self._end(record, GoalState.ABORTED, message)
+
+    def _two_rotor_robot(self, robot: RobotParams) -> RobotParams:
+        """Return the robot of two-rotor plans and their tracking: the estimated ball if precise.
+
+        Two rotors spin the ball in place only on the turning circle (gamma, I e) = 0, which
+        the inertia places: the config's may be a few per cent off the ball's, the estimate
+        (:meth:`on_ball_estimate`) within BALL_SIGMA_SHARE.
+        """
+        est = self.ball_estimate
+        if est is None or not est.precise(BALL_SIGMA_SHARE):
+            return robot
+        try:
+            return robot.replace(inertia=tuple(float(v) for v in est.inertia),
+                                 mass=float(est.d) / robot.radius ** 2)
+        except SphereError:         # (an estimate no rigid body has: the config's)
+            return robot
+
+    def _rotor_failed(self, failure: RotorFailure, now: float) -> None:
+        self.rotor_failure = failure
+        self._emit(RotorFailed(failure))
+        self.set_dead_rotor(failure.rotor, now, failure.describe())
+        self.rotor_failure = failure
 
     # -- what the config gets wrong, estimated ----------------------------------------------
     def estimation_job(self, now: float) -> Callable[[], Estimates] | None:
@@ -625,6 +739,9 @@ class GoalExecutor:
             # (a held ball: nothing new to learn from, and no CPU spent on it)
             if new.shape[0] >= 2 and float(np.ptp(new, axis=0).max()) >= ESTIMATE_MIN_MOVE:
                 js_t, js_w = np.array([j[0] for j in seen]), np.array([j[1] for j in seen])
+                if self.dead_rotor is not None:     # (the live rotors only)
+                    live = [k for k in range(3) if k != self.dead_rotor]
+                    cmd_u, js_w = cmd_u[:, live], js_w[:, live]
                 rotor = (cmd_t, cmd_u, js_t, js_w)
         paired = [s for s in self._paired if s[0] >= now - BALL_WINDOW]
         if len(paired) >= BALL_MIN_SAMPLES:
@@ -703,6 +820,10 @@ class GoalExecutor:
                 or result.delay_sigma > max(ESTIMATE_SIGMA_SHARE * delay, ESTIMATE_SIGMA_FLOOR):
             return
         self.rotor_estimate = result
+        # (the monitor allows healthy rotors twice the lag estimated, three sigmas more)
+        self.monitor.set_response(
+            max(MONITOR_TAU, 2.0 * tau + 3.0 * result.time_constant_sigma),
+            max(MONITOR_DELAY, 1.5 * delay + 3.0 * result.delay_sigma + 0.01))
         settings = self.settings()
         feedback = settings.feedback if settings is not None else None
         if feedback is None:
@@ -794,7 +915,9 @@ class GoalExecutor:
             # ValueError: numerical input checks of numpy on a degenerate goal
             self._end(record, GoalState.REJECTED, str(exc))
             return record
-        if active is not None:
+        if active is not None and self.dead_rotor is not None:
+            self._preempt(active, record, now, 'two rotors: the ball is stopped first')
+        elif active is not None:
             kept = self._keeps_to_plan(active, record, now)
             if isinstance(kept, float):
                 self.current = record
@@ -923,6 +1046,10 @@ class GoalExecutor:
              ) -> tuple[Vec, Vec] | None:
         """Return the command to send now (rotor speeds, voltages), or None; advance every goal."""
         ex = self.execution
+        if self._failure_due is not None:
+            failure, self._failure_due = self._failure_due, None
+            if self.dead_rotor is None:
+                self._rotor_failed(failure, now)
         if ex.holding and self.odom is not None \
                 and steady - self.odom.received > max(odom_timeout, HOLD_ODOM_TIMEOUT):
             ex.release()
@@ -943,8 +1070,12 @@ class GoalExecutor:
             self._paired.append((m.t, m.quat, m.omega, m.rotor_speed))
         record = self.current
         if record is not None and record.phase == Phase.CANCELING and ex.source != Source.RAMP:
-            self._end(record, GoalState.CANCELED, f'{record.cancel_reason}: ball brought to '
-                      'rest', level='info')
+            if record.abort_at_rest:
+                self._end(record, GoalState.ABORTED, f'{record.cancel_reason}; ball brought '
+                          'to rest with the other two rotors')
+            else:
+                self._end(record, GoalState.CANCELED, f'{record.cancel_reason}: ball brought '
+                          'to rest', level='info')
         elif record is not None and record.phase == Phase.PLAN and outcome is not None:
             self._plan_ended(record, outcome)
         if record is not None and record.state == GoalState.WAITING:
@@ -1032,6 +1163,9 @@ class GoalExecutor:
         route = np.vstack([xy, np.asarray(points, dtype=float).reshape(-1, 2)])
         feedback = self._with_reserve(record, settings.feedback, settings.robot,
                                       float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum()))
+        dead = self.dead_rotor
+        if dead is not None:
+            lead_in = False
         if lead_in:
             route, notes = start_route(points, xy)
             args: tuple = (route, quat.copy(), settings.robot, settings.options, feedback)
@@ -1041,9 +1175,14 @@ class GoalExecutor:
             args = (points, xy.copy(), quat.copy(), record.quat, settings.robot,
                     settings.options, feedback)
 
+        two = self._two_rotor_robot(settings.robot) if dead is not None else None
+
         def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
             start = time.perf_counter()
-            prepared = prepare_lead_in(*args) if lead_in else prepare(*args)
+            if dead is not None:
+                prepared = prepare_two_rotor(*args[:4], two, args[5], dead, args[6])
+            else:
+                prepared = prepare_lead_in(*args) if lead_in else prepare(*args)
             return prepared, settings, time.perf_counter() - start
 
         record.token = self.worker.submit(job)
@@ -1065,11 +1204,16 @@ class GoalExecutor:
                                       float(np.linalg.norm(point - xy)))
         args = (xy.copy(), quat.copy(), point, None if record.quat is None
                 else record.quat.copy(), settings.robot, settings.options, feedback)
+        dead = self.dead_rotor
+        two = self._two_rotor_robot(settings.robot) if dead is not None else None
 
         def job() -> tuple[tuple[Plan, Vec], GoalSettings, float]:
             start = time.perf_counter()
             xy, quat, point, q_f, robot, options, feedback = args
-            if q_f is None:
+            if dead is not None:
+                plan, point = prepare_two_rotor(np.array([xy, point]), xy, quat, q_f, two,
+                                                options, dead, feedback)
+            elif q_f is None:
                 plan, point = prepare(np.array([xy, point]), xy, quat, None, robot, options,
                                       feedback)
             else:
@@ -1302,8 +1446,9 @@ class GoalExecutor:
 
     def _preempt(self, active: GoalRecord, new: GoalRecord, now: float, why: str = '') -> None:
         if active.phase == Phase.CANCELING:
-            self._end(active, GoalState.CANCELED, f'{active.cancel_reason}: superseded by goal '
-                      f'{new.goal_id} during the stop', level='info')
+            self._end(active, GoalState.ABORTED if active.abort_at_rest else GoalState.CANCELED,
+                      f'{active.cancel_reason}: superseded by goal {new.goal_id} during the '
+                      'stop', level='error' if active.abort_at_rest else 'info')
         else:
             if active.state == GoalState.PLANNING or active.token in self._refining:
                 self.worker.cancel()
@@ -1412,7 +1557,8 @@ class GoalExecutor:
             else:
                 self._wait(record, Phase.ODOMETRY, 'waiting for odometry on odom')
             return
-        if not at_rest(self.odom.motion):
+        if not (at_rest(self.odom.motion) or self.dead_rotor is not None
+                and self.odom.motion <= TWO_ROTOR_REST):
             # The planner brings the ball to rest itself (a stop ramp ended, or it holds a
             # reached goal): wait for it; a ball nobody controls is not waited for.
             after_ramp = record.phase in (Phase.RAMP, Phase.REST)
@@ -1432,7 +1578,7 @@ class GoalExecutor:
             return
         self._submit(record, record.path.points, settings, Phase.GOAL,
                      f'planning a goal of {record.path.size} poses',
-                     self._leads_in(record, settings))
+                     self.dead_rotor is None and self._leads_in(record, settings))
 
     @staticmethod
     def _leads_in(record: GoalRecord, settings: GoalSettings) -> bool:

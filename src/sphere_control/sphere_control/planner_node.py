@@ -46,7 +46,8 @@ from sphere_common.ros_params import declare_table, plain_value
 from sphere_control import ros_conversions as conv
 from sphere_control.frames import TransformTree
 from sphere_control.goal_executor import GoalEnded, GoalExecutor, GoalRecord, GoalSettings
-from sphere_control.goal_executor import GoalState, Log, PlanStarted, StatusChanged
+from sphere_control.goal_executor import GoalState, Log, PlanStarted, RotorFailed
+from sphere_control.goal_executor import StatusChanged
 from sphere_control.maneuver import Plan
 from sphere_control.plan_worker import PlanWorker
 from sphere_control.planner_params import check_planner, feedback_from, NODE_NAME
@@ -184,6 +185,7 @@ class PlannerNode(Node):
         self.create_timer(WATCHDOG_PERIOD, self.check_odometry, clock=rclpy.clock.Clock(
             clock_type=rclpy.clock.ClockType.STEADY_TIME))
         self.publish_status(None)       # (latched: a client learns the planner is there)
+        self.apply_rotor_settings()
         self.publish_diagnostics()
 
     def now_s(self) -> float:
@@ -198,14 +200,30 @@ class PlannerNode(Node):
             return self.values[name]
         return self.get_parameter(name).value
 
+    def apply_rotor_settings(self) -> None:
+        """Give the goal executor the rotor monitor's settings and the dead rotor."""
+        goals = self.goals
+        goals.monitor_enabled = bool(self.values['rotor_monitor'])
+        goals.monitor.threshold = float(self.values['rotor_fault_threshold'])
+        dead = int(self.values['dead_rotor'])
+        rotor = dead - 1 if dead else None
+        if rotor != goals.dead_rotor:
+            goals.set_dead_rotor(rotor, self.now_s(), '' if rotor is None
+                                 else f'rotor {dead} stated failed (dead_rotor)')
+            self.handle_events()
+
     def on_parameters_set(self, params: list[Parameter]) -> None:
+        rotors = False
         for p in params:
             if p.name in self.values:
                 self.values[p.name] = plain_value(p.value)
+                rotors |= p.name in ('rotor_monitor', 'rotor_fault_threshold', 'dead_rotor')
             elif p.name == 'use_sim_time' and bool(p.value) != self.on_sim_time:
                 self.on_sim_time = bool(p.value)
                 if self.ticking:
                     self.start_ticks()      # (on the other time base's ticks)
+        if rotors:
+            self.apply_rotor_settings()
 
     # -- the command tick ---------------------------------------------------------------------
     @property
@@ -490,6 +508,12 @@ class PlannerNode(Node):
                 entry = self.action_goals.get(event.record.goal_id)
                 if entry is not None and not entry[1].done():
                     entry[1].set_result(True)
+            elif isinstance(event, RotorFailed):
+                # (the parameter says which rotor is dead; setting it 0 repairs it)
+                status_changed = True
+                self.values['dead_rotor'] = event.failure.rotor + 1
+                self.set_parameters([Parameter('dead_rotor',
+                                               value=event.failure.rotor + 1)])
         if status_changed:
             self.publish_diagnostics()
         if self.goals.needs_tick and not self.ticking:
@@ -641,6 +665,15 @@ class PlannerNode(Node):
             values['plan_notes'] = '; '.join(record.notes)
         if (saturated or voltage_saturated or values.get('plan_notes')) and level == 'ok':
             level = 'warn'
+        if goals.dead_rotor is not None:
+            failure = goals.rotor_failure
+            values['dead_rotor'] = goals.dead_rotor + 1
+            values['rotor_failure'] = failure.describe() if failure is not None \
+                else f'rotor {goals.dead_rotor + 1} stated failed (dead_rotor)'
+            level = 'error'
+            message = f'{message} [two-rotor mode: rotor {goals.dead_rotor + 1} failed]'
+        else:
+            values['dead_rotor'] = 0
         if goals.clock_problem:
             level, message = 'error', goals.clock_problem
         status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message,

@@ -115,6 +115,19 @@ PLANNER_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
               'on a coarse grid: the first command 10-40 ms after the goal), which the whole '
               'plan, planned meanwhile, takes over at speed; false: the whole plan first [-]',
               kind='bool'),
+    ParamSpec('rotor_monitor', True, 'closed loop: watch each rotor against its commands '
+              '(joint_states): '
+              'one that does not follow (stuck, holding, free-running, lagging beyond every '
+              'healthy response) is declared failed within 0.2 s of showing it, the running '
+              'goal is aborted with the ball brought to rest, and goals from then on are '
+              'driven with the other two (dead_rotor) [-]', kind='bool'),
+    ParamSpec('rotor_fault_threshold', 10.0, 'rotor_monitor: the speed change no healthy '
+              'rotor leaves unexplained within 0.1 s [rad/s]', low=0.1, high=1000.0),
+    ParamSpec('dead_rotor', 0, 'the failed rotor (1..3, in joint order; 0: none): goals are '
+              "then driven with the other two (to the path's end by straight rolls and "
+              'spins in place, the path between not followed); set by the rotor monitor when '
+              'it declares one; set 0 when it is repaired [-]', kind='integer', low=0,
+              high=3),
 )
 
 

@@ -126,7 +126,8 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                  resend: float = 0.0,
                  new_goal: tuple[float, np.ndarray] | None = None,
                  chain: tuple[float, list[np.ndarray]] | None = None,
-                 time_limit: float = RUN_LIMIT) -> ScenarioResult:
+                 time_limit: float = RUN_LIMIT, faults: tuple = (),
+                 next_goal: np.ndarray | None = None) -> ScenarioResult:
     """Run ``scenario`` (goal sent at t = 0 to a ball at rest at the origin).
 
     :param nominal: the planner's robot (the config's; the scenario's robot is the truth).
@@ -149,6 +150,9 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
         goal before has run ``share`` of its plan's time, from the ball's measured position
         to ``points``; the last is the one judged.
     :param time_limit: sim time after which the run ends as ``timeout`` [s].
+    :param faults: rotor faults of the simulator (:class:`sphere_sim.faults.RotorFault`).
+    :param next_goal: points of a goal sent when the first one has ended (from the ball's
+        measured position), with the scenario's orientation; it is the one judged.
     """
     started = time.perf_counter()
     cpu = dict.fromkeys(('planning', 'ticks', 'simulation', 'estimation'), 0.0)
@@ -169,7 +173,8 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                                   pushes=(scenario.push_after, *scenario.push_impulse),
                                   command_delay=scenario.command_delay,
                                   delay_jitter=scenario.delay_jitter,
-                                  delay_seed=scenario.index + 1))
+                                  delay_seed=scenario.index + 1,
+                                  rotor_faults=tuple(faults)))
     sensors = NodeSensors(truth, scenario.publish_rate, dt,
                           np.random.default_rng(scenario.index + 1),
                           (scenario.odom_noise_position, scenario.odom_noise_angle, 0.0),
@@ -186,6 +191,9 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
     qf = np.array(scenario.orientation, dtype=float)
     goal = np.array(chain[1][-1][-1] if chain is not None else scenario.path[-1]
                     if new_goal is None else new_goal[1][-1], dtype=float)
+    if next_goal is not None:
+        goal = np.asarray(next_goal, dtype=float)[-1]
+    first = None
     record = None
     sent, updates, continued = 0.0, 0, 0
     k, t, ended = 0, 0.0, None
@@ -218,6 +226,12 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
         elif new_goal is not None and updates == 0 and record is not None \
                 and t >= sent + new_goal[0]:
             record = goals.on_goal(GoalPath('odom', np.asarray(new_goal[1], dtype=float), qf), t)
+            updates += 1
+        elif next_goal is not None and first is None and record is not None \
+                and not record.active and goals.odom is not None:
+            first = record
+            points = np.vstack([goals.odom.xy, np.asarray(next_goal, dtype=float)])
+            record = goals.on_goal(GoalPath('odom', points, qf), t)
             updates += 1
         elif chain is not None and record is not None and updates < len(chain[1]) \
                 and record.state == GoalState.EXECUTING and goals.odom is not None \
@@ -268,7 +282,8 @@ def run_scenario(scenario: Scenario, nominal: RobotParams,
                           angle_between(qf, sim.y[2:6] / np.linalg.norm(sim.y[2:6]))))
         k += 1
         t = k * dt
-        if record is not None and ended is None and not record.active:
+        if record is not None and ended is None and not record.active \
+                and (next_goal is None or first is not None):
             ended = t
         if ended is not None:
             watch.append(sim.y[0:6].copy())

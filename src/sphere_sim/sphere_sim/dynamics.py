@@ -68,7 +68,15 @@ P_DAMPING = 16                  #: c_v + b (back-EMF and bearing friction)
 P_ROLL = 17                     #: c_roll
 P_SPIN = 18                     #: c_spin
 P_TAU = 19                      #: servo time constant
-P_SIZE = 20
+P_FAULT = 20                    #: fault kind of each rotor (FAULT_*), 3 entries
+P_FREE_FRICTION = 23            #: a free-running rotor's friction [N m s], 3 entries
+P_SIZE = 26
+
+# -- rotor faults (sphere_sim.faults) ---------------------------------------------------------
+#: healthy: the rotor does what the input mode says; stuck: its speed relative to the shell
+#: is held (omega_k' = 0, whatever the command); free: no motor torque, only its friction
+#: (i (omega_k' + (n_k, Omega')) = -b_k omega_k)
+FAULT_NONE, FAULT_STUCK, FAULT_FREE = 0, 1, 2
 
 # -- input modes -------------------------------------------------------------------------------
 MODE_SPEED, MODE_VOLTAGE, MODE_SERVO = 0, 1, 2
@@ -100,9 +108,13 @@ class Floor:
                 raise SimulationError(f'{name} must be >= 0, got {value!r}')
 
 
-def pack(robot: RobotParams, floor: Floor = Floor(), servo_tau: float = SERVO_TIME_CONSTANT
-         ) -> Vec:
-    """Return the parameter vector of the kernels (slots ``P_*``)."""
+def pack(robot: RobotParams, floor: Floor = Floor(), servo_tau: float = SERVO_TIME_CONSTANT,
+         faults: tuple[tuple[int, float], ...] = ()) -> Vec:
+    """Return the parameter vector of the kernels (slots ``P_*``).
+
+    ``faults``: (kind, friction) of each rotor (``FAULT_*``; the friction of a free-running
+    one), or empty: all healthy.
+    """
     p = np.empty(P_SIZE)
     p[P_INERTIA:P_INERTIA + 3] = robot.inertia
     p[P_D] = robot.D
@@ -114,6 +126,11 @@ def pack(robot: RobotParams, floor: Floor = Floor(), servo_tau: float = SERVO_TI
     p[P_ROLL] = floor.rolling_resistance
     p[P_SPIN] = floor.spin_resistance
     p[P_TAU] = servo_tau
+    p[P_FAULT:P_FAULT + 3] = FAULT_NONE
+    p[P_FREE_FRICTION:P_FREE_FRICTION + 3] = 0.0
+    for k, (kind, friction) in enumerate(faults):
+        p[P_FAULT + k] = kind
+        p[P_FREE_FRICTION + k] = friction
     return p
 
 
@@ -130,6 +147,26 @@ def _contact(p, g0, g1, g2, a):
     a[0, 1] = a[1, 0] = -d * g0 * g1
     a[0, 2] = a[2, 0] = -d * g0 * g2
     a[1, 2] = a[2, 1] = -d * g1 * g2
+
+
+@njit(cache=True, inline='always')
+def _rotor(y, p, mode, k, u, v):
+    """Rotor k's (speed, rate, torque-driven flag) at this instant.
+
+    The rate is its acceleration when prescribed (speed and servo input, stuck) and the torque
+    on it [N m] when torque-driven (flag 1.0: voltage input, free-running).
+    """
+    kind = p[P_FAULT + k]
+    w = y[S_SPEED + k]
+    if kind == FAULT_STUCK:
+        return w, 0.0, 0.0
+    if kind == FAULT_FREE:
+        return w, -p[P_FREE_FRICTION + k] * w, 1.0
+    if mode == MODE_SPEED:
+        return u, v, 0.0
+    if mode == MODE_SERVO:
+        return w, (u - w) / p[P_TAU], 0.0
+    return w, p[P_C_U] * u - p[P_DAMPING] * w, 1.0
 
 
 @njit(cache=True, inline='always')
@@ -159,26 +196,23 @@ def rhs_core(y, p, mode, u0, u1, u2, v0, v1, v2, out):
     n0, n1, n2 = p[P_AXES], p[P_AXES + 1], p[P_AXES + 2]          # n_1
     n3, n4, n5 = p[P_AXES + 3], p[P_AXES + 4], p[P_AXES + 5]      # n_2
     n6, n7, n8 = p[P_AXES + 6], p[P_AXES + 7], p[P_AXES + 8]      # n_3
-    # rotor speeds wr and rotor accelerations (speed, servo) or motor torques (voltage) dr
-    if mode == MODE_SPEED:
-        wr0, wr1, wr2 = u0, u1, u2
-        dr0, dr1, dr2 = v0, v1, v2
-    else:
-        wr0, wr1, wr2 = y[S_SPEED], y[S_SPEED + 1], y[S_SPEED + 2]
-        if mode == MODE_SERVO:
-            tau = p[P_TAU]
-            dr0, dr1, dr2 = (u0 - wr0) / tau, (u1 - wr1) / tau, (u2 - wr2) / tau
-        else:       # c_u u - (c_v + b) omega
-            cu, damp = p[P_C_U], p[P_DAMPING]
-            dr0, dr1, dr2 = cu * u0 - damp * wr0, cu * u1 - damp * wr1, cu * u2 - damp * wr2
-    # K = i N^T omega (N rows are the axes); K' = i N^T omega', or N^T tau for the voltage form
+    # each rotor's speed wr, and its acceleration (prescribed: speed, servo, stuck; t = 0) or
+    # the torque on it (voltage, free-running; t = 1) dr
+    wr0, dr0, t0 = _rotor(y, p, mode, 0, u0, v0)
+    wr1, dr1, t1 = _rotor(y, p, mode, 1, u1, v1)
+    wr2, dr2, t2 = _rotor(y, p, mode, 2, u2, v2)
+    # K = i N^T omega (N rows are the axes); K' = i N^T omega' for the prescribed rotors,
+    # N^T tau for the torque-driven ones (their rotor equation enters A below)
     k0 = ri * (n0 * wr0 + n3 * wr1 + n6 * wr2)
     k1 = ri * (n1 * wr0 + n4 * wr1 + n7 * wr2)
     k2 = ri * (n2 * wr0 + n5 * wr1 + n8 * wr2)
-    scale = 1.0 if mode == MODE_VOLTAGE else ri
-    dk0 = scale * (n0 * dr0 + n3 * dr1 + n6 * dr2)
-    dk1 = scale * (n1 * dr0 + n4 * dr1 + n7 * dr2)
-    dk2 = scale * (n2 * dr0 + n5 * dr1 + n8 * dr2)
+    s0, s1, s2 = 1.0 - t0, 1.0 - t1, 1.0 - t2
+    dk0 = ri * (n0 * s0 * dr0 + n3 * s1 * dr1 + n6 * s2 * dr2) + \
+        (n0 * t0 * dr0 + n3 * t1 * dr1 + n6 * t2 * dr2)
+    dk1 = ri * (n1 * s0 * dr0 + n4 * s1 * dr1 + n7 * s2 * dr2) + \
+        (n1 * t0 * dr0 + n4 * t1 * dr1 + n7 * t2 * dr2)
+    dk2 = ri * (n2 * s0 * dr0 + n5 * s1 * dr1 + n8 * s2 * dr2) + \
+        (n2 * t0 * dr0 + n5 * t1 * dr1 + n8 * t2 * dr2)
     m0 = p[P_INERTIA] * o0 + k0
     m1 = p[P_INERTIA + 1] * o1 + k1
     m2 = p[P_INERTIA + 2] * o2 + k2
@@ -187,7 +221,8 @@ def rhs_core(y, p, mode, u0, u1, u2, v0, v1, v2, out):
     b0 = m1 * o2 - m2 * o1 - dk0 - c_roll * (o0 - spin * g0) - c_spin * spin * g0
     b1 = m2 * o0 - m0 * o2 - dk1 - c_roll * (o1 - spin * g1) - c_spin * spin * g1
     b2 = m0 * o1 - m1 * o0 - dk2 - c_roll * (o2 - spin * g2) - c_spin * spin * g2
-    # A(gamma) = I + D (E - gamma gamma^T), symmetric; A - i N^T N for the voltage form
+    # A(gamma) = I + D (E - gamma gamma^T), symmetric; minus i n_k n_k^T for each
+    # torque-driven rotor (all of them in the voltage form: A - i N^T N)
     d = p[P_D]
     a00 = p[P_INERTIA] + d * (1 - g0 * g0)
     a11 = p[P_INERTIA + 1] + d * (1 - g1 * g1)
@@ -195,13 +230,13 @@ def rhs_core(y, p, mode, u0, u1, u2, v0, v1, v2, out):
     a01 = -d * g0 * g1
     a02 = -d * g0 * g2
     a12 = -d * g1 * g2
-    if mode == MODE_VOLTAGE:
-        a00 -= ri * (n0 * n0 + n3 * n3 + n6 * n6)
-        a11 -= ri * (n1 * n1 + n4 * n4 + n7 * n7)
-        a22 -= ri * (n2 * n2 + n5 * n5 + n8 * n8)
-        a01 -= ri * (n0 * n1 + n3 * n4 + n6 * n7)
-        a02 -= ri * (n0 * n2 + n3 * n5 + n6 * n8)
-        a12 -= ri * (n1 * n2 + n4 * n5 + n7 * n8)
+    if t0 + t1 + t2 > 0.0:
+        a00 -= ri * (t0 * n0 * n0 + t1 * n3 * n3 + t2 * n6 * n6)
+        a11 -= ri * (t0 * n1 * n1 + t1 * n4 * n4 + t2 * n7 * n7)
+        a22 -= ri * (t0 * n2 * n2 + t1 * n5 * n5 + t2 * n8 * n8)
+        a01 -= ri * (t0 * n0 * n1 + t1 * n3 * n4 + t2 * n6 * n7)
+        a02 -= ri * (t0 * n0 * n2 + t1 * n3 * n5 + t2 * n6 * n8)
+        a12 -= ri * (t0 * n1 * n2 + t1 * n4 * n5 + t2 * n7 * n8)
     # Omega' = A^-1 b (adjugate; A is well conditioned)
     c00 = a11 * a22 - a12 * a12
     c01 = a12 * a02 - a01 * a22
@@ -229,14 +264,10 @@ def rhs_core(y, p, mode, u0, u1, u2, v0, v1, v2, out):
     out[S_ANGLE] = wr0
     out[S_ANGLE + 1] = wr1
     out[S_ANGLE + 2] = wr2
-    if mode == MODE_VOLTAGE:        # omega' = tau / i - (n_k, Omega')
-        out[S_SPEED] = dr0 / ri - (n0 * dom0 + n1 * dom1 + n2 * dom2)
-        out[S_SPEED + 1] = dr1 / ri - (n3 * dom0 + n4 * dom1 + n5 * dom2)
-        out[S_SPEED + 2] = dr2 / ri - (n6 * dom0 + n7 * dom1 + n8 * dom2)
-    else:
-        out[S_SPEED] = dr0
-        out[S_SPEED + 1] = dr1
-        out[S_SPEED + 2] = dr2
+    # torque-driven: omega' = tau / i - (n_k, Omega'); prescribed: omega' as given
+    out[S_SPEED] = dr0 / ri - (n0 * dom0 + n1 * dom1 + n2 * dom2) if t0 > 0.0 else dr0
+    out[S_SPEED + 1] = dr1 / ri - (n3 * dom0 + n4 * dom1 + n5 * dom2) if t1 > 0.0 else dr1
+    out[S_SPEED + 2] = dr2 / ri - (n6 * dom0 + n7 * dom1 + n8 * dom2) if t2 > 0.0 else dr2
 
 
 @njit(cache=True)
@@ -321,15 +352,27 @@ def push_jump(robot: RobotParams, y: Vec, impulse: Vec) -> Vec:
     return out
 
 
-def rotor_jump(robot: RobotParams, y: Vec, new_speeds: Vec) -> Vec:
+def rotor_jump(robot: RobotParams, y: Vec, new_speeds: Vec, free: tuple[int, ...] = ()) -> Vec:
     """State just after the rotor speeds step to ``new_speeds`` with M conserved (ideal streaming).
 
-    Omega changes by -A(gamma)^-1 (change of K).
+    Omega changes by -A(gamma)^-1 (change of K). The rotors in ``free`` (free-running: no
+    motor torque) are not stepped: their axial momentum i (omega_k + (n_k, Omega)) is kept, so
+    their speed relative to the shell changes by -(n_k, change of Omega), and the change of
+    Omega solves (A - i sum_free n_k n_k^T) dOmega = -i sum_others n_k d omega_k.
     """
     out = y.copy()
-    dk = robot.momentum(np.asarray(new_speeds) - y[ROTOR_SPEED])
+    new_speeds = np.array(new_speeds, dtype=float)
     gamma = rotation(y[QUAT])[2]
-    out[OMEGA] = y[OMEGA] - np.linalg.solve(contact_matrix(robot, gamma), dk)
+    a = contact_matrix(robot, gamma)
+    step = new_speeds - y[ROTOR_SPEED]
+    n = np.asarray(robot.N, dtype=float)
+    for k in free:
+        step[k] = 0.0
+        a = a - robot.rotor_inertia * np.outer(n[k], n[k])
+    d_omega = -np.linalg.solve(a, robot.momentum(step))
+    out[OMEGA] = y[OMEGA] + d_omega
+    for k in free:
+        new_speeds[k] = y[ROTOR_SPEED][k] - n[k] @ d_omega
     out[ROTOR_SPEED] = new_speeds
     return out
 

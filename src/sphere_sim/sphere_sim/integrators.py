@@ -46,6 +46,8 @@ class Model:
     setpoints: SetpointFn | None = None
     servo_tau: float = SERVO_TIME_CONSTANT
     voltages: VoltageFn | None = None
+    #: (kind, friction) of each rotor (:func:`sphere_sim.faults.kernel_faults`); empty: healthy
+    faults: tuple[tuple[int, float], ...] = ()
     #: the kernel's parameter vector (:func:`sphere_sim.dynamics.pack`), set at creation
     params: Vec = field(init=False, repr=False, compare=False)
 
@@ -57,7 +59,8 @@ class Model:
             raise SimulationError(f'input mode {self.mode} needs its input function')
         if not self.servo_tau > 0:
             raise SimulationError('servo_tau must be positive')
-        object.__setattr__(self, 'params', pack(self.robot, self.floor, self.servo_tau))
+        object.__setattr__(self, 'params',
+                           pack(self.robot, self.floor, self.servo_tau, self.faults))
 
     @property
     def code(self) -> int:

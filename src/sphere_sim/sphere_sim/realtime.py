@@ -14,6 +14,10 @@ Delay: a streamed command (speeds or voltages) takes effect ``command_delay`` pl
 0..``delay_jitter`` after it is given (order kept, :class:`sphere_sim.delays.DelayLine`), on the
 physics step at or after that time; a timed plan starts at once.
 
+Rotor faults (``rotor_faults``, :mod:`sphere_sim.faults`): from its onset a faulty rotor
+is stuck, holds its speed or runs free, whatever it is commanded; the onset is an event of the
+stepping, as a push is.
+
 Watchdog: when streamed commands are older than ``command_timeout``, the rotor speed setpoint
 ramps linearly to zero over ``stop_ramp_time`` (voltages drop to zero), so the ball comes to
 rest; a finished timed plan holds its last point (at rest).
@@ -32,6 +36,7 @@ from sphere_sim.compiled import fixed_step_compiled
 from sphere_sim.delays import DelayLine
 from sphere_sim.dynamics import energy, Floor, kinematics, momentum_fixed, push_jump
 from sphere_sim.dynamics import rest_state, rotation, rotor_jump, SERVO_TIME_CONSTANT, slip
+from sphere_sim.faults import kernel_faults, RotorFault
 from sphere_sim.inputs import HermiteSpeeds, reached, SplineVoltages
 from sphere_sim.integrators import FixedStep, Model
 
@@ -60,6 +65,8 @@ class SimSettings:
     delay_jitter: float = 0.0
     #: seed of the jitter's generator
     delay_seed: int = 0
+    #: rotor faults (:class:`sphere_sim.faults.RotorFault`), by onset
+    rotor_faults: tuple[RotorFault, ...] = ()
 
 
 class RealTimeSim:
@@ -69,6 +76,8 @@ class RealTimeSim:
         self.robot, self.floor, self.settings = robot, floor, settings
         #: pushes applied so far, (t, J_x, J_y), for the node to log
         self.applied_pushes: list[tuple[float, float, float]] = []
+        #: faults that began so far, for the node to log
+        self.applied_faults: list[tuple[float, RotorFault]] = []
         self.reset()
 
     def update(self, settings: SimSettings | None = None, floor: Floor | None = None) -> None:
@@ -76,8 +85,9 @@ class RealTimeSim:
 
         The input kind, the servo and the physics rate must not change (they shape the model; the
         node declares them read-only); new pushes replace the ones still to come (those whose time
-        has passed are applied at the next step); the initial state applies at the next
-        :meth:`reset`.
+        has passed are applied at the next step); new rotor faults replace the list (a rotor no
+        longer listed is repaired at once, one whose onset has passed begins at the next step);
+        the initial state applies at the next :meth:`reset`.
         """
         old = self.settings
         if settings is not None:
@@ -89,6 +99,12 @@ class RealTimeSim:
             if settings.pushes != old.pushes:
                 triples = np.asarray(settings.pushes, dtype=float).reshape(-1, 3)
                 self.pending_pushes = sorted(map(tuple, triples))
+            if settings.rotor_faults != old.rotor_faults:
+                keep = {f.rotor: f for f in self.active_faults}
+                self.active_faults = [f for f in settings.rotor_faults
+                                      if keep.get(f.rotor) == f]
+                self.pending_faults = [f for f in settings.rotor_faults
+                                       if f not in self.active_faults]
         if floor is not None:
             self.floor = floor
         self.model = self._model()
@@ -109,6 +125,9 @@ class RealTimeSim:
         self.trajectory: tuple[float, HermiteSpeeds] | None = None
         triples = np.asarray(s.pushes, dtype=float).reshape(-1, 3)
         self.pending_pushes = sorted(map(tuple, triples))
+        #: rotor faults in force, and those still to begin (by onset)
+        self.active_faults: list[RotorFault] = []
+        self.pending_faults: list[RotorFault] = list(s.rotor_faults)
         self.model = self._model()
         self.h = 1.0 / s.physics_rate_hz
         #: streamed commands on their way: (kind, value)
@@ -121,7 +140,25 @@ class RealTimeSim:
             'servo' if s.stream_follow == 'servo' else 'speed')
         return Model(self.robot, self.floor, mode, speeds=self._speeds,
                      setpoints=self._setpoint, servo_tau=s.servo_time_constant,
-                     voltages=self._voltage)
+                     voltages=self._voltage, faults=self._faults())
+
+    def _faults(self) -> tuple[tuple[int, float], ...]:
+        """Return the kernel's (kind, friction) per rotor, or () when every rotor is healthy."""
+        if not getattr(self, 'active_faults', None):
+            return ()
+        return kernel_faults(self.active_faults, self.floor.bearing_friction)
+
+    @property
+    def faulty(self) -> list[int]:
+        """Indices of the rotors whose fault has begun."""
+        return sorted(f.rotor for f in self.active_faults)
+
+    def _keep_faulty(self, w: Vec) -> Vec:
+        """``w`` with the faulty rotors' entries replaced by their present speeds."""
+        w = np.array(w, dtype=float)
+        for k in self.faulty:
+            w[k] = self.y[12 + k]
+        return w
 
     # -- inputs -------------------------------------------------------------------------------
     def _ramp(self, t: float) -> tuple[Vec, Vec]:
@@ -160,7 +197,8 @@ class RealTimeSim:
         self.stale = False
         self.last_command = self.t
         if self.model.mode == 'speed':
-            self.y = rotor_jump(self.robot, self.y, np.asarray(w, dtype=float))
+            free = tuple(f.rotor for f in self.active_faults if f.kind == 'free')
+            self.y = rotor_jump(self.robot, self.y, self._keep_faulty(w), free)
         self.held = np.asarray(w, dtype=float).copy()
 
     def command_voltages(self, u: Vec) -> None:
@@ -187,7 +225,8 @@ class RealTimeSim:
     def command_trajectory(self, t: Vec, w: Vec, dw: Vec) -> None:
         """Start a whole timed plan now: rotor speeds and their derivatives at times t."""
         self._check_stream('speed')
-        if np.linalg.norm(w[0] - self.y[12:15]) > 1e-6 * max(1.0, np.abs(w).max()):
+        if np.linalg.norm(self._keep_faulty(w[0]) - self.y[12:15]) > \
+                1e-6 * max(1.0, np.abs(w).max()):
             raise SimulationError('a trajectory must start at the current rotor speeds '
                                   f'{self.y[12:15].tolist()}, not {w[0].tolist()}')
         self.trajectory = (self.t - float(t[0]), HermiteSpeeds(t, w, dw))
@@ -227,7 +266,7 @@ class RealTimeSim:
             if self.model.mode == 'speed':
                 # prescribed speeds: the rotors are where the input says (the integrated copy
                 # would miss a kink of the input inside a step, such as the end of a ramp)
-                self.y[12:15] = self._speeds(self.t)[0]
+                self.y[12:15] = self._keep_faulty(self._speeds(self.t)[0])
             self._after_step()
             done += n
         return steps
@@ -245,8 +284,24 @@ class RealTimeSim:
             _, jx, jy = self.pending_pushes.pop(0)
             self.y = push_jump(self.robot, self.y, np.array([jx, jy]))
             self.applied_pushes.append((self.t, jx, jy))
+        if self.pending_faults and self.pending_faults[0].time <= self.t + 1e-12:
+            self._begin_faults()
         if not np.all(np.isfinite(self.y)):
             raise SimulationError(f'the state became non-finite at t = {self.t:.6g} s')
+
+    def _begin_faults(self) -> None:
+        """Start the faults whose onset has come (a stuck rotor's speed steps, M conserved)."""
+        while self.pending_faults and self.pending_faults[0].time <= self.t + 1e-12:
+            fault = self.pending_faults.pop(0)
+            if fault.kind == 'stuck':
+                w = self.y[12:15].copy()
+                w[fault.rotor] = fault.value
+                self.y = rotor_jump(self.robot, self.y, w)
+            self.active_faults = [f for f in self.active_faults if f.rotor != fault.rotor]
+            self.active_faults.append(fault)
+            self.applied_faults.append((self.t, fault))
+        self.model = self._model()
+        self._input_key = None
 
     # -- segments between events --------------------------------------------------------------
     def _steps_to(self, t_event: float) -> int:
@@ -262,6 +317,8 @@ class RealTimeSim:
         limit = 1 << 30
         if self.pending_pushes:
             limit = min(limit, self._steps_to(self.pending_pushes[0][0]))
+        if self.pending_faults:
+            limit = min(limit, self._steps_to(self.pending_faults[0].time))
         if self.commands.queue:
             limit = min(limit, self._steps_to(self.commands.next_due()))
         timeout = self.settings.command_timeout
@@ -271,7 +328,7 @@ class RealTimeSim:
                 limit = min(limit, self._steps_to(self.last_command + timeout))
             key = ('u', tuple(u))
             return self._cached(key, lambda: Model(
-                self.robot, self.floor, 'voltage',
+                self.robot, self.floor, 'voltage', faults=self._faults(),
                 voltages=SplineVoltages([0.0, 1.0], [u, u]))), t, limit
         if self.trajectory is not None:
             t0, spline = self.trajectory
@@ -299,8 +356,8 @@ class RealTimeSim:
         """Return the speed table as prescribed speeds, or as the servo's setpoints."""
         if self.model.mode == 'servo':
             return Model(self.robot, self.floor, 'servo', setpoints=speeds,
-                         servo_tau=self.settings.servo_time_constant)
-        return Model(self.robot, self.floor, 'speed', speeds=speeds)
+                         servo_tau=self.settings.servo_time_constant, faults=self._faults())
+        return Model(self.robot, self.floor, 'speed', speeds=speeds, faults=self._faults())
 
     def _cached(self, key, build):
         """Return the model of the input ``key``, made by ``build`` when the input changed.

@@ -39,6 +39,7 @@ from sphere_common.urdf import robot_urdf
 from sphere_sim import ros_conversions as conv
 from sphere_sim.delays import DelayLine
 from sphere_sim.dynamics import Floor, rotation
+from sphere_sim.faults import parse_faults
 from sphere_sim.lockstep import Lockstep
 from sphere_sim.realtime import RealTimeSim, SimSettings
 from sphere_sim.sensors import read_odometry
@@ -60,7 +61,7 @@ SCHEDULE_SLACK = 1e-9
 HELD_CLOCK_REPEAT = 0.1
 #: Writable parameters held in the simulator's settings and floor (applied on set).
 SETTINGS_PARAMS = {'command_timeout', 'stop_ramp_time', 'initial_x', 'initial_y',
-                   'initial_orientation', 'pushes'}
+                   'initial_orientation', 'pushes', 'rotor_faults'}
 FLOOR_PARAMS = {'rolling_resistance', 'spin_resistance', 'bearing_friction'}
 
 
@@ -70,7 +71,8 @@ def settings_from(v: dict) -> SimSettings:
                        v['physics_rate_hz'], v['command_timeout'], v['stop_ramp_time'],
                        v['initial_x'], v['initial_y'], tuple(v['initial_orientation']),
                        tuple(v['pushes']), v['stepper'] == 'compiled', v['command_delay'],
-                       v['delay_jitter'], v['delay_seed'])
+                       v['delay_jitter'], v['delay_seed'],
+                       parse_faults(v['rotor_faults']))
 
 
 def floor_from(v: dict) -> Floor:
@@ -271,6 +273,9 @@ class SimNode(Node):
             self.get_logger().info(f'push applied at t = {t:.4f} s: impulse ({jx:.4g}, '
                                    f'{jy:.4g}) N s in {self.values["odom_frame"]}')
         self.sim.applied_pushes.clear()
+        for t, fault in self.sim.applied_faults:
+            self.get_logger().warn(f'rotor fault at t = {t:.4f} s: {fault.describe()}')
+        self.sim.applied_faults.clear()
 
     def publish(self) -> None:
         t = self.sim.t + self.stamp_offset
@@ -366,7 +371,9 @@ class SimNode(Node):
         if self.paused:
             message = 'paused'
         values = dict(health, sim_time=t, input=self.values['input'], stale=self.sim.stale,
-                      achieved_real_time_factor=self.achieved, lockstep=self.lockstep_state())
+                      achieved_real_time_factor=self.achieved, lockstep=self.lockstep_state(),
+                      rotor_faults='; '.join(f.describe() for f in self.sim.active_faults)
+                      or 'none')
         status = ros_diagnostics.status(self.get_fully_qualified_name(), level, message, values)
         self.diag_pub.publish(ros_diagnostics.array(conv.stamp_from_seconds(t), [status]))
 

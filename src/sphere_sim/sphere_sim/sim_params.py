@@ -15,6 +15,7 @@ from sphere_common.param_table import ParamSpec
 from sphere_common.robot import robot_from_flat, ROBOT_TABLE
 from sphere_common.rotations import parse_quaternion
 from sphere_sim.dynamics import SERVO_TIME_CONSTANT
+from sphere_sim.faults import parse_faults
 
 NODE_NAME = 'sphere_sim'
 
@@ -97,6 +98,11 @@ SIM_TABLE: tuple[ParamSpec, ...] = ROBOT_TABLE + (
     ParamSpec('pushes', (), 'impulsive pushes as triples t, J_x, J_y (sim time [s], impulse '
               'in odom [N s]); set while running, it replaces the pushes still to come and '
               'those whose time has passed are applied at once [-]', kind='double_array'),
+    ParamSpec('rotor_faults', (), 'rotor faults, one "ROTOR KIND TIME [VALUE]" each (rotor '
+              '1..3 in joint order; stuck: its speed stays at VALUE rad/s, default 0; hold: '
+              'it keeps its speed; free: no motor torque, bearing friction VALUE N m s); from '
+              'sim time TIME on; set while running, it replaces the list (an unlisted rotor '
+              'is repaired) [-]', kind='string_array'),
     ParamSpec('joints', ('rotor_1', 'rotor_2', 'rotor_3'),
               'rotor joint names, in the order of command arrays [-]', kind='string_array',
               length=3, read_only=True),
@@ -149,6 +155,10 @@ def check_sim(values: Mapping[str, Any]) -> None:
     if len(map_to_odom) not in (0, 3) or not np.all(np.isfinite(map_to_odom)):
         raise ParameterError(f'map_to_odom must be empty or x, y, yaw (finite), got '
                              f'{list(map_to_odom)!r}')
+    try:
+        parse_faults(values.get('rotor_faults', ()))
+    except SphereError as exc:
+        raise ParameterError(str(exc)) from exc
     pushes = values.get('pushes', ())
     if len(pushes) % 3:
         raise ParameterError('pushes must hold triples t, J_x, J_y')
