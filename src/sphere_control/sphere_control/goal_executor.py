@@ -145,8 +145,8 @@ TAKEOVER_REMAINING = 0.05
 TAKEOVER_RATE = 0.5
 #: Once the rotors' response is estimated, the rotor monitor allows healthy rotors at least
 #: this lag and delay [s] (:class:`sphere_control.rotor_monitor.RotorMonitor`).
-MONITOR_TAU = 0.03
-MONITOR_DELAY = 0.03
+MONITOR_TAU = 0.05
+MONITOR_DELAY = 0.15
 #: Two rotors cannot hold the part of the ball's momentum about the contact point along the
 #: normal of their plane (what a rolling resistance or a push left): the ball then spins down
 #: slowly by itself. A two-rotor goal is planned once its motion is below this [m/s + rad/s]

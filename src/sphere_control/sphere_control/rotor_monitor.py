@@ -21,7 +21,7 @@ The bound: a failure is declared at most WINDOW + CONFIRM + one joint-state peri
 first sample at which the rotor's speed differs from every healthy response by the threshold
 (for a rotor stuck while its commands ramp at r rad/s^2, once r times the time since the fault
 exceeds the threshold plus the envelope's width); with the defaults and joint states at 50 Hz,
-0.1 + 0.04 + 0.02 = 0.16 s. A rotor that fails while its commands stand still (a rotor stuck at
+0.1 + 0.06 + 0.02 = 0.18 s. A rotor that fails while its commands stand still (a rotor stuck at
 the speed it is told to hold) cannot be told from a healthy one until its commands move: the
 bound counts from then.
 """
@@ -40,7 +40,7 @@ Vec = NDArray[np.float64]
 WINDOW = 0.1
 #: How long a rotor must be off at every sample to be declared failed [s], and at least how
 #: many samples that must be.
-CONFIRM = 0.04
+CONFIRM = 0.06
 CONFIRM_SAMPLES = 3
 #: The smallest time constant tried (an ideal rotor) [s].
 TAU_FLOOR = 1e-4
@@ -49,8 +49,8 @@ GRID = 4
 #: An off sample misses the envelope by more than this share of the largest predicted change.
 SHARE = 0.25
 #: Default bounds of a healthy rotor's lag and delay [s], before the planner has estimated them
-TAU_MAX = 0.08
-DELAY_MAX = 0.08
+TAU_MAX = 0.1
+DELAY_MAX = 0.25
 #: Default threshold [rad/s]: a healthy rotor's unexplained speed change stays below it (the
 #: encoders' noise, the response's error within a window).
 THRESHOLD = 10.0
