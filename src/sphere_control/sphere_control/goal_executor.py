@@ -662,8 +662,7 @@ class GoalExecutor:
             return
         self.dead_rotor = rotor
         self.execution.dead = rotor
-        self.monitor = RotorMonitor(self.monitor.threshold, self.monitor.tau_max,
-                                    self.monitor.delay_max)
+        self.monitor.reset()
         if rotor is None:
             self.rotor_failure = None
             self._emit(Log('info', 'all three rotors in use again'))
@@ -713,7 +712,6 @@ class GoalExecutor:
         self.rotor_failure = failure
         self._emit(RotorFailed(failure))
         self.set_dead_rotor(failure.rotor, now, failure.describe())
-        self.rotor_failure = failure
 
     # -- what the config gets wrong, estimated ----------------------------------------------
     def estimation_job(self, now: float) -> Callable[[], Estimates] | None:

@@ -123,8 +123,9 @@ class RotorMonitor:
         self.tau_max, self.delay_max = float(tau), float(delay)
 
     def reset(self) -> None:
-        """Forget the off samples (not a declared failure)."""
+        """Forget the off samples and a declared failure (its settings stay)."""
         self._since, self._count = [None, None, None], [0, 0, 0]
+        self.failure = None
 
     def check(self, sent: Sequence[tuple[float, Vec]], seen: Sequence[tuple[float, Vec]]
               ) -> RotorFailure | None:
