@@ -211,7 +211,9 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
     # timed plan itself grows on a loaded machine, where the tracker's plan clock runs slower
     # than the node's); the goal reached, and the rotor speeds drawn against the limit
     # (the plan in force at the odometry's time: a goal's lead-in, then the rest of its plan,
-    # published ahead of its switch)
+    # published ahead of its switch; or the plan before it: a corrective plan starts at the
+    # odometry it was planned from, and may reach the bridge after the bridge drew that
+    # odometry's error against the plan it had)
     plans = [(np.array([stamp_ns(p.header.stamp) * 1e-9 for p in msg.poses]),
               np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses]))
              for msg in planned if len(msg.poses) > 1]
@@ -222,10 +224,11 @@ def test_bridge_relays_every_topic_raw_and_draws_the_scene(context, executor, pr
         if m['error'] is None or ros is None:
             continue
         t = stamp_ns(ros.header.stamp) * 1e-9
-        plan_t, plan_xy = next((p for p in reversed(plans) if p[0][0] <= t), plans[0])
-        want = np.hypot(ros.pose.pose.position.x - np.interp(t, plan_t, plan_xy[:, 0]),
-                        ros.pose.pose.position.y - np.interp(t, plan_t, plan_xy[:, 1]))
-        assert abs(m['error'] - want) < 1e-9, (m, want)
+        k = next((k for k in reversed(range(len(plans))) if plans[k][0][0] <= t), 0)
+        wants = [np.hypot(ros.pose.pose.position.x - np.interp(t, plan_t, plan_xy[:, 0]),
+                          ros.pose.pose.position.y - np.interp(t, plan_t, plan_xy[:, 1]))
+                 for plan_t, plan_xy in plans[max(k - 1, 0):k + 1]]
+        assert min(abs(m['error'] - want) for want in wants) < 1e-9, (m, wants)
         recomputed += 1
     assert recomputed > 10
     cross = [m['cross_track'] for m in tracking if m['cross_track'] is not None]
