@@ -80,24 +80,28 @@ class RotorFailure:
                 f't = {self.since:.3f} s, declared at {self.declared:.3f} s)')
 
 
-def _response(w0: Vec, cmd_t: Vec, cmd_w: Vec, t0: float, t1: float, tau: float,
-              delay: float, held: Vec) -> Vec:
+def _responses(w0: Vec, cmd_t: Vec, cmd_w: Vec, t0: float, t1: float, taus: Vec,
+               delays: Vec, held: Vec) -> Vec:
     """Speeds at t1 of first-order rotors at w0 at t0 driven by delayed held setpoints.
 
-    ``held``: the setpoint in force before the first command of ``cmd_t`` (after the delay).
+    One row per (tau, delay), tau outer, delay inner. ``held``: the setpoint in force before
+    the first command of ``cmd_t`` (after the delay). Setpoint u_k is in force from
+    cmd_t[k] + d to cmd_t[k + 1] + d; clipped to [t0, t1] that is [a_k, b_k] (empty for most),
+    and the lag integrates in closed form:
+
+        omega(t1) = omega0 exp(-(t1 - t0) / tau)
+                    + sum_k u_k (exp(-(t1 - b_k) / tau) - exp(-(t1 - a_k) / tau)),
+
+    for every tau and delay at once.
     """
-    switch = cmd_t + delay
-    w = w0.copy()
-    inside = (switch > t0) & (switch < t1)
-    # setpoint in force at t0: the last switched in at or before it
-    before = np.flatnonzero(switch <= t0)
-    u = cmd_w[before[-1]] if before.size else held
-    edges = np.concatenate([[t0], switch[inside], [t1]])
-    setpoints = [u] + [cmd_w[k] for k in np.flatnonzero(inside)]
-    for (a, b), sp in zip(zip(edges[:-1], edges[1:]), setpoints):
-        decay = np.exp(-(b - a) / tau)
-        w = sp + (w - sp) * decay
-    return w
+    inv = 1.0 / np.asarray(taus, dtype=float)[:, None, None]           # (taus, 1, 1)
+    switch = np.clip(cmd_t[None, :] + np.asarray(delays, dtype=float)[:, None], t0, t1)
+    starts = np.concatenate([np.full((len(delays), 1), t0), switch], axis=1)
+    ends = np.concatenate([switch, np.full((len(delays), 1), t1)], axis=1)
+    setpoints = np.vstack([held[None], cmd_w])                          # (n + 1, 3)
+    weights = np.exp(-(t1 - ends)[None] * inv) - np.exp(-(t1 - starts)[None] * inv)
+    out = np.exp(-(t1 - t0) * inv) * w0 + weights @ setpoints          # (taus, delays, 3)
+    return out.reshape(-1, w0.size)
 
 
 class RotorMonitor:
@@ -117,6 +121,18 @@ class RotorMonitor:
         self._since: list[float | None] = [None, None, None]
         self._count = [0, 0, 0]
         self.failure: RotorFailure | None = None
+        self._grid_key: tuple[float, float] | None = None
+        self._grid_values: tuple[Vec, Vec] = (np.zeros(0), np.zeros(0))
+
+    def _grid(self) -> tuple[Vec, Vec]:
+        """Return the lags and delays of the envelope (kept until the bounds change)."""
+        key = (self.tau_max, self.delay_max)
+        if self._grid_key != key:
+            self._grid_key = key
+            self._grid_values = (
+                np.geomspace(TAU_FLOOR, max(self.tau_max, TAU_FLOOR * 1.0001), GRID),
+                np.linspace(0.0, self.delay_max, GRID))
+        return self._grid_values
 
     def set_response(self, tau: float, delay: float) -> None:
         """Allow healthy rotors up to these lag and delay (an estimate, with its margin)."""
@@ -156,10 +172,7 @@ class RotorMonitor:
         w0 = np.asarray(w0, dtype=float)
         w1 = np.asarray(w1, dtype=float)
         held = cmd_w[0]
-        taus = np.geomspace(TAU_FLOOR, max(self.tau_max, TAU_FLOOR * 1.0001), GRID)
-        delays = np.linspace(0.0, self.delay_max, GRID)
-        predictions = np.array([_response(w0, cmd_t, cmd_w, t0, t1, tau, d, held)
-                                for tau in taus for d in delays])
+        predictions = _responses(w0, cmd_t, cmd_w, t0, t1, *self._grid(), held)
         low, high = predictions.min(axis=0), predictions.max(axis=0)
         change = np.abs(predictions - w0).max(axis=0)
         miss = np.maximum(low - w1, w1 - high)

@@ -232,11 +232,22 @@ def _client(workers: int | None, scheduler: str | None):
     # and unmapped anew, about 18,000 page faults and a few per cent of a case's time; the
     # workers' statistical profiler, for a dashboard there is none of, took the GIL from the
     # case 100 times a second; the cases are alike and queued on the scheduler, which need
-    # not rebalance them every 100 ms on the cores they run on)
+    # not rebalance them every 100 ms on the cores they run on; every process's event loop
+    # woke every 20 ms to check its own health, the system monitor every 0.5 s and the memory
+    # monitor every 0.1 s: each wake-up takes the GIL from the case, and together they made a
+    # case 6-8 % slower in a worker than in a plain process (measured: 40 cases, 79.1 s of
+    # case time on two workers against 73.6 s with the intervals below, 71.6 s serially);
+    # spilling to disk and pausing are for workers that hold data, and these hold one case)
     dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES,
                      'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None,
                      'distributed.worker.profile.enabled': False,
-                     'distributed.scheduler.work-stealing': False})
+                     'distributed.scheduler.work-stealing': False,
+                     'distributed.admin.tick.interval': '1s',
+                     'distributed.admin.system-monitor.interval': '5s',
+                     'distributed.worker.memory.monitor-interval': '5s',
+                     'distributed.worker.memory.target': False,
+                     'distributed.worker.memory.spill': False,
+                     'distributed.worker.memory.pause': False})
     if scheduler is not None:
         return Client(scheduler, timeout='30s'), None
     n = workers if workers is not None else (os.cpu_count() or 1)
