@@ -1,9 +1,10 @@
 """Robustness studies at scale: cases per second serially, on 1 and on 2 Dask workers.
 
 The same CASES cases of config/studies/robustness.yaml (cases 0 .. CASES-1) three ways, one
-after the other on this machine: serially in this process (``sphere_sweep run --workers 0``,
-the baseline), then on an embedded LocalCluster of 1 and of 2 single-threaded worker
-processes; each writes its own results folder. Wall time includes the cluster's start, so
+after the other on this machine, each a new ``sphere_sweep run`` process: serially in that
+process (``--workers 0``, the baseline), then on an embedded LocalCluster of 1 and of 2
+single-threaded worker processes; each writes its own results folder. Wall time includes the
+process's and the cluster's start, so
 the Dask overhead per case is (1-worker wall - serial wall) / cases, and the start is given
 alone too. Where a case's time goes is the mean of the serial rows' CPU parts (planning, the
 executor's ticks, the simulation, the estimation, and the rest: sensors, events, the row).
@@ -33,20 +34,29 @@ ROOT = Path(__file__).resolve().parent.parent
 STUDY = ROOT / 'config/studies/robustness.yaml'
 CASES = 80
 PARTS = ('cpu_planning', 'cpu_ticks', 'cpu_simulation', 'cpu_estimation')
-#: The runs, interleaved: this machine's speed drifts by 10-30 % over minutes, so the serial
-#: baseline and the 2-worker cluster run twice each, one after the other, and each figure is
-#: the mean of its runs.
-ORDER = (('serial', 0), ('dask2', 2), ('dask1', 1), ('serial', 0), ('dask2', 2))
+#: The runs, interleaved: this machine's speed drifts by 5-10 % over minutes, so the serial
+#: baseline and the 2-worker cluster run three times each, one after the other, and each
+#: figure is the mean of its runs.
+ORDER = (('serial', 0), ('dask2', 2), ('dask1', 1), ('serial', 0), ('dask2', 2), ('serial', 0),
+         ('dask2', 2))
 
 
-def _timed_run(study, out: Path, workers: int) -> tuple[float, list[dict]]:
+def _timed_run(out: Path, workers: int) -> tuple[float, list[dict]]:
+    """Run the first CASES cases by the CLI in a new process; return its wall time and rows.
+
+    Every way starts cold (a new interpreter: imports, the compiled kernels' caches, the
+    cluster if any), as a user's ``sphere_sweep run`` does.
+    """
     from sphere_sweep import store
-    from sphere_sweep.runner import run_study
+    command = [str(Path(sys.executable).parent / 'sphere_sweep'), 'run', str(STUDY), '--out',
+               str(out), '--workers', str(workers), '--limit', str(CASES), '--no-report']
     t0 = time.perf_counter()
-    outcome = run_study(study, str(out), workers=workers, limit=CASES, progress=False)
+    subprocess.run(command, check=True, cwd=ROOT, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
-    assert outcome.ran == CASES and not outcome.interrupted, outcome
-    return wall, store.read_rows(out)
+    rows = store.read_rows(out)
+    assert len(rows) == CASES, len(rows)
+    return wall, rows
 
 
 def _startup() -> float:
@@ -63,14 +73,13 @@ def _startup() -> float:
 
 def measure() -> dict:
     from sphere_sweep import study as studies
-    study = studies.load(STUDY)
     base = Path(tempfile.mkdtemp(prefix='bench_sweep_'))
     try:
         out = {}
         rows = {}
         walls: dict[str, list[float]] = {}
         for run, (name, workers) in enumerate(ORDER):
-            wall, got = _timed_run(study, base / f'{name}-{run}', workers)
+            wall, got = _timed_run(base / f'{name}-{run}', workers)
             walls.setdefault(name, []).append(wall)
             rows.setdefault(name, got)
             same_run = [{k: r[k] for k in studies.OUTCOME if not k.startswith('cpu')}

@@ -95,12 +95,14 @@ def _responses(w0: Vec, cmd_t: Vec, cmd_w: Vec, t0: float, t1: float, taus: Vec,
     for every tau and delay at once.
     """
     inv = 1.0 / np.asarray(taus, dtype=float)[:, None, None]           # (taus, 1, 1)
-    switch = np.clip(cmd_t[None, :] + np.asarray(delays, dtype=float)[:, None], t0, t1)
-    starts = np.concatenate([np.full((len(delays), 1), t0), switch], axis=1)
-    ends = np.concatenate([switch, np.full((len(delays), 1), t1)], axis=1)
+    n = cmd_t.size
+    edges = np.empty((len(delays), n + 2))                              # t0, a_k.., t1
+    edges[:, 0], edges[:, -1] = t0, t1
+    np.clip(cmd_t[None, :] + np.asarray(delays, dtype=float)[:, None], t0, t1,
+            out=edges[:, 1:-1])
+    decay = np.exp((edges - t1)[None] * inv)                            # (taus, delays, n+2)
     setpoints = np.vstack([held[None], cmd_w])                          # (n + 1, 3)
-    weights = np.exp(-(t1 - ends)[None] * inv) - np.exp(-(t1 - starts)[None] * inv)
-    out = np.exp(-(t1 - t0) * inv) * w0 + weights @ setpoints          # (taus, delays, 3)
+    out = decay[..., :1] * w0 + np.diff(decay, axis=2) @ setpoints      # (taus, delays, 3)
     return out.reshape(-1, w0.size)
 
 
