@@ -12,9 +12,12 @@ import numpy as np
 import pytest
 
 from sphere_common.errors import PlanningError, SimulationError
-from sphere_common.rotations import quat_to_matrix
+from sphere_common.rotations import quat_multiply, quat_to_matrix, rotvec_to_quat
+from sphere_control.planning import PlanOptions, time_phases
 from sphere_control.rotor_monitor import DELAY_MAX, RotorMonitor, TAU_MAX, THRESHOLD
-from sphere_control.two_rotor import live_plane, plan_two_rotor, still_momentum
+from sphere_control.timing import Profile
+from sphere_control.two_rotor import live_plane, local_pose_phases, plan_two_rotor
+from sphere_control.two_rotor import still_momentum
 from sphere_harness.robots import load_robot
 from sphere_harness.scenario_run import run_scenario
 from sphere_harness.scenarios import generate, Ranges
@@ -103,6 +106,57 @@ def test_full_pose_plans_of_two_rotors_reach_position_and_orientation(dead):
         q_end = traj.y[-1:, 2:6] / np.linalg.norm(traj.y[-1, 2:6])
         assert math.degrees(quat_distance(q_end, qf[None])[0]) < 1e-4
         assert np.abs(traj.y[-1, 6:9]).max() < 1e-6
+
+
+def _off_circle(rng, live, margin=0.25):
+    """Draw a uniform orientation whose gamma is ``margin`` |I e| or more off the circle."""
+    while True:
+        q = _unit_quat(rng)
+        if abs(quat_to_matrix(q)[2] @ live.u) >= margin * np.linalg.norm(live.u):
+            return q
+
+
+@pytest.mark.parametrize('dead', [0, 1, 2])
+def test_small_corrections_of_two_rotors_are_short_and_followed_by_the_dynamics(dead):
+    """A correction of millimetres is one short turning roll; a full pose, a small loop.
+
+    Position (free orientation): one turning roll of about the distance, the plan chosen.
+    Full pose (a few millimetres and degrees): three turning rolls (a loop of the shell,
+    found for most such corrections, not all: docs/two_rotors.md), shorter than the pi R
+    rolls of the whole maneuver. Both end at the goal in the full dynamics with the dead rotor
+    stuck (1e-7 m; 1e-6 m and 1e-4 degree).
+    """
+    rng = np.random.default_rng(2900 + dead)
+    live = live_plane(ROBOT, dead)
+    loops = 0
+    for _ in range(3):
+        q0 = _off_circle(rng, live)
+        xy0 = rng.uniform(-1.0, 1.0, 2)
+        step = rng.normal(size=2)
+        goal = xy0 + step / np.linalg.norm(step) * rng.uniform(0.001, 0.005)
+        plan = plan_two_rotor(goal, ROBOT, dead, xy0, q0)
+        assert len(plan.phases) == 1 and plan.path_length < 0.01
+        tab, traj = _simulate(plan, dead, xy0, q0)
+        assert np.linalg.norm(traj.y[-1, 0:2] - goal) < 1e-7
+        assert np.abs(traj.y[-1, 6:9]).max() < 1e-6
+
+        turn = rng.normal(size=3)
+        turn *= math.radians(rng.uniform(0.3, 3.0)) / np.linalg.norm(turn)
+        qf = quat_multiply(rotvec_to_quat(turn), q0)
+        phases = local_pose_phases(goal, quat_to_matrix(qf), live, ROBOT, xy0,
+                                   quat_to_matrix(q0), Profile('cycloidal'))
+        if phases is None:
+            continue
+        loops += 1
+        assert len(phases) <= 3
+        plan = time_phases(phases, ROBOT, PlanOptions(), required_orientation=True)
+        assert plan.path_length < 2.0 * np.pi * ROBOT.radius
+        tab, traj = _simulate(plan, dead, xy0, q0, samples=4001)
+        assert np.linalg.norm(traj.y[-1, 0:2] - goal) < 1e-6
+        q_end = traj.y[-1:, 2:6] / np.linalg.norm(traj.y[-1, 2:6])
+        assert math.degrees(quat_distance(q_end, qf[None])[0]) < 1e-4
+        assert np.abs(traj.y[-1, 6:9]).max() < 1e-6
+    assert loops >= 1
 
 
 def test_the_turning_circle_is_where_two_rotors_can_spin_in_place():

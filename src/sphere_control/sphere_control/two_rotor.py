@@ -64,10 +64,20 @@ ARC_MARGIN = 0.08
 END_ANGLES = (0.25, 0.5, 0.8, 1.1, 1.4, 1.8, 2.2, 2.6)
 #: Candidate maneuvers timed for a full pose (the cheapest by a length estimate) [-].
 TIMED_CANDIDATES = 3
+#: Local full-pose corrections (:func:`local_pose_phases`): the loop sizes tried, in units of
+#: the square root of the gap [-], and the orientations tried at each size.
+LOOP_SCALES = (0.5, 1.0)
+LOOP_STARTS = 6
+#: A full pose is tried by :func:`local_pose_phases` when its gap (distance / R, heading
+#: change and tilt, [rad]) is at most this; farther, loops are not shorter than the maneuver.
+LOCAL_GAP = 0.6
+#: Finite-difference step of the local searches [rad].
+STEP = 1e-7
 #: Chebyshev degree of each piece of a turning roll's plane path, and the piece length in
 #: ball radii.
 ARC_DEGREE = 24
 ARC_PIECE = 0.25
+_GAUSS = np.polynomial.legendre.leggauss(ARC_DEGREE)
 
 
 @dataclass(frozen=True)
@@ -136,18 +146,43 @@ class TurningArc(PlanePath):
         self.sgn = float(np.sign(cos[0]))
         pieces = max(1, int(np.ceil(angle / ARC_PIECE)))
         self.edges = np.linspace(0.0, self.end, pieces + 1)
-        self.coef: list[tuple[Vec, Vec]] = []
-        start = np.asarray(p0, dtype=float)
-        nodes = np.cos(np.pi * (np.arange(ARC_DEGREE + 1) + 0.5) / (ARC_DEGREE + 1))
+        self.p0 = np.asarray(p0, dtype=float)
+        self._coef: list[tuple[Vec, Vec]] | None = None
+
+    @property
+    def coef(self) -> list[tuple[Vec, Vec]]:
+        """Chebyshev coefficients of x(s) and y(s) on each piece (built when first needed)."""
+        if self._coef is None:
+            self._coef = []
+            start = self.p0
+            nodes = np.cos(np.pi * (np.arange(ARC_DEGREE + 1) + 0.5) / (ARC_DEGREE + 1))
+            for lo, hi in zip(self.edges[:-1], self.edges[1:]):
+                s = 0.5 * (lo + hi) + 0.5 * (hi - lo) * nodes
+                psi = self._psi(s)
+                cx = cheb.chebint(cheb.chebfit(nodes, np.cos(psi), ARC_DEGREE),
+                                  scl=0.5 * (hi - lo), lbnd=-1.0, k=start[0])
+                cy = cheb.chebint(cheb.chebfit(nodes, np.sin(psi), ARC_DEGREE),
+                                  scl=0.5 * (hi - lo), lbnd=-1.0, k=start[1])
+                self._coef.append((cx, cy))
+                start = np.array([cheb.chebval(1.0, cx), cheb.chebval(1.0, cy)])
+        return self._coef
+
+    def end_state(self, rq0: Vec) -> tuple[Vec, Vec]:
+        """Return the contact point and Rq at the arc's end (``rq0``: Rq at its start).
+
+        The position by Gauss-Legendre quadrature of (cos psi, sin psi) on each piece (the
+        Chebyshev pieces agree to round-off); the rotation in closed form: with the spin equal
+        to psi' (a great circle of the ball, Lemma 1), Rq(s) = R_z(psi(s) - psi0) X(s) Rq0 with
+        X the rotation by s / R about the fixed axis z x t0 (t0 the start's direction).
+        """
+        nodes, weights = _GAUSS
+        p = self.p0.copy()
         for lo, hi in zip(self.edges[:-1], self.edges[1:]):
-            s = 0.5 * (lo + hi) + 0.5 * (hi - lo) * nodes
-            psi = self._psi(s)
-            cx = cheb.chebint(cheb.chebfit(nodes, np.cos(psi), ARC_DEGREE), scl=0.5 * (hi - lo),
-                              lbnd=-1.0, k=start[0])
-            cy = cheb.chebint(cheb.chebfit(nodes, np.sin(psi), ARC_DEGREE), scl=0.5 * (hi - lo),
-                              lbnd=-1.0, k=start[1])
-            self.coef.append((cx, cy))
-            start = np.array([cheb.chebval(1.0, cx), cheb.chebval(1.0, cy)])
+            psi = self._psi(0.5 * (lo + hi) + 0.5 * (hi - lo) * nodes)
+            p = p + 0.5 * (hi - lo) * np.array([weights @ np.cos(psi), weights @ np.sin(psi)])
+        axis = np.array([-np.sin(self.psi0), np.cos(self.psi0), 0.0])
+        turn = float(self._psi(np.array([self.end]))[0]) - self.psi0
+        return p, rot_z(turn) @ _axis_angle(axis, self.end / self.radius) @ rq0
 
     def _psi(self, s: Vec) -> Vec:
         x = s / self.radius - self.phi
@@ -265,20 +300,28 @@ def _spin_and_roll(live: LivePlane, p0: Vec, rq: Vec, target: Vec, radius: float
     return phases, p1, rq1
 
 
+def _turning_arc(live: LivePlane, p0: Vec, rq: Vec, target: Vec, radius: float
+                 ) -> tuple[TurningArc, Vec]:
+    """Return the plane path of the roll from (p0, rq) along a great circle to ``target``.
+
+    Returns it and the unit direction w in which gamma leaves gamma0 (body).
+    """
+    g0 = rq[2]
+    w = target - np.dot(target, g0) * g0
+    w = w / np.linalg.norm(w)
+    angle = float(np.arccos(np.clip(np.dot(g0, target), -1.0, 1.0)))
+    d = (rq @ -w)[:2]                   # the contact point moves against gamma's motion
+    return TurningArc(p0, float(np.arctan2(d[1], d[0])), g0, w, angle, live, radius), w
+
+
 def _turning_roll(live: LivePlane, p0: Vec, rq: Vec, target: Vec, radius: float,
                   profile: Profile) -> tuple[RollPhase, Vec, Vec]:
     """Roll from (p0, rq) along the great-circle arc of the ball to gamma = ``target``.
 
     Both ends must be on one side of the turning circle; returns (phase, end xy, end Rq).
     """
-    g0 = rq[2]
-    w = target - np.dot(target, g0) * g0
-    w = w / np.linalg.norm(w)
-    angle = float(np.arccos(np.clip(np.dot(g0, target), -1.0, 1.0)))
-    t_body = -w                         # the contact point moves against gamma's motion
-    d = (rq @ t_body)[:2]
-    path = TurningArc(p0, float(np.arctan2(d[1], d[0])), g0, w, angle, live, radius)
-    ball = great_circle(g0, w, radius, path.end)
+    path, w = _turning_arc(live, p0, rq, target, radius)
+    ball = great_circle(rq[2], w, radius, path.end)
     end = np.array([path.end])
     rq_end = aligned_rotation(path.jet(end)[1], ball.jet(end)[0], ball.jet(end)[1])[0]
     return RollPhase(path, ball, profile), path.jet(end)[0, 0], rq_end
@@ -414,6 +457,188 @@ def two_rotor_pose_phases(goal: ArrayLike, rqf: Vec, live: LivePlane, robot: Rob
     return [phases for _, phases in scored]
 
 
+def _arc_to(live: LivePlane, p0: Vec, rq: Vec, g1: Vec, radius: float, profile: Profile
+            ) -> tuple[RollPhase, Vec, Vec] | None:
+    """Return a turning roll from (p0, rq) to gamma = ``g1`` clear of the turning circle.
+
+    None when the arc comes nearer the circle than :data:`ARC_MARGIN` (or has no length).
+    """
+    if float(np.arccos(np.clip(np.dot(rq[2], g1), -1.0, 1.0))) <= MIN_ROLL / radius \
+            or _arc_margin(live, rq[2], g1) < ARC_MARGIN:
+        return None
+    return _turning_roll(live, p0, rq, g1, radius, profile)
+
+
+def _arc_end(live: LivePlane, p0: Vec, rq: Vec, g1: Vec, radius: float
+             ) -> tuple[Vec, Vec] | None:
+    """Return the end (contact point, Rq) of the roll :func:`_arc_to` would return, or None.
+
+    Without building the roll's phase (the searches below call this thousands of times).
+    """
+    if float(np.arccos(np.clip(np.dot(rq[2], g1), -1.0, 1.0))) <= MIN_ROLL / radius \
+            or _arc_margin(live, rq[2], g1) < ARC_MARGIN:
+        return None
+    return _turning_arc(live, p0, rq, g1, radius)[0].end_state(rq)
+
+
+def _tangent_point(g0: Vec, rq: Vec, x: Vec) -> Vec:
+    """Return the point of the body sphere reached from g0 along the geodesic with tangent x.
+
+    ``x`` is (a, b) in the fixed frame's horizontal axes seen in the body (rq^T e_x, rq^T e_y):
+    its direction the arc's, its length the arc's angle.
+    """
+    v = x[0] * rq[0] + x[1] * rq[1]      # (rows of rq: the fixed axes in body coordinates)
+    angle = float(np.linalg.norm(v))
+    if angle < 1e-15:
+        return g0.copy()
+    return np.cos(angle) * g0 + np.sin(angle) * v / angle
+
+
+def _build(live: LivePlane, p0: Vec, rq: Vec, points: list[Vec], radius: float,
+           profile: Profile) -> list[Phase]:
+    """Return the turning rolls from (p0, rq) through the shell points ``points`` in turn."""
+    phases: list[Phase] = []
+    for g in points:
+        arc = _arc_to(live, p0, rq, g, radius, profile)
+        if arc is not None:
+            phase, p0, rq = arc
+            phases.append(phase)
+    return phases
+
+
+def _gap(goal: ArrayLike, rqf: Vec, xy0: ArrayLike, rq0: Vec, radius: float) -> float:
+    """How far a full pose is [rad]: distance / R + heading change + tilt of gamma."""
+    g0, gf = np.asarray(rq0)[2], np.asarray(rqf)[2]
+    return float(np.hypot(*(np.asarray(goal, dtype=float) - np.asarray(xy0, dtype=float)))
+                 / radius + abs(heading_change(np.asarray(rq0), np.asarray(rqf)))
+                 + np.arccos(np.clip(np.dot(g0, gf), -1.0, 1.0)))
+
+
+def local_roll_phases(goal: ArrayLike, live: LivePlane, robot: RobotParams, xy0: ArrayLike,
+                      rq0: Vec, profile: Profile, iterations: int = 12,
+                      tol: float = 1e-9) -> list[Phase] | None:
+    """One turning roll from rest at (xy0, rq0) to the position ``goal`` (free orientation).
+
+    Off the turning circle the two rotors roll the ball along any great-circle arc of its
+    shell (:class:`TurningArc`, with the spin they force): the arc's direction and angle
+    (two numbers) move the contact point to any nearby point, to first order by R times the
+    angle along the arc's direction. Newton's method on those two from the straight guess
+    (direction to the goal, angle distance / R). For a correction of a few millimetres this
+    is a roll of a few millimetres where :func:`two_rotor_phases` would roll to the turning
+    circle and back (up to 2 pi R). None when the arc would come near the turning circle or
+    Newton's method does not converge.
+    """
+    goal = np.asarray(goal, dtype=float)
+    p0 = np.asarray(xy0, dtype=float)
+    rq = np.asarray(rq0, dtype=float)
+    radius = robot.radius
+    g0 = rq[2]
+
+    def residual(x: Vec) -> Vec | None:
+        end = _arc_end(live, p0, rq, _tangent_point(g0, rq, x), radius)
+        return None if end is None else end[0] - goal
+
+    # (the contact point moves against gamma's motion over the shell)
+    x = -(goal - p0) / radius
+    for _ in range(iterations):
+        r = residual(x)
+        if r is None:
+            return None
+        if float(np.linalg.norm(r)) <= tol:
+            return _build(live, p0, rq, [_tangent_point(g0, rq, x)], radius, profile)
+        jac = np.empty((2, 2))
+        for j in range(2):
+            dx = np.zeros(2)
+            dx[j] = STEP
+            moved = residual(x + dx)
+            if moved is None:
+                return None
+            jac[:, j] = (moved - r) / STEP
+        x = x - np.linalg.solve(jac, r)
+    return None
+
+
+def local_pose_phases(goal: ArrayLike, rqf: Vec, live: LivePlane, robot: RobotParams,
+                      xy0: ArrayLike, rq0: Vec, profile: Profile, iterations: int = 40,
+                      tol: float = 1e-9) -> list[Phase] | None:
+    """Three turning rolls from rest at (xy0, rq0) to the full pose (goal, rqf), or None.
+
+    The ball's shell point goes gamma0 -> gamma1 -> gamma2 -> gammaf along three great-circle
+    arcs (each a :class:`TurningArc`); gamma1 and gamma2 (four numbers, in the tangent plane
+    at gamma0) are found by Levenberg-Marquardt steps of least norm on the three conditions
+    left, the contact point (two) and the heading (one) at gammaf. Near the goal these are
+    small loops of the shell whose net effect is second order in their size (the Lie bracket
+    of the two rolls the rotors allow: a loop enclosing the solid angle a turns the ball by
+    about a), so the search starts from loops of the size that effect needs, in several
+    orientations, and keeps the shortest solution. For a correction this replaces a whole
+    maneuver (rolls of pi R on the turning circle) by three short rolls. None when every start
+    fails or the arcs would come near the turning circle.
+    """
+    goal = np.asarray(goal, dtype=float)
+    p0 = np.asarray(xy0, dtype=float)
+    rq = np.asarray(rq0, dtype=float)
+    rqf = np.asarray(rqf, dtype=float)
+    radius = robot.radius
+    g0, gf = rq[2], rqf[2]
+
+    def points(x: Vec) -> list[Vec]:
+        return [_tangent_point(g0, rq, x[:2]), _tangent_point(g0, rq, x[2:]), gf]
+
+    def residual(x: Vec) -> Vec | None:
+        p, r = p0, rq
+        for g in points(x):
+            if float(np.arccos(np.clip(np.dot(r[2], g), -1.0, 1.0))) <= MIN_ROLL / radius:
+                continue
+            end = _arc_end(live, p, r, g, radius)
+            if end is None:
+                return None
+            p, r = end
+        return np.array([*(p - goal), radius * heading_change(r, rqf)])
+
+    def length(x: Vec) -> float:
+        g = [g0, *points(x)]
+        return float(sum(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0)) for a, b in zip(g, g[1:])))
+
+    gap = _gap(goal, rqf, p0, rq, radius)
+    best: Vec | None = None
+    for scale, k in ((scale, k) for scale in LOOP_SCALES for k in range(LOOP_STARTS)):
+        size = max(scale * np.sqrt(gap), 1e-3)
+        a = 2.0 * np.pi * k / LOOP_STARTS
+        x = size * np.array([np.cos(a), np.sin(a), np.cos(a + 2.0), np.sin(a + 2.0)])
+        r = residual(x)
+        damping = 1e-3
+        for _ in range(iterations):
+            if r is None:
+                break
+            if float(np.linalg.norm(r)) <= tol * radius:
+                if best is None or length(x) < length(best):
+                    best = x
+                break
+            jac = np.empty((3, 4))
+            for j in range(4):
+                dx = np.zeros(4)
+                dx[j] = STEP
+                moved = residual(x + dx)
+                if moved is None:
+                    break
+                jac[:, j] = (moved - r) / STEP
+            else:
+                # a damped step of least norm, kept only if it helps (near a closed loop the
+                # map is second order: undamped Gauss-Newton steps overshoot)
+                while damping < 1e6:
+                    step = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(3), r)
+                    trial = residual(x - step)
+                    if trial is not None and np.linalg.norm(trial) < np.linalg.norm(r):
+                        x, r, damping = x - step, trial, max(damping / 10.0, 1e-9)
+                        break
+                    damping *= 10.0
+                else:
+                    break
+                continue
+            break
+    return None if best is None else _build(live, p0, rq, points(best), radius, profile)
+
+
 def plan_two_rotor(goal: ArrayLike, robot: RobotParams, dead: int,
                    xy0: ArrayLike = (0.0, 0.0), q0: ArrayLike = (1.0, 0.0, 0.0, 0.0),
                    options: PlanOptions = PlanOptions(), qf: ArrayLike | None = None) -> Plan:
@@ -438,10 +663,17 @@ def plan_two_rotor(goal: ArrayLike, robot: RobotParams, dead: int,
         candidates = two_rotor_pose_phases(goal, rqf, live, robot, xy0, rq0, profile)
         plans = [time_phases(c, robot, options, required_orientation=True)
                  for c in candidates[:TIMED_CANDIDATES]]
+        local = local_pose_phases(goal, rqf, live, robot, xy0, rq0, profile) \
+            if _gap(goal, rqf, xy0, rq0, robot.radius) <= LOCAL_GAP else None
+        if local:
+            plans.append(time_phases(local, robot, options, required_orientation=True))
         return min(plans, key=lambda plan: plan.duration)
     if np.hypot(*(np.asarray(goal, dtype=float) - np.asarray(xy0, dtype=float))) <= MIN_ROLL:
         raise PlanningError('the goal is where the ball is')
     best: Plan | None = None
+    local = local_roll_phases(goal, live, robot, xy0, rq0, profile)
+    if local:
+        best = time_phases(local, robot, options)
     for forward in (True, False):
         phases = two_rotor_phases(goal, live, robot, xy0, rq0, profile, forward)
         plan = time_phases(phases, robot, options)
