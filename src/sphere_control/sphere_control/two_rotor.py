@@ -481,6 +481,22 @@ def _arc_end(live: LivePlane, p0: Vec, rq: Vec, g1: Vec, radius: float
     return _turning_arc(live, p0, rq, g1, radius)[0].end_state(rq)
 
 
+def _jacobian(residual, x: Vec, r: Vec) -> Vec | None:
+    """Return the forward-difference Jacobian of ``residual`` at x (r = residual(x)), or None.
+
+    None when a step leaves the feasible set (``residual`` returned None there).
+    """
+    jac = np.empty((r.size, x.size))
+    for j in range(x.size):
+        dx = np.zeros(x.size)
+        dx[j] = STEP
+        moved = residual(x + dx)
+        if moved is None:
+            return None
+        jac[:, j] = (moved - r) / STEP
+    return jac
+
+
 def _tangent_point(g0: Vec, rq: Vec, x: Vec) -> Vec:
     """Return the point of the body sphere reached from g0 along the geodesic with tangent x.
 
@@ -546,14 +562,9 @@ def local_roll_phases(goal: ArrayLike, live: LivePlane, robot: RobotParams, xy0:
             return None
         if float(np.linalg.norm(r)) <= tol:
             return _build(live, p0, rq, [_tangent_point(g0, rq, x)], radius, profile)
-        jac = np.empty((2, 2))
-        for j in range(2):
-            dx = np.zeros(2)
-            dx[j] = STEP
-            moved = residual(x + dx)
-            if moved is None:
-                return None
-            jac[:, j] = (moved - r) / STEP
+        jac = _jacobian(residual, x, r)
+        if jac is None:
+            return None
         x = x - np.linalg.solve(jac, r)
     return None
 
@@ -614,28 +625,20 @@ def local_pose_phases(goal: ArrayLike, rqf: Vec, live: LivePlane, robot: RobotPa
                 if best is None or length(x) < length(best):
                     best = x
                 break
-            jac = np.empty((3, 4))
-            for j in range(4):
-                dx = np.zeros(4)
-                dx[j] = STEP
-                moved = residual(x + dx)
-                if moved is None:
+            jac = _jacobian(residual, x, r)
+            if jac is None:
+                break
+            # a damped step of least norm, kept only if it helps (near a closed loop the map
+            # is second order: undamped Gauss-Newton steps overshoot)
+            while damping < 1e6:
+                step = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(3), r)
+                trial = residual(x - step)
+                if trial is not None and np.linalg.norm(trial) < np.linalg.norm(r):
+                    x, r, damping = x - step, trial, max(damping / 10.0, 1e-9)
                     break
-                jac[:, j] = (moved - r) / STEP
+                damping *= 10.0
             else:
-                # a damped step of least norm, kept only if it helps (near a closed loop the
-                # map is second order: undamped Gauss-Newton steps overshoot)
-                while damping < 1e6:
-                    step = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(3), r)
-                    trial = residual(x - step)
-                    if trial is not None and np.linalg.norm(trial) < np.linalg.norm(r):
-                        x, r, damping = x - step, trial, max(damping / 10.0, 1e-9)
-                        break
-                    damping *= 10.0
-                else:
-                    break
-                continue
-            break
+                break
     return None if best is None else _build(live, p0, rq, points(best), radius, profile)
 
 
