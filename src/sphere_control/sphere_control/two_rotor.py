@@ -47,6 +47,7 @@ from sphere_common.robot import RobotParams
 from sphere_common.rotations import quat_to_matrix, rot_z, wrap_angle
 from sphere_control.control_law import aligned_rotation
 from sphere_control.curves.ball import great_circle
+from sphere_control.curves.connect import geodesic_angle
 from sphere_control.curves.plane import PlanePath, StraightPath
 from sphere_control.maneuver import heading_change, Phase, Plan, RollPhase, SpinPhase
 from sphere_control.planning import PlanOptions, time_phases
@@ -463,10 +464,14 @@ def _arc_to(live: LivePlane, p0: Vec, rq: Vec, g1: Vec, radius: float, profile: 
 
     None when the arc comes nearer the circle than :data:`ARC_MARGIN` (or has no length).
     """
-    if float(np.arccos(np.clip(np.dot(rq[2], g1), -1.0, 1.0))) <= MIN_ROLL / radius \
-            or _arc_margin(live, rq[2], g1) < ARC_MARGIN:
+    if not _arc_clear(live, rq[2], g1, radius):
         return None
     return _turning_roll(live, p0, rq, g1, radius, profile)
+
+
+def _arc_clear(live: LivePlane, g0: Vec, g1: Vec, radius: float) -> bool:
+    """Say whether the arc g0 -> g1 has a length and keeps :data:`ARC_MARGIN` off the circle."""
+    return geodesic_angle(g0, g1) > MIN_ROLL / radius and _arc_margin(live, g0, g1) >= ARC_MARGIN
 
 
 def _arc_end(live: LivePlane, p0: Vec, rq: Vec, g1: Vec, radius: float
@@ -475,8 +480,7 @@ def _arc_end(live: LivePlane, p0: Vec, rq: Vec, g1: Vec, radius: float
 
     Without building the roll's phase (the searches below call this thousands of times).
     """
-    if float(np.arccos(np.clip(np.dot(rq[2], g1), -1.0, 1.0))) <= MIN_ROLL / radius \
-            or _arc_margin(live, rq[2], g1) < ARC_MARGIN:
+    if not _arc_clear(live, rq[2], g1, radius):
         return None
     return _turning_arc(live, p0, rq, g1, radius)[0].end_state(rq)
 
@@ -527,7 +531,7 @@ def _gap(goal: ArrayLike, rqf: Vec, xy0: ArrayLike, rq0: Vec, radius: float) -> 
     g0, gf = np.asarray(rq0)[2], np.asarray(rqf)[2]
     return float(np.hypot(*(np.asarray(goal, dtype=float) - np.asarray(xy0, dtype=float)))
                  / radius + abs(heading_change(np.asarray(rq0), np.asarray(rqf)))
-                 + np.arccos(np.clip(np.dot(g0, gf), -1.0, 1.0)))
+                 + geodesic_angle(g0, gf))
 
 
 def local_roll_phases(goal: ArrayLike, live: LivePlane, robot: RobotParams, xy0: ArrayLike,
@@ -582,8 +586,9 @@ def local_pose_phases(goal: ArrayLike, rqf: Vec, live: LivePlane, robot: RobotPa
     of the two rolls the rotors allow: a loop enclosing the solid angle a turns the ball by
     about a), so the search starts from loops of the size that effect needs, in several
     orientations, and keeps the shortest solution. For a correction this replaces a whole
-    maneuver (rolls of pi R on the turning circle) by three short rolls. None when every start
-    fails or the arcs would come near the turning circle.
+    maneuver (rolls of pi R on the turning circle) by three short rolls. None when the gap
+    (:func:`_gap`) exceeds :data:`LOCAL_GAP`, every start fails or the arcs would come near the
+    turning circle.
     """
     goal = np.asarray(goal, dtype=float)
     p0 = np.asarray(xy0, dtype=float)
@@ -598,7 +603,7 @@ def local_pose_phases(goal: ArrayLike, rqf: Vec, live: LivePlane, robot: RobotPa
     def residual(x: Vec) -> Vec | None:
         p, r = p0, rq
         for g in points(x):
-            if float(np.arccos(np.clip(np.dot(r[2], g), -1.0, 1.0))) <= MIN_ROLL / radius:
+            if geodesic_angle(r[2], g) <= MIN_ROLL / radius:
                 continue
             end = _arc_end(live, p, r, g, radius)
             if end is None:
@@ -608,9 +613,11 @@ def local_pose_phases(goal: ArrayLike, rqf: Vec, live: LivePlane, robot: RobotPa
 
     def length(x: Vec) -> float:
         g = [g0, *points(x)]
-        return float(sum(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0)) for a, b in zip(g, g[1:])))
+        return sum(geodesic_angle(a, b) for a, b in zip(g, g[1:]))
 
     gap = _gap(goal, rqf, p0, rq, radius)
+    if gap > LOCAL_GAP:
+        return None
     best: Vec | None = None
     for scale, k in ((scale, k) for scale in LOOP_SCALES for k in range(LOOP_STARTS)):
         size = max(scale * np.sqrt(gap), 1e-3)
@@ -666,8 +673,7 @@ def plan_two_rotor(goal: ArrayLike, robot: RobotParams, dead: int,
         candidates = two_rotor_pose_phases(goal, rqf, live, robot, xy0, rq0, profile)
         plans = [time_phases(c, robot, options, required_orientation=True)
                  for c in candidates[:TIMED_CANDIDATES]]
-        local = local_pose_phases(goal, rqf, live, robot, xy0, rq0, profile) \
-            if _gap(goal, rqf, xy0, rq0, robot.radius) <= LOCAL_GAP else None
+        local = local_pose_phases(goal, rqf, live, robot, xy0, rq0, profile)
         if local:
             plans.append(time_phases(local, robot, options, required_orientation=True))
         return min(plans, key=lambda plan: plan.duration)
